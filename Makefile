@@ -1,0 +1,64 @@
+# The README's two commands are `make demo` and `make test`; both install what they need.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+BUILD_DIR ?= build/dev
+APT_PACKAGES := build-essential libeigen3-dev liboctomap-dev libompl-dev libpcl-dev libgtest-dev
+# Nothing downloads model weights at run time; the MiniLM weights ship in a wheel.
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+export PYTHONUNBUFFERED := 1
+
+.PHONY: demo test install apt venv lint format bench clean
+
+demo: install
+	$(VENV)/bin/igv demo --out outputs/demo
+
+test: install
+	ctest --test-dir $(BUILD_DIR) --output-on-failure -j2
+	$(VENV)/bin/pytest -q
+
+# Debian packages, installed only when missing (sudo when not root).
+apt:
+	@missing=""; \
+	for p in $(APT_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
+	  echo "installing apt packages:$$missing"; \
+	  $$sudo apt-get update && $$sudo apt-get install -y --no-install-recommends $$missing; \
+	fi
+
+# torch is pinned: its CPU build is on this kind of machine's disk; unpinned pulls a CUDA build.
+$(VENV)/.build-tools: | apt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" ninja
+	touch $@
+
+venv: $(VENV)/.build-tools
+
+# Editable install with a persistent build dir: C++ rebuilds are incremental and the
+# same build also compiles the gtest suite for ctest. flock serialises parallel builds.
+install: apt venv
+	@mkdir -p $(BUILD_DIR)
+	flock $(BUILD_DIR)/.lock $(PY) -m pip install -q --no-build-isolation -e ".[models,test,dev]" \
+	  -C build-dir=$(BUILD_DIR) -C cmake.define.BUILD_TESTING=ON
+
+lint: venv
+	$(VENV)/bin/ruff check python tests benchmarks
+	$(VENV)/bin/ruff format --check python tests benchmarks
+	clang-format --dry-run --Werror $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
+
+format: venv
+	$(VENV)/bin/ruff format python tests benchmarks
+	clang-format -i $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
+
+bench: install
+	@mkdir -p outputs/bench
+	for b in benchmarks/bench_*.py; do $(PY) $$b --json outputs/bench/$$(basename $$b .py).json || exit 1; done
+
+clean:
+	rm -rf build outputs

@@ -1,0 +1,15 @@
+# pybind11 from the pip package (a build requirement in pyproject.toml).
+if(NOT pybind11_DIR)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  execute_process(COMMAND "${Python_EXECUTABLE}" -m pybind11 --cmakedir
+                  OUTPUT_VARIABLE pybind11_DIR OUTPUT_STRIP_TRAILING_WHITESPACE)
+endif()
+find_package(pybind11 CONFIG REQUIRED)
+
+# One init_<module>.cpp per C++ module; module.cpp calls them all.
+pybind11_add_module(_core
+  module.cpp
+  init_mapping.cpp)
+target_link_libraries(_core PRIVATE igv::mapping)
+target_compile_definitions(_core PRIVATE IGV_VERSION="${PROJECT_VERSION}")
+install(TARGETS _core LIBRARY DESTINATION igv)

@@ -1,0 +1,3 @@
+from igv.cli import main
+
+main()

@@ -1,0 +1,44 @@
+"""The ``igv`` command line. Imports are lazy so that ``igv --help`` stays fast."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+app = typer.Typer(help="IGV-RRT: object search in changing homes.", no_args_is_help=True)
+
+
+def _version_callback(value: bool) -> None:
+    if not value:
+        return
+    import igv
+
+    core = igv.native_core()  # fails loudly when the extension is missing
+    if core.__version__ != igv.__version__:
+        typer.echo(f"igv {igv.__version__} but igv._core is {core.__version__}: rebuild", err=True)
+        raise typer.Exit(1)
+    typer.echo(f"igv {igv.__version__} (native core {core.__version__})")
+    raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """IGV-RRT command line."""
+
+
+@app.command()
+def demo(out: Path = typer.Option(Path("outputs/demo"), help="Output folder for the figure.")) -> None:
+    """Run the main demo on bundled data and write a figure."""
+    from igv.demo import run_demo
+
+    figure = run_demo(out)
+    typer.echo(f"wrote {figure}")
+
+
+def main() -> None:
+    app()
