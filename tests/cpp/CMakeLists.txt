@@ -9,3 +9,4 @@ function(igv_add_test unit)
 endfunction()
 
 igv_add_test(grid2d LIBS igv::mapping)
+igv_add_test(pinhole LIBS igv::mapping)
