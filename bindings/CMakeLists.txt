@@ -9,7 +9,9 @@ find_package(pybind11 CONFIG REQUIRED)
 # One init_<module>.cpp per C++ module; module.cpp calls them all.
 pybind11_add_module(_core
   module.cpp
-  init_mapping.cpp)
-target_link_libraries(_core PRIVATE igv::mapping)
+  init_mapping.cpp
+  init_sim.cpp
+  init_scene_graph.cpp)
+target_link_libraries(_core PRIVATE igv::mapping igv::sim igv::scene_graph)
 target_compile_definitions(_core PRIVATE IGV_VERSION="${PROJECT_VERSION}")
 install(TARGETS _core LIBRARY DESTINATION igv)

@@ -40,5 +40,25 @@ def demo(out: Path = typer.Option(Path("outputs/demo"), help="Output folder for 
     typer.echo(f"wrote {figure}")
 
 
+def _add_prompts_app() -> None:
+    # igv.knowledge.cli imports only typer at module level; models load inside its commands.
+    from igv.knowledge.cli import prompts_app
+
+    app.add_typer(prompts_app, name="prompts")
+
+
+_add_prompts_app()
+
+
+def _add_sim_app() -> None:
+    # igv.sim.cli imports only typer at module level; numpy and the worlds load inside its commands.
+    from igv.sim.cli import app as sim_app
+
+    app.add_typer(sim_app, name="sim")
+
+
+_add_sim_app()
+
+
 def main() -> None:
     app()

@@ -1,0 +1,48 @@
+#pragma once
+// The explored-region mask M_exp of eq. (10): cells that have been inside the
+// camera's horizontal FOV, unoccluded, and within explore_range (default 3 m:
+// close enough that a target there would have been detected). Accumulates
+// over frames; the visibility test is the shared VisibleWedge.
+#include <cstdint>
+#include <vector>
+
+#include "igv/mapping/grid2d.hpp"
+#include "igv/mapping/visible_wedge.hpp"
+
+namespace igv::mapping {
+
+// The in-grid cell containing a world point, or false when the point is outside the grid or not finite.
+// Range-checks in floating point before any int conversion, so huge coordinates are safe.
+bool find_cell(const Grid2D& grid, double x, double y, Cell& cell);
+
+class ExploredMask {
+ public:
+  // Throws std::invalid_argument for explore_range not finite and > 0 or bad wedge options.
+  explicit ExploredMask(const Grid2D& grid, double explore_range = 3.0, const WedgeOptions& options = {});
+
+  const Grid2D& grid() const { return grid_; }
+  double explore_range() const { return explore_range_; }
+  const WedgeOptions& wedge_options() const { return options_; }
+
+  // Marks the cells visible in this frame up to min(depth return, explore_range); returns how many were new.
+  std::size_t update(const DepthView& depth, const CameraPose& pose, double hfov);
+  // Marks every cell of a precomputed wedge (lets callers share one wedge between layers).
+  std::size_t update(const VisibleWedge& wedge);
+
+  bool explored(int row, int col) const { return cells_[grid_.index(row, col)] != 0; }
+  // Whether the world point lies in an explored cell; points outside the grid (or non-finite) are not explored.
+  bool contains_world(double x, double y) const;
+  std::size_t explored_count() const;
+  void clear();
+
+  // Row-major (height, width), 1 = explored, 0 = not; stable address for the object's lifetime.
+  const std::uint8_t* data() const { return cells_.data(); }
+
+ private:
+  Grid2D grid_;
+  double explore_range_;
+  WedgeOptions options_;
+  std::vector<std::uint8_t> cells_;
+};
+
+}  // namespace igv::mapping

@@ -1,0 +1,251 @@
+#include "igv/mapping/info_gain_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace igv::mapping {
+
+namespace {
+
+std::string matrix_string(const Eigen::Matrix2d& m) {
+  std::ostringstream s;
+  s << "[[" << m(0, 0) << ", " << m(0, 1) << "], [" << m(1, 0) << ", " << m(1, 1) << "]]";
+  return s.str();
+}
+
+// Index range of cells whose centres may lie in [lo, hi] along one axis, clamped in floating point
+// (so a huge or far-away extent cannot overflow an int) and padded by one cell; exact tests follow.
+std::pair<int, int> cell_span(double lo, double hi, double origin, double res, int size) {
+  const double first = std::clamp(std::floor((lo - origin) / res - 0.5), -1.0, static_cast<double>(size));
+  const double last = std::clamp(std::ceil((hi - origin) / res - 0.5), -1.0, static_cast<double>(size));
+  return {std::max(static_cast<int>(first), 0), std::min(static_cast<int>(last), size - 1)};
+}
+
+}  // namespace
+
+InfoGainMap::InfoGainMap(const Grid2D& grid, double truncation_sigmas, int mode_smoothing_cells)
+    : grid_(grid),
+      truncation_sigmas_(truncation_sigmas),
+      mode_smoothing_cells_(mode_smoothing_cells),
+      mass_(grid.size(), 0.0),
+      entropy_(grid.size(), 0.0),
+      unexplored_(grid.size(), 1),
+      value_(grid.size(), 0.0F),
+      entropy_prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1), 0.0),
+      semantic_prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1), 0.0) {
+  if (!(truncation_sigmas > 0.0) || !std::isfinite(truncation_sigmas)) {
+    throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " + std::to_string(truncation_sigmas));
+  }
+  if (mode_smoothing_cells < 0) {
+    throw std::invalid_argument("mode_smoothing_cells must be >= 0, got " + std::to_string(mode_smoothing_cells));
+  }
+}
+
+void InfoGainMap::validate_anchor(const GaussianAnchor& a, std::size_t k) const {
+  const std::string idx = "[" + std::to_string(k) + "]";
+  if (!a.mean.allFinite()) {
+    throw std::invalid_argument("mu" + idx + " must be finite, got (" + std::to_string(a.mean.x()) + ", " +
+                                std::to_string(a.mean.y()) + ")");
+  }
+  const Eigen::Matrix2d& s = a.covariance;
+  if (!s.allFinite()) throw std::invalid_argument("sigma" + idx + " must be finite, got " + matrix_string(s));
+  const double scale = std::max(std::abs(s(0, 0)), std::abs(s(1, 1)));
+  if (std::abs(s(0, 1) - s(1, 0)) > 1e-9 * scale) {
+    throw std::invalid_argument("sigma" + idx + " must be symmetric, got " + matrix_string(s));
+  }
+  // Sylvester's criterion for a symmetric 2x2 matrix.
+  if (!(s(0, 0) > 0.0) || !(s.determinant() > 0.0)) {
+    throw std::invalid_argument("sigma" + idx + " must be positive definite, got " + matrix_string(s));
+  }
+  if (!(a.weight >= 0.0) || !std::isfinite(a.weight)) {
+    throw std::invalid_argument("phi" + idx + " must be finite and >= 0, got " + std::to_string(a.weight));
+  }
+}
+
+void InfoGainMap::add_component(const GaussianAnchor& a, std::vector<double>& density) const {
+  if (a.weight == 0.0) return;
+  const Eigen::Matrix2d& s = a.covariance;
+  const double det = s.determinant();
+  // Inverse covariance [[ia, ib], [ib, ic]] of the symmetrised matrix.
+  const double off = 0.5 * (s(0, 1) + s(1, 0));
+  const double ia = s(1, 1) / det, ib = -off / det, ic = s(0, 0) / det;
+  const double res = grid_.resolution();
+  const double scale = a.weight / (2.0 * M_PI * std::sqrt(det)) * res * res;  // eq. (5) x cell area
+  const double k2 = truncation_sigmas_ * truncation_sigmas_;
+  const double half_y = truncation_sigmas_ * std::sqrt(s(1, 1));
+  const auto [row_lo, row_hi] =
+      cell_span(a.mean.y() - half_y, a.mean.y() + half_y, grid_.origin_y(), res, grid_.height());
+  for (int row = row_lo; row <= row_hi; ++row) {
+    const double dy = grid_.cell_center(row, 0).y() - a.mean.y();
+    // The ellipse's chord on this row: ia dx^2 + 2 ib dy dx + ic dy^2 <= k^2.
+    const double disc = ib * ib * dy * dy - ia * (ic * dy * dy - k2);
+    if (disc < 0.0) continue;
+    const double root = std::sqrt(disc);
+    const auto [col_lo, col_hi] = cell_span(a.mean.x() + (-ib * dy - root) / ia,
+                                            a.mean.x() + (-ib * dy + root) / ia, grid_.origin_x(), res,
+                                            grid_.width());
+    double* out = density.data() + grid_.index(row, 0);
+    for (int col = col_lo; col <= col_hi; ++col) {
+      const double dx = grid_.cell_center(row, col).x() - a.mean.x();
+      const double q = ia * dx * dx + 2.0 * ib * dx * dy + ic * dy * dy;  // squared Mahalanobis distance
+      if (q <= k2) out[col] += scale * std::exp(-0.5 * q);
+    }
+  }
+}
+
+void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
+  if (anchors.empty()) throw std::invalid_argument("anchors must be non-empty, got K = 0");
+  double weight_sum = 0.0;
+  for (std::size_t k = 0; k < anchors.size(); ++k) {
+    validate_anchor(anchors[k], k);
+    weight_sum += anchors[k].weight;
+  }
+  if (!(weight_sum > 0.0)) {
+    throw std::invalid_argument("phi must have a positive entry, got all-zero weights (K = " +
+                                std::to_string(anchors.size()) + ")");
+  }
+  std::vector<double> density(grid_.size(), 0.0);
+  for (const auto& a : anchors) add_component(a, density);
+  double total = 0.0;
+  for (double d : density) total += d;
+  if (!(total > 0.0) || !std::isfinite(total)) {
+    throw std::invalid_argument("anchors put no probability mass on any cell centre of the grid (total " +
+                                std::to_string(total) + "): all components lie outside it or are narrower than a cell");
+  }
+  // eq. (3) renormalised over the grid, and the entropy summand of eq. (11).
+  for (std::size_t i = 0; i < density.size(); ++i) {
+    const double p = density[i] / total;
+    mass_[i] = p;
+    entropy_[i] = p > 0.0 ? -p * std::log2(p) : 0.0;
+  }
+  has_anchors_ = true;
+  rebuild_query_sums();
+  rebuild_best_mode();
+}
+
+void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm) {
+  if (!(explored.grid() == grid_)) throw std::invalid_argument("explored_mask grid differs from the IGM grid");
+  if (!(vlm.grid() == grid_)) throw std::invalid_argument("vlm_map grid differs from the IGM grid");
+  const std::uint8_t* m = explored.data();
+  for (std::size_t i = 0; i < unexplored_.size(); ++i) unexplored_[i] = m[i] ? 0 : 1;
+  std::copy(vlm.value_data(), vlm.value_data() + grid_.size(), value_.begin());
+  rebuild_query_sums();
+  rebuild_best_mode();
+}
+
+void InfoGainMap::rebuild_query_sums() {
+  const int w = grid_.width();
+  for (int row = 0; row < grid_.height(); ++row) {
+    const std::size_t cell0 = grid_.index(row, 0), pre0 = static_cast<std::size_t>(row) * (w + 1);
+    double e = 0.0, s = 0.0;
+    entropy_prefix_[pre0] = semantic_prefix_[pre0] = 0.0;
+    for (int col = 0; col < w; ++col) {
+      if (unexplored_[cell0 + col]) {  // the indicator 1[x not in M_exp] of eqs. (11)-(12)
+        e += entropy_[cell0 + col];
+        s += value_[cell0 + col];
+      }
+      entropy_prefix_[pre0 + col + 1] = e;
+      semantic_prefix_[pre0 + col + 1] = s;
+    }
+  }
+}
+
+void InfoGainMap::rebuild_best_mode() {
+  best_mode_.reset();
+  if (!has_anchors_) return;
+  const int h = grid_.height(), w = grid_.width(), s = mode_smoothing_cells_;
+  // Separable box sum of the unexplored mass over the (2s+1)^2 window clipped at the border:
+  // first along each row, then along each column.
+  std::vector<double> row_window(grid_.size(), 0.0), window(grid_.size(), 0.0);
+  std::vector<double> prefix(static_cast<std::size_t>(std::max(h, w)) + 1, 0.0);
+  for (int row = 0; row < h; ++row) {
+    for (int col = 0; col < w; ++col) {
+      const std::size_t i = grid_.index(row, col);
+      prefix[col + 1] = prefix[col] + (unexplored_[i] ? mass_[i] : 0.0);
+    }
+    for (int col = 0; col < w; ++col) {
+      row_window[grid_.index(row, col)] = prefix[std::min(col + s + 1, w)] - prefix[std::max(col - s, 0)];
+    }
+  }
+  for (int col = 0; col < w; ++col) {
+    for (int row = 0; row < h; ++row) prefix[row + 1] = prefix[row] + row_window[grid_.index(row, col)];
+    for (int row = 0; row < h; ++row) {
+      window[grid_.index(row, col)] = prefix[std::min(row + s + 1, h)] - prefix[std::max(row - s, 0)];
+    }
+  }
+  // Row-major scan with a strict comparison: the first cell wins ties.
+  double best = 0.0;
+  std::size_t best_index = 0;
+  for (std::size_t i = 0; i < window.size(); ++i) {
+    if (unexplored_[i] && window[i] > best) {
+      best = window[i];
+      best_index = i;
+    }
+  }
+  if (best > 0.0) {
+    best_mode_ = grid_.cell_center(static_cast<int>(best_index / w), static_cast<int>(best_index % w));
+  }
+}
+
+double InfoGainMap::unexplored_mass() const {
+  double total = 0.0;
+  for (std::size_t i = 0; i < mass_.size(); ++i) total += unexplored_[i] ? mass_[i] : 0.0;
+  return total;
+}
+
+double InfoGainMap::row_sum(const std::vector<double>& prefix, std::size_t row_offset, int col_lo, int col_hi) {
+  return prefix[row_offset + col_hi + 1] - prefix[row_offset + col_lo];
+}
+
+DiscGain InfoGainMap::query(double x, double y, double radius) const {
+  if (!std::isfinite(x) || !std::isfinite(y)) {
+    throw std::invalid_argument("query point must be finite, got (" + std::to_string(x) + ", " + std::to_string(y) +
+                                ")");
+  }
+  if (!(radius > 0.0) || !std::isfinite(radius)) {
+    throw std::invalid_argument("radius must be finite and > 0 m, got " + std::to_string(radius));
+  }
+  DiscGain gain;
+  const double res = grid_.resolution();
+  const int w = grid_.width();
+  const double r2 = radius * radius;
+  const auto [row_lo, row_hi] = cell_span(y - radius, y + radius, grid_.origin_y(), res, grid_.height());
+  for (int row = row_lo; row <= row_hi; ++row) {
+    const double dy = grid_.cell_center(row, 0).y() - y;
+    if (dy * dy > r2) continue;
+    const double half_chord = std::sqrt(r2 - dy * dy);
+    auto [col_lo, col_hi] = cell_span(x - half_chord, x + half_chord, grid_.origin_x(), res, w);
+    // cell_span pads by one cell; trim to centres inside the disc (the same test as the reference).
+    auto inside = [&](int col) {
+      const double dx = grid_.cell_center(row, col).x() - x;
+      return dx * dx + dy * dy <= r2;
+    };
+    while (col_lo <= col_hi && !inside(col_lo)) ++col_lo;
+    while (col_hi >= col_lo && !inside(col_hi)) --col_hi;
+    if (col_lo > col_hi) continue;
+    const std::size_t offset = static_cast<std::size_t>(row) * (w + 1);
+    gain.entropy += row_sum(entropy_prefix_, offset, col_lo, col_hi);
+    gain.semantic += row_sum(semantic_prefix_, offset, col_lo, col_hi);
+  }
+  return gain;
+}
+
+void InfoGainMap::query(const double* xy, std::size_t n, double radius, double* entropy_gain,
+                        double* semantic_gain) const {
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(xy[2 * i]) || !std::isfinite(xy[2 * i + 1])) {
+      throw std::invalid_argument("points[" + std::to_string(i) + "] must be finite, got (" +
+                                  std::to_string(xy[2 * i]) + ", " + std::to_string(xy[2 * i + 1]) + ")");
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const DiscGain g = query(xy[2 * i], xy[2 * i + 1], radius);
+    entropy_gain[i] = g.entropy;
+    semantic_gain[i] = g.semantic;
+  }
+}
+
+}  // namespace igv::mapping

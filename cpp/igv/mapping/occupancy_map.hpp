@@ -1,0 +1,165 @@
+#pragma once
+// OccupancyMap: a 3D OctoMap occupancy tree fed with depth frames, projected
+// over a height band onto the shared Grid2D as a 2D free/occupied/unknown grid,
+// plus the derived navigable mask and frontier cells (DESIGN.md, "Maps").
+//
+// Depth conventions (pinhole.hpp): depth is the z-buffer value along the optical
+// axis; a pixel's point is origin + depth * world_ray(pose, v, u).
+//  * finite depth in [min_range, inf) whose Euclidean range |point - origin| is
+//    <= max_range: a hit (endpoint voxel occupied, the ray before it free);
+//  * finite depth whose Euclidean range exceeds max_range: truncated, the ray is
+//    free up to max_range and no hit is inserted (OctoMap's max-range rule);
+//  * NaN: "no return". The simulator reports NaN both beyond max_depth AND inside
+//    its near blind zone (CameraConfig.min_depth = 0.5 m), so a NaN may hide an
+//    obstacle closer than 0.5 m. Clearing NaN rays to max_range would then erase
+//    that obstacle and everything behind it, so by default NaN inserts nothing;
+//    `clear_no_return = true` opts into clearing free space up to max_range (for
+//    sensors whose NaN only ever means "beyond range");
+//  * +-inf, 0, negative, or finite depth < min_range: an invalid pixel, ignored.
+//
+// Projection rule for a 2D cell, over the voxels whose z-extent overlaps
+// [z_min, z_max] and whose xy-footprint overlaps the cell: occupied if any such
+// voxel is occupied, free if none is occupied and at least one is known free,
+// unknown otherwise. With the ordering unknown < free < occupied this is the
+// maximum of the voxel states, which makes the update separable per column.
+//
+// Not thread-safe: one writer at a time (like any container).
+#include <octomap/OcTree.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "igv/mapping/grid2d.hpp"
+#include "igv/mapping/pinhole.hpp"
+#include "igv/mapping/visible_wedge.hpp"  // DepthView, the depth frame type shared by all layers
+
+namespace igv::mapping {
+
+// Values of the projected grid (int8); the order matters (see the projection rule).
+enum class CellState : std::int8_t { Unknown = -1, Free = 0, Occupied = 1 };
+
+struct DepthInsertOptions {
+  double hfov;                   // horizontal field of view, radians in (0, pi)
+  double max_range;              // Euclidean sensor range in metres, > 0
+  double min_range = 0.0;        // depths below this are invalid pixels, in [0, max_range)
+  bool clear_no_return = false;  // NaN clears free space up to max_range (see the header comment)
+};
+
+// What one insert_depth() call did with the pixels (for diagnostics and tests).
+struct InsertStats {
+  std::size_t hits = 0;        // returns inserted as occupied endpoints
+  std::size_t truncated = 0;   // returns beyond max_range: free ray, no hit
+  std::size_t no_return = 0;   // NaN pixels (cleared to max_range only with clear_no_return)
+  std::size_t invalid = 0;     // +-inf, <= 0 or < min_range: ignored
+};
+
+// Default height band over the floor (z = 0): from 0.1 m, so that floor returns at z ~ 0
+// do not mark the floor as an obstacle, to 1.5 m, above the robot's top.
+inline constexpr double kDefaultBandMin = 0.1;
+inline constexpr double kDefaultBandMax = 1.5;
+
+class OccupancyMap {
+ public:
+  // `grid` is the geometry of all 2D products; the octree has its own voxel size.
+  // Throws std::invalid_argument for octree_resolution <= 0 / non-finite or a grid
+  // that does not fit in the octree's key range.
+  explicit OccupancyMap(const Grid2D& grid, double octree_resolution = 0.1);
+  ~OccupancyMap();
+  OccupancyMap(OccupancyMap&&) noexcept;
+  OccupancyMap& operator=(OccupancyMap&&) noexcept;
+  OccupancyMap(const OccupancyMap&) = delete;
+  OccupancyMap& operator=(const OccupancyMap&) = delete;
+
+  // Back-projects a depth frame and inserts it with the camera centre as the sensor
+  // origin. Throws std::invalid_argument for an empty/null image, a non-finite pose,
+  // hfov outside (0, pi), max_range <= 0 or min_range outside [0, max_range).
+  InsertStats insert_depth(const DepthView& depth, const CameraPose& pose, const DepthInsertOptions& options);
+
+  // The (height, width) row-major projection of [z_min, z_max] (values CellState).
+  // Incremental: only octree columns whose voxels changed since the last call with
+  // the same band are re-evaluated; a new band (or a load()) recomputes everything.
+  // The reference stays valid until the next non-const call.
+  const std::vector<std::int8_t>& project(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
+  // The same projection computed from scratch by walking the octree's leaves in the
+  // band (the reference that project() is tested against; costs O(leaves in band)).
+  std::vector<std::int8_t> project_full(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax) const;
+
+  // Free cells farther than robot_radius (metres, between cell centres) from every
+  // occupied cell of the band's projection; unknown cells are never navigable but do
+  // not repel (only occupied cells do). 1 = navigable, 0 = not.
+  std::vector<std::uint8_t> navigable(double robot_radius, double z_min = kDefaultBandMin,
+                                      double z_max = kDefaultBandMax);
+  // 1 for frontier cells of the band's projection (see the free function frontier_mask()).
+  std::vector<std::uint8_t> frontier_mask(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
+  // The same frontier cells as a list, in row-major order.
+  std::vector<Cell> frontiers(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
+
+  // Writes the octree as an OctoMap binary (.bt, maximum-likelihood states). Throws
+  // std::runtime_error naming the path when the file cannot be written.
+  void save(const std::string& path) const;
+  // Replaces the octree by a .bt file's (adopting its resolution); the map is unchanged
+  // when it throws std::runtime_error (naming the path) for a missing/invalid file.
+  void load(const std::string& path);
+
+  const Grid2D& grid() const { return grid_; }
+  double octree_resolution() const;
+  // The octree with its inner nodes up to date (refreshed here, once per batch of inserts).
+  const octomap::OcTree& octree() const;
+
+ private:
+  struct BandKeys {
+    int z_lo;
+    int z_hi;
+    bool operator==(const BandKeys& o) const { return z_lo == o.z_lo && z_hi == o.z_hi; }
+  };
+  struct IndexRange {
+    int lo;
+    int hi;  // inclusive
+  };
+
+  void reset_column_geometry();
+  BandKeys band_keys(double z_min, double z_max) const;
+  void record_changes();
+  std::int8_t column_state(int column_x, int column_y, const BandKeys& band) const;
+  void full_column_states(const BandKeys& band, std::vector<std::int8_t>& states) const;
+  void cells_from_columns(const std::vector<std::int8_t>& states, IndexRange rows, IndexRange cols,
+                          std::vector<std::int8_t>& out) const;
+  void update_dirty_columns(const BandKeys& band);
+
+  Grid2D grid_;
+  std::unique_ptr<octomap::OcTree> tree_;
+  mutable bool inner_nodes_stale_ = false;  // inserts use lazy_eval (see insert_depth)
+
+  // Octree columns (x, y voxel indices relative to column_x0_/column_y0_) overlapping the
+  // grid, and for each grid col/row the inclusive column range it overlaps (and back).
+  int column_x0_ = 0, column_y0_ = 0, columns_x_ = 0, columns_y_ = 0;
+  std::vector<IndexRange> columns_of_grid_col_, columns_of_grid_row_;
+  std::vector<IndexRange> grid_cols_of_column_, grid_rows_of_column_;
+
+  // Incremental projection cache for cached_band_.
+  bool cache_valid_ = false;
+  BandKeys cached_band_{0, 0};
+  std::vector<std::int8_t> column_states_;  // columns_y_ x columns_x_
+  std::vector<std::int8_t> projection_;     // grid height x width
+  // Columns touched by inserts since the last projection, with their changed z-key span.
+  std::vector<int> dirty_columns_;
+  std::vector<int> dirty_z_lo_, dirty_z_hi_;  // z_lo > z_hi marks a clean column
+};
+
+// Exact squared Euclidean distance transform (Felzenszwalb & Huttenlocher, 2012) of a
+// (height, width) grid: for every cell, the squared distance in cells to the nearest
+// cell where `is_site` is true; +infinity when there is no site.
+std::vector<double> squared_distance_to_sites(const std::vector<std::uint8_t>& is_site, int height, int width);
+
+// The navigable mask of a projected grid (see OccupancyMap::navigable).
+std::vector<std::uint8_t> navigable_mask(const std::vector<std::int8_t>& projection, const Grid2D& grid,
+                                         double robot_radius);
+
+// 1 for free cells with an unknown 4-neighbour inside the grid (cells beyond the grid
+// edge are not treated as unknown).
+std::vector<std::uint8_t> frontier_mask(const std::vector<std::int8_t>& projection, int height, int width);
+
+}  // namespace igv::mapping

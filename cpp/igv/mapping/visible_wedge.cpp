@@ -1,0 +1,124 @@
+#include "igv/mapping/visible_wedge.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace igv::mapping {
+
+void DepthView::validate() const {
+  if (data == nullptr || height <= 0 || width <= 0) {
+    throw std::invalid_argument("depth must be a non-empty (H, W) float32 image, got " + std::to_string(height) +
+                                "x" + std::to_string(width));
+  }
+}
+
+void WedgeOptions::validate() const {
+  if (!std::isfinite(obstacle_z_min) || !std::isfinite(obstacle_z_max) || !(obstacle_z_min < obstacle_z_max)) {
+    throw std::invalid_argument("obstacle band must be finite with obstacle_z_min < obstacle_z_max, got [" +
+                                std::to_string(obstacle_z_min) + ", " + std::to_string(obstacle_z_max) + "] m");
+  }
+  if (!(empty_column_range >= 0.0)) {
+    throw std::invalid_argument("empty_column_range must be >= 0 m (inf allowed), got " +
+                                std::to_string(empty_column_range));
+  }
+}
+
+namespace {
+// Validates before the PinholeCamera member is built, so that the first error names the real culprit.
+const DepthView& checked(const DepthView& depth, const CameraPose& pose, const WedgeOptions& options) {
+  depth.validate();
+  pose.validate();
+  options.validate();
+  return depth;
+}
+}  // namespace
+
+VisibleWedge::VisibleWedge(const DepthView& depth, const CameraPose& pose, double hfov,
+                           const WedgeOptions& options)
+    : camera_(checked(depth, pose, options).width, depth.height, hfov),
+      pose_(pose),
+      cos_yaw_(std::cos(pose.yaw)),
+      sin_yaw_(std::sin(pose.yaw)),
+      tan_half_fov_(std::tan(0.5 * hfov)),
+      max_obstacle_range_(0.0),
+      column_range_(static_cast<std::size_t>(depth.width), std::numeric_limits<double>::infinity()) {
+  collect_obstacle_ranges(depth, options);
+}
+
+int VisibleWedge::column_of(double forward, double left) const {
+  // left / forward = tan(theta_rel); the camera cell itself (0, 0) maps to the optical axis.
+  const double tan_theta = forward > 0.0 ? left / forward : 0.0;
+  const int u = static_cast<int>(std::floor(0.5 * camera_.width() - camera_.focal() * tan_theta));
+  return std::clamp(u, 0, camera_.width() - 1);
+}
+
+void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options) {
+  const CameraAxes axes = camera_axes(pose_);
+  const Eigen::Vector3d origin = pose_.origin();
+  const double half_width = 0.5 * camera_.width();
+  std::vector<bool> column_has_return(static_cast<std::size_t>(depth.width), false);
+  for (int v = 0; v < depth.height; ++v) {
+    for (int u = 0; u < depth.width; ++u) {
+      const double d = depth.at(v, u);
+      if (!(d > 0.0) || !std::isfinite(d)) continue;  // no return: the bin stays open
+      column_has_return[u] = true;
+      const Eigen::Vector3d r = camera_.camera_ray(v, u);
+      const Eigen::Vector3d point = origin + d * (r.x() * axes.right + r.y() * axes.down + r.z() * axes.forward);
+      if (!options.is_obstacle(point.z())) continue;  // floor/ceiling returns never occlude
+      const double dx = point.x() - pose_.x;
+      const double dy = point.y() - pose_.y;
+      const double forward = dx * cos_yaw_ + dy * sin_yaw_;
+      const double left = -dx * sin_yaw_ + dy * cos_yaw_;
+      if (!(forward > 0.0)) continue;
+      const double bin = std::floor(half_width - camera_.focal() * left / forward);
+      if (bin < 0.0 || bin >= camera_.width()) continue;  // outside the horizontal FOV: occludes no visible cell
+      double& range = column_range_[static_cast<std::size_t>(bin)];
+      range = std::min(range, std::sqrt(dx * dx + dy * dy));
+    }
+  }
+  for (int u = 0; u < depth.width; ++u) {
+    if (!column_has_return[u]) column_range_[u] = std::min(column_range_[u], options.empty_column_range);
+  }
+  for (double r : column_range_) max_obstacle_range_ = std::max(max_obstacle_range_, r);
+}
+
+void VisibleWedge::validate_range(double range_limit) {
+  if (!(range_limit > 0.0) || !std::isfinite(range_limit)) {
+    throw std::invalid_argument("range limit must be finite and > 0 m, got " + std::to_string(range_limit));
+  }
+}
+
+CellBox VisibleWedge::bounding_box(const Grid2D& grid, double range_limit) const {
+  const double radius = std::min(range_limit, max_obstacle_range_);
+  const double half_fov = 0.5 * camera_.hfov();
+  // The sector's extreme points: the apex, the two arc ends and any axis direction inside the FOV.
+  double x_min = pose_.x, x_max = pose_.x, y_min = pose_.y, y_max = pose_.y;
+  auto include_direction = [&](double angle) {
+    const double x = pose_.x + radius * std::cos(angle), y = pose_.y + radius * std::sin(angle);
+    x_min = std::min(x_min, x), x_max = std::max(x_max, x);
+    y_min = std::min(y_min, y), y_max = std::max(y_max, y);
+  };
+  include_direction(pose_.yaw - half_fov);
+  include_direction(pose_.yaw + half_fov);
+  for (int k = -4; k <= 4; ++k) {
+    const double axis = k * 0.5 * M_PI;
+    if (std::remainder(axis - pose_.yaw, 2.0 * M_PI) >= -half_fov &&
+        std::remainder(axis - pose_.yaw, 2.0 * M_PI) <= half_fov) {
+      include_direction(axis);
+    }
+  }
+  // One cell of margin: the exact visibility test runs on cell centres inside the box. Indices are
+  // clamped in floating point first so that a camera far outside the grid cannot overflow an int.
+  auto index = [](double world, double origin, double res, int size) {
+    return static_cast<int>(std::clamp(std::floor((world - origin) / res), -2.0, size + 1.0));
+  };
+  const double res = grid.resolution();
+  return CellBox{std::max(index(y_min, grid.origin_y(), res, grid.height()) - 1, 0),
+                 std::min(index(y_max, grid.origin_y(), res, grid.height()) + 1, grid.height() - 1),
+                 std::max(index(x_min, grid.origin_x(), res, grid.width()) - 1, 0),
+                 std::min(index(x_max, grid.origin_x(), res, grid.width()) + 1, grid.width() - 1)};
+}
+
+}  // namespace igv::mapping

@@ -1,0 +1,53 @@
+#include "igv/mapping/vlm_score_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace igv::mapping {
+
+double instantaneous_confidence(double theta_rel, double hfov) {
+  const double half_fov = 0.5 * hfov;
+  if (std::abs(theta_rel) > half_fov) return 0.0;
+  const double c = std::cos(theta_rel / half_fov * 0.5 * M_PI);  // eq. (7)
+  return c * c;
+}
+
+VlmScoreMap::VlmScoreMap(const Grid2D& grid, const WedgeOptions& options)
+    : grid_(grid), options_(options), confidence_(grid.size(), 0.0F), value_(grid.size(), 0.0F) {
+  options_.validate();
+}
+
+std::size_t VlmScoreMap::update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
+                                double max_range) {
+  if (!std::isfinite(v_obs)) throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  return update(VisibleWedge(depth, pose, hfov, options_), v_obs, max_range);
+}
+
+std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double max_range) {
+  if (!std::isfinite(v_obs)) throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  if (!(max_range > 0.0) || !std::isfinite(max_range)) {
+    throw std::invalid_argument("max_range must be finite and > 0 m, got " + std::to_string(max_range));
+  }
+  const double hfov = wedge.hfov();
+  std::size_t changed = 0;
+  wedge.for_each_visible_cell(grid_, max_range, [&](int row, int col, double theta_rel) {
+    const double c = instantaneous_confidence(theta_rel, hfov);
+    const std::size_t i = grid_.index(row, col);
+    const double C = confidence_[i], V = value_[i];
+    const double weight = C + c;
+    if (weight == 0.0) return;  // never observed and zero confidence now: nothing to fuse
+    confidence_[i] = static_cast<float>((C * C + c * c) / weight);  // eq. (8)
+    value_[i] = static_cast<float>((C * V + c * v_obs) / weight);   // eq. (9)
+    ++changed;
+  });
+  return changed;
+}
+
+void VlmScoreMap::clear() {
+  std::fill(confidence_.begin(), confidence_.end(), 0.0F);
+  std::fill(value_.begin(), value_.end(), 0.0F);
+}
+
+}  // namespace igv::mapping

@@ -1,0 +1,86 @@
+#pragma once
+// IGV-RRT (paper Sec. II-C): one plan() call per decision step.
+//
+// A cycle: check the inputs; cut/repair tree edges that the map update blocked; stuck check
+// (eq. 13); move the root to the robot (RT-RRT*) and rewire from it; prune to the node budget;
+// expand with mixture samples (RRT* insertion + rewiring); add the new vertices to the global graph;
+// score the tree nodes (eq. 10) and pick the sub-goal with hysteresis; fall back to the global graph
+// when fewer than min_valid_subgoals valid local sub-goals exist.
+//
+// Documented behaviour on awkward inputs:
+//  - non-finite robot pose, robot outside the grid, missing/mis-shaped layers -> std::invalid_argument;
+//  - the robot's cell is not navigable (inside an obstacle or its inflation) -> mode kEscape along the
+//    least occupied sector, the tree is kept as it is (no edge can leave a blocked cell);
+//  - an all-blocked map (nothing navigable) is the same case; a grid without any obstacle is fine;
+//  - the grid geometry changes between calls -> the tree and graph restart on the new grid.
+#include <Eigen/Core>
+#include <vector>
+
+#include "igv/planning/escape.hpp"
+#include "igv/planning/global_graph.hpp"
+#include "igv/planning/planner_config.hpp"
+#include "igv/planning/planner_types.hpp"
+#include "igv/planning/rrt_tree.hpp"
+#include "igv/planning/sampler.hpp"
+
+namespace igv::planning {
+
+class IgvPlanner {
+ public:
+  explicit IgvPlanner(const PlannerConfig& config);
+
+  PlanResult plan(const PlannerInputs& in);
+  // Forget the tree, the graph, the sub-goal and the stuck history.
+  void reset();
+
+  const PlannerConfig& config() const { return config_; }
+  const RrtTree& tree() const { return tree_; }
+  const GlobalGraph& graph() const { return graph_; }
+  int cycles() const { return cycles_; }
+
+ private:
+  struct Remembered {
+    int id = -1;
+    std::uint32_t generation = 0;
+  };
+  struct RegionChoice {
+    bool found = false;
+    int gateway = -1;
+    Eigen::Vector2d centroid{0, 0};
+  };
+
+  void check_inputs(const PlannerInputs& in) const;
+  void maintain_tree(const PlannerInputs& in, const EdgeChecker& checker);
+  int revalidate_changed(const PlannerInputs& in, const EdgeChecker& checker);
+  void update_graph(const PlannerInputs& in, const std::vector<int>& new_nodes, const EdgeChecker& checker);
+  std::vector<char> protected_nodes() const;
+  bool choose_local(const PlannerInputs& in, PlanResult& out);
+  bool choose_global(const PlannerInputs& in, const EdgeChecker& checker, PlanResult& out);
+  RegionChoice best_region(const PlannerInputs& in, const std::vector<double>& dist) const;
+  void escape(const PlannerInputs& in, PlanResult& out);
+  void tree_path(int id, PlanResult& out) const;
+  void finish_path(PlanResult& out) const;
+
+  PlannerConfig config_;
+  RrtTree tree_;
+  GlobalGraph graph_;
+  MixtureSampler sampler_;
+  StuckDetector stuck_;
+  std::vector<std::uint8_t> previous_navigable_;
+  Remembered subgoal_;
+  double subgoal_utility_ = 0.0;
+  int robot_vertex_ = -1;
+  int fallback_gateway_ = -1;
+  std::vector<char> spent_gateways_;  // reached without finding local sub-goals: not chosen again
+  int escape_left_ = 0;
+  int escape_sector_ = -1;
+  int cycles_ = 0;
+  // Scratch reused across cycles.
+  std::vector<int> candidate_ids_;
+  std::vector<Eigen::Vector2d> candidate_points_;
+  std::vector<UtilityTerms> candidate_terms_;
+};
+
+const char* to_string(PlanMode mode);
+
+}  // namespace igv::planning

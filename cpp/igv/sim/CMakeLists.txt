@@ -1,0 +1,3 @@
+igv_add_module(sim
+  SOURCES box_world.cpp box_camera.cpp geodesic.cpp
+  LIBS igv::mapping Eigen3::Eigen)

@@ -1,0 +1,80 @@
+#include "igv/sim/box_camera.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace igv::sim {
+
+void DepthRange::validate() const {
+  if (!std::isfinite(min_depth) || min_depth < 0.0) {
+    throw std::invalid_argument("min_depth must be finite and >= 0, got " + std::to_string(min_depth));
+  }
+  if (!std::isfinite(max_depth) || !(min_depth < max_depth)) {
+    throw std::invalid_argument("max_depth must be finite and > min_depth (" + std::to_string(min_depth) +
+                                "), got " + std::to_string(max_depth));
+  }
+}
+
+mapping::PinholeCamera BoxCamera::checked_pinhole(int width, int height, double hfov) {
+  if (width <= 0) throw std::invalid_argument("width must be > 0, got " + std::to_string(width));
+  if (height <= 0) throw std::invalid_argument("height must be > 0, got " + std::to_string(height));
+  return mapping::PinholeCamera(width, height, hfov);  // validates hfov in (0, pi)
+}
+
+BoxCamera::BoxCamera(int width, int height, double hfov, DepthRange range)
+    : pinhole_(checked_pinhole(width, height, hfov)), range_(range) {
+  range_.validate();
+}
+
+void BoxCamera::render(const BoxWorld& world, const mapping::CameraPose& pose, const FrameBuffers& out,
+                       bool accelerated) const {
+  pose.validate();
+  const Eigen::Vector3d origin = pose.origin();
+  const int w = pinhole_.width(), h = pinhole_.height();
+  const float no_return = std::numeric_limits<float>::quiet_NaN();
+  // world_ray has a unit component along the optical axis, so the ray parameter of a hit is its
+  // z-buffer depth and max_depth bounds the search directly. The axes are computed once per frame;
+  // the ray expression is the one in PinholeCamera::world_ray, term for term.
+  const mapping::CameraAxes axes = mapping::camera_axes(pose);
+  auto write = [&](std::size_t k, const RayHit& hit) {
+    if (hit.box < 0 || hit.t < range_.min_depth) {
+      out.depth[k] = no_return;
+      out.instance[k] = -1;
+      out.category[k] = -1;
+    } else {
+      out.depth[k] = static_cast<float>(hit.t);
+      out.instance[k] = world.instance_ids()[hit.box];
+      out.category[k] = world.category_ids()[hit.box];
+    }
+  };
+  // Level camera: the image's "down" axis is vertical, so every ray of a column has the same horizontal
+  // part and the column's candidate boxes are found once (BoxWorld::footprint_spans).
+  if (accelerated && axes.down.x() == 0.0 && axes.down.y() == 0.0) {
+    std::vector<FootprintSpan> spans;
+    std::vector<char> seen;
+    for (int u = 0; u < w; ++u) {
+      const Eigen::Vector3d top = pinhole_.camera_ray(0, u);
+      const Eigen::Vector3d column_dir = top.x() * axes.right + top.y() * axes.down + top.z() * axes.forward;
+      world.footprint_spans(origin, column_dir, range_.max_depth, spans, seen);
+      for (int v = 0; v < h; ++v) {
+        const Eigen::Vector3d r = pinhole_.camera_ray(v, u);
+        const double dir_z = r.x() * axes.right.z() + r.y() * axes.down.z() + r.z() * axes.forward.z();
+        write(static_cast<std::size_t>(v) * w + u, world.raycast_spans(spans, origin.z(), dir_z, range_.max_depth));
+      }
+    }
+    return;
+  }
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      const Eigen::Vector3d r = pinhole_.camera_ray(v, u);
+      const Eigen::Vector3d dir = r.x() * axes.right + r.y() * axes.down + r.z() * axes.forward;
+      write(k, world.raycast(origin, dir, range_.max_depth, accelerated));
+    }
+  }
+}
+
+}  // namespace igv::sim

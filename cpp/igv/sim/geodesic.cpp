@@ -1,0 +1,150 @@
+#include "igv/sim/geodesic.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numeric>
+#include <queue>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace igv::sim {
+
+namespace {
+
+struct Move {
+  int dr, dc;
+  double length;                                // in cells
+  std::vector<std::pair<int, int>> swept;       // cells (offsets) the segment touches, excluding the origin
+};
+
+// Does the segment (0,0)-(r1,c1) touch the closed square of side 1 centred on (r, c)? (Liang-Barsky.)
+bool segment_touches_cell(double r1, double c1, int r, int c) {
+  double t0 = 0.0, t1 = 1.0;
+  constexpr double eps = 1e-12;
+  for (auto [p, d] : {std::pair<double, double>{-static_cast<double>(r), r1},
+                      std::pair<double, double>{-static_cast<double>(c), c1}}) {
+    // Need |p + t d| <= 0.5 (p = start - centre).
+    if (d == 0.0) {
+      if (std::abs(p) > 0.5 + eps) return false;
+      continue;
+    }
+    double a = (-0.5 - eps - p) / d, b = (0.5 + eps - p) / d;
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, b);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+std::vector<Move> make_moves() {
+  std::vector<Move> moves;
+  for (int dr = -3; dr <= 3; ++dr) {
+    for (int dc = -3; dc <= 3; ++dc) {
+      if (std::gcd(std::abs(dr), std::abs(dc)) != 1) continue;  // also drops (0, 0)
+      Move m{dr, dc, std::hypot(dr, dc), {}};
+      for (int r = std::min(0, dr); r <= std::max(0, dr); ++r)
+        for (int c = std::min(0, dc); c <= std::max(0, dc); ++c)
+          if ((r != 0 || c != 0) && segment_touches_cell(dr, dc, r, c)) m.swept.emplace_back(r, c);
+      moves.push_back(std::move(m));
+    }
+  }
+  return moves;  // 32 moves
+}
+
+const std::vector<Move>& moves() {
+  static const std::vector<Move> table = make_moves();
+  return table;
+}
+
+void check_source(const NavGrid& grid, const mapping::Cell& s, const std::string& name) {
+  if (s.row < 0 || s.col < 0 || s.row >= grid.height || s.col >= grid.width) {
+    throw std::invalid_argument(name + " (row=" + std::to_string(s.row) + ", col=" + std::to_string(s.col) +
+                                ") lies outside the " + std::to_string(grid.height) + "x" +
+                                std::to_string(grid.width) + " grid");
+  }
+  if (!grid.is_free(s.row, s.col)) {
+    throw std::invalid_argument(name + " (row=" + std::to_string(s.row) + ", col=" + std::to_string(s.col) +
+                                ") lies on a blocked cell");
+  }
+}
+
+// Multi-source Dijkstra in cell units; stops early once `stop` (if >= 0) is settled.
+// parent (optional) receives the predecessor cell index of each reached cell.
+std::vector<double> dijkstra(const NavGrid& grid, const std::vector<mapping::Cell>& sources, long stop,
+                             std::vector<long>* parent) {
+  const long n = static_cast<long>(grid.height) * grid.width;
+  std::vector<double> dist(static_cast<std::size_t>(n), std::numeric_limits<double>::infinity());
+  if (parent) parent->assign(static_cast<std::size_t>(n), -1);
+  using Entry = std::pair<double, long>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  for (const auto& s : sources) {
+    const long k = static_cast<long>(s.row) * grid.width + s.col;
+    dist[k] = 0.0;
+    open.emplace(0.0, k);
+  }
+  while (!open.empty()) {
+    const auto [d, k] = open.top();
+    open.pop();
+    if (d > dist[k]) continue;  // stale entry
+    if (k == stop) break;
+    const int row = static_cast<int>(k / grid.width), col = static_cast<int>(k % grid.width);
+    for (const Move& m : moves()) {
+      const int r2 = row + m.dr, c2 = col + m.dc;
+      if (!grid.is_free(r2, c2)) continue;
+      const long k2 = static_cast<long>(r2) * grid.width + c2;
+      const double nd = d + m.length;
+      if (nd >= dist[k2]) continue;
+      const bool clear = std::all_of(m.swept.begin(), m.swept.end(),
+                                     [&](const auto& o) { return grid.is_free(row + o.first, col + o.second); });
+      if (!clear) continue;
+      dist[k2] = nd;
+      if (parent) (*parent)[k2] = k;
+      open.emplace(nd, k2);
+    }
+  }
+  return dist;
+}
+
+}  // namespace
+
+void NavGrid::validate() const {
+  if (height <= 0 || width <= 0) {
+    throw std::invalid_argument("free must be a non-empty (H, W) grid, got " + std::to_string(height) + "x" +
+                                std::to_string(width));
+  }
+  if (!std::isfinite(resolution) || !(resolution > 0.0)) {
+    throw std::invalid_argument("resolution must be finite and > 0, got " + std::to_string(resolution));
+  }
+}
+
+std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapping::Cell>& sources) {
+  grid.validate();
+  for (std::size_t i = 0; i < sources.size(); ++i) check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
+  const std::vector<double> cells = dijkstra(grid, sources, -1, nullptr);
+  std::vector<float> metres(cells.size());
+  std::transform(cells.begin(), cells.end(), metres.begin(),
+                 [&](double d) { return static_cast<float>(d * grid.resolution); });
+  return metres;
+}
+
+std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell start, mapping::Cell goal) {
+  grid.validate();
+  check_source(grid, start, "start");
+  check_source(grid, goal, "goal");
+  const long goal_k = static_cast<long>(goal.row) * grid.width + goal.col;
+  std::vector<long> parent;
+  const std::vector<double> dist = dijkstra(grid, {start}, goal_k, &parent);
+  if (!std::isfinite(dist[goal_k])) return {};
+  std::vector<mapping::Cell> path;
+  for (long k = goal_k; k >= 0; k = parent[k]) {
+    path.push_back({static_cast<int>(k / grid.width), static_cast<int>(k % grid.width)});
+  }
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+}  // namespace igv::sim

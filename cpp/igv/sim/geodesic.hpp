@@ -1,0 +1,45 @@
+#pragma once
+// Geodesic (shortest navigable path) distances on a 2D grid, for episode
+// generation (start at geodesic distance >= 1 m) and SPL (eq. of the success
+// weighted by path length: SPL = S * l / max(p, l), l geodesic).
+//
+// Method: Dijkstra over a 32-connected neighbourhood: the moves (dr, dc) with
+// |dr|, |dc| <= 3 and gcd(|dr|, |dc|) = 1, costed by their Euclidean length.
+// Consecutive move directions (angles 0, 18.4, 26.6, 33.7, 45 deg, mirrored)
+// are Farey neighbours (det = 1), so every lattice displacement is a
+// non-negative integer combination of the two moves bracketing it, and in open
+// space the grid distance exceeds the Euclidean one by at most
+// 1 / cos(18.43 deg / 2) - 1 = 1.31 % (the widest gap, between 0 and atan(1/3)),
+// at every distance. (8-connected: 8.2 %, 16-connected: 2.7 %.)
+// A move is allowed only when every cell whose closed square the segment between
+// the two cell centres touches is free, so paths never cut an obstacle corner.
+#include <cstdint>
+#include <vector>
+
+#include "igv/mapping/grid2d.hpp"
+
+namespace igv::sim {
+
+// A navigability mask: free[row * width + col] != 0 means the robot centre may be there.
+struct NavGrid {
+  const std::uint8_t* free;
+  int height;
+  int width;
+  double resolution;  // metres per cell
+  // Throws std::invalid_argument for an empty grid or resolution that is not finite and > 0.
+  void validate() const;
+  bool is_free(int row, int col) const {
+    return row >= 0 && col >= 0 && row < height && col < width && free[static_cast<std::size_t>(row) * width + col];
+  }
+};
+
+// Distance (m) from the nearest source to every cell, +inf where unreachable or blocked. Throws
+// std::invalid_argument naming the source index when a source lies outside the grid or on a blocked cell.
+std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapping::Cell>& sources);
+
+// A shortest path from start to goal as waypoint cells (start first, goal last); consecutive
+// waypoints are one move apart (at most 3 cells), the straight segment between them free.
+// Empty when the goal is unreachable. Throws like geodesic_distance for bad start/goal.
+std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell start, mapping::Cell goal);
+
+}  // namespace igv::sim

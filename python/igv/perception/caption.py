@@ -1,0 +1,131 @@
+"""The simulator's default VLM scorer: caption what is visible, then compare caption and prompts as text.
+
+BLIP-2 cannot run here, and the simulator's colour image is a flat category rendering that a real VLM
+would not understand anyway. What BLIP-2's ITC score responds to is *which things and which kind of room*
+the image shows; this scorer makes that explicit. From the ground-truth layers it writes a caption such
+as ``"a photo of a living room with a sofa, a vase and a coffee table"`` (room type at the camera, visible
+objects ordered by pixel area), perturbs it the way a captioning model errs (objects omitted, objects named
+as a confusable category; seeded), embeds caption and prompts with a :class:`~igv.knowledge.TextEmbedder`
+and returns their cosine similarities: sim(I_t, Q_k) of eq. 6 with the image replaced by its caption.
+
+Captions repeat often along a trajectory, so caption embeddings come from the embedder's string cache and
+the prompt matrix is computed once per prompt list.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from igv.knowledge.categories import normalise_category
+from igv.knowledge.embeddings import TextEmbedder
+from igv.knowledge.prompts import join_together, with_article
+from igv.perception.base import VlmScorer, check_observation, check_prompts
+from igv.perception.confusion import confusable_with
+from igv.perception.frames import frame_rng, room_type_at_camera, visible_instances
+from igv.sim.observation import Observation
+from igv.sim.world import World
+
+
+@dataclass(frozen=True)
+class CaptionNoise:
+    """How the simulated captioner describes a frame.
+
+    max_objects: at most this many object categories are named (largest first: captioners name the salient
+    things); min_pixel_fraction: a category covering less of the image than this is too small to be named;
+    omission_prob: each nameable category is independently left out; confusion_prob: each named category is
+    replaced by a random confusable one (``confusion.CONFUSION_GROUPS``) when it has any; room_prob: the room
+    type is mentioned with this probability (a frame facing a wall often does not reveal the room); seed:
+    base seed of the per-frame noise.
+    """
+
+    max_objects: int = 4
+    min_pixel_fraction: float = 0.002
+    omission_prob: float = 0.15
+    confusion_prob: float = 0.05
+    room_prob: float = 0.9
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.max_objects < 0:
+            raise ValueError(f"max_objects must be >= 0, got {self.max_objects}")
+        for name in ("min_pixel_fraction", "omission_prob", "confusion_prob", "room_prob"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+
+
+NOISELESS = CaptionNoise(omission_prob=0.0, confusion_prob=0.0, room_prob=1.0)
+
+
+def describe(room: str | None, objects: list[str]) -> str:
+    """Caption text from a room type and object names, e.g. "a photo of a kitchen with a mug and a pan"."""
+    if room and objects:
+        return f"a photo of {with_article(room)} with {join_together(objects)}"
+    if room:
+        return f"a photo of {with_article(room)}"
+    if objects:
+        return f"a photo of {join_together(objects)}"
+    return "a photo of a blank wall"
+
+
+class CaptionEmbeddingScorer(VlmScorer):
+    """sim(I_t, Q_k) as cosine(embed(caption(I_t)), embed(Q_k)); needs Observations of ``world``.
+
+    world: supplies category names (index = category id) and room polygons / types; embedder: any
+    TextEmbedder (the bundled MiniLM by default in the simulator); noise: the captioner's error model.
+    """
+
+    def __init__(self, world: World, embedder: TextEmbedder, noise: CaptionNoise | None = None) -> None:
+        self.world = world
+        self.embedder = embedder
+        self.noise = noise or CaptionNoise()
+        self._prompt_rows: dict[tuple[str, ...], np.ndarray] = {}
+
+    def caption(self, obs: Observation) -> str:
+        """The (noisy, seeded by frame) caption of an observation."""
+        h, w = check_observation(obs)
+        noise = self.noise
+        rng = frame_rng(noise.seed, "caption", obs)
+        pixels: dict[str, int] = {}
+        for v in visible_instances(obs, self.world):
+            name = normalise_category(v.category)
+            pixels[name] = pixels.get(name, 0) + v.pixels
+        min_pixels = noise.min_pixel_fraction * h * w
+        # Largest first, ties by name, so the caption does not depend on instance ids.
+        nameable = [n for n, p in sorted(pixels.items(), key=lambda kv: (-kv[1], kv[0])) if p >= min_pixels]
+        # Draw every random number for every candidate so one choice does not shift the others' draws.
+        omit = rng.random(len(nameable)) < noise.omission_prob
+        confuse = rng.random(len(nameable)) < noise.confusion_prob
+        picks = rng.random(len(nameable))
+        named: list[str] = []
+        for name, omitted, confused, pick in zip(nameable, omit, confuse, picks, strict=True):
+            if omitted or len(named) >= noise.max_objects:
+                continue
+            others = confusable_with(name)
+            name = others[int(pick * len(others))] if confused and others else name
+            if name not in named:
+                named.append(name)
+        room = room_type_at_camera(obs, self.world) if rng.random() < noise.room_prob else None
+        return describe(room, named)
+
+    def prompt_embeddings(self, prompts: list[str]) -> np.ndarray:
+        """(K, d) unit rows for a prompt list, computed once per distinct list."""
+        key = tuple(check_prompts(prompts))
+        rows = self._prompt_rows.get(key)
+        if rows is None:
+            rows = self.embedder.embed(list(key))
+            self._prompt_rows[key] = rows
+        return rows
+
+    def scores(self, obs_or_image: Observation | np.ndarray, prompts: list[str]) -> np.ndarray:
+        """float32 (K,) cosines between the frame's caption and each prompt, in [-1, 1]."""
+        if not isinstance(obs_or_image, Observation):
+            raise TypeError(
+                "CaptionEmbeddingScorer needs an Observation (it captions from the instance and category "
+                f"layers), got {type(obs_or_image).__name__}"
+            )
+        rows = self.prompt_embeddings(prompts)
+        caption_row = self.embedder.embed([self.caption(obs_or_image)])[0]
+        return np.clip(rows @ caption_row, -1.0, 1.0).astype(np.float32)

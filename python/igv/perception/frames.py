@@ -1,0 +1,77 @@
+"""What a simulated frame shows, and the seeded noise of the simulated perception backends.
+
+The simulator's scorers and detector read the ground-truth instance / category layers of an
+:class:`~igv.sim.observation.Observation` and the world's room polygons. Their noise is drawn from a
+generator keyed by (seed, salt, step, camera pose): scoring the same frame twice gives the same answer
+(so a single-prompt and a multi-prompt query see the same caption), while frames differ from each other.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from igv.knowledge.categories import normalise_category
+from igv.sim.observation import Observation
+from igv.sim.world import STRUCTURE_CATEGORIES, World
+
+
+def frame_rng(seed: int, salt: str, obs: Observation) -> np.random.Generator:
+    """Generator determined by the seed, a per-backend salt and the frame (step and camera pose)."""
+    digest = hashlib.blake2b(digest_size=8)
+    digest.update(salt.encode())
+    digest.update(np.int64(obs.step).tobytes())
+    digest.update(np.ascontiguousarray(obs.camera, dtype=np.float64).round(6).tobytes())
+    return np.random.default_rng([int(seed) & 0xFFFFFFFF, int.from_bytes(digest.digest(), "little")])
+
+
+@dataclass(frozen=True)
+class VisibleInstance:
+    """One instance seen in a frame: id, dataset category, pixel count and median depth (m, NaN if none)."""
+
+    instance_id: int
+    category: str
+    pixels: int
+    distance: float
+
+
+def visible_instances(obs: Observation, world: World, include_structure: bool = False) -> list[VisibleInstance]:
+    """Instances with at least one pixel in the frame, largest first (ties by id).
+
+    Categories come from the category layer (an index into ``world.categories``), so a world whose
+    objects were relocated still names them correctly.
+    """
+    inst = obs.instance.ravel()
+    valid = inst >= 0
+    ids, first, counts = np.unique(inst[valid], return_index=True, return_counts=True)
+    if len(ids) == 0:
+        return []
+    category_ids = obs.category.ravel()[valid][first]
+    depth = obs.depth.ravel()[valid]
+    order = np.argsort(inst[valid], kind="stable")
+    groups = np.split(depth[order], np.cumsum(counts)[:-1])
+    result = []
+    for iid, cid, count, d in zip(ids, category_ids, counts, groups, strict=True):
+        if not 0 <= cid < len(world.categories):
+            raise ValueError(f"obs.category id {cid} is outside world.categories (0..{len(world.categories) - 1})")
+        category = world.categories[cid]
+        if not include_structure and category in STRUCTURE_CATEGORIES:
+            continue
+        finite = d[np.isfinite(d)]
+        distance = float(np.median(finite)) if len(finite) else float("nan")
+        result.append(VisibleInstance(int(iid), category, int(count), distance))
+    result.sort(key=lambda v: (-v.pixels, v.instance_id))
+    return result
+
+
+def room_type_at_camera(obs: Observation, world: World) -> str | None:
+    """Natural-language type of the room holding the camera ("living room"), None outside every room."""
+    room_id = world.room_at(np.asarray(obs.camera, dtype=np.float64)[:2])
+    return None if room_id is None else normalise_category(world.room(room_id).room_type)
+
+
+def category_matches(category: str, target: str) -> bool:
+    """Whether a dataset category names the target ("HousePlant" matches "house plant" and "HousePlant")."""
+    return normalise_category(category) == normalise_category(target)

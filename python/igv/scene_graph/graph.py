@@ -1,0 +1,474 @@
+"""The 3D scene graph G = (V, E) of paper Sec. II-A, its edges and its versioned JSON file.
+
+Nodes are rooms and anchors. An anchor l_k is an object instance built from observations
+(``InstanceMerger``): category, observation confidence C_conf^(k) (eq. 2), 3D centroid (whose
+ground projection is mu_k in eq. 3), box and room. Edges encode the spatial context that the
+IGM's v_space embedding uses:
+
+* ``in_room``  anchor -> room: the room polygon containing the anchor's centroid (x, y);
+* ``on``       upper anchor -> lower anchor: support from vertical adjacency (the upper box's
+  bottom within ``support_gap`` of the lower box's top, and their footprints overlap);
+* ``near``     anchor <-> anchor (stored once, source < target): centroid distance below
+  ``near_distance``.
+
+File format (``format_version`` 1): a JSON object with ``format_version``, ``rooms``,
+``anchors``, ``edges`` and a free-form ``metadata`` object. Loading rejects unknown versions
+and malformed fields with a :class:`SceneGraphFormatError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from matplotlib.path import Path as MplPath
+from pydantic import BaseModel, ConfigDict, Field
+
+FORMAT_VERSION = 1
+SUPPORTED_VERSIONS = (1,)
+ROOM_SOURCES = ("dataset", "segmented")
+EDGE_KINDS = ("in_room", "on", "near")
+EdgeKind = Literal["in_room", "on", "near"]
+
+
+class SceneGraphFormatError(ValueError):
+    """A scene-graph file that cannot be read: names the file and the offending field."""
+
+
+@dataclass
+class Room:
+    """A room: polygon (M, 2) in world (x, y). ``source`` is "dataset" for the dataset's own
+    room polygons (privileged information, e.g. ProcTHOR) or "segmented" for rooms cut out of
+    the explored map by :func:`igv.scene_graph.rooms.segment_rooms` (e.g. Gibson)."""
+
+    id: int
+    type: str
+    polygon: np.ndarray
+    source: Literal["dataset", "segmented"] = "dataset"
+
+    def __post_init__(self) -> None:
+        self.polygon = np.asarray(self.polygon, dtype=np.float64)
+        if self.polygon.ndim != 2 or self.polygon.shape[1] != 2 or len(self.polygon) < 3:
+            raise ValueError(f"room {self.id} polygon must be (M >= 3, 2), got shape {self.polygon.shape}")
+        if not np.isfinite(self.polygon).all():
+            raise ValueError(f"room {self.id} polygon must be finite")
+        if self.source not in ROOM_SOURCES:
+            raise ValueError(f"room {self.id} source must be one of {ROOM_SOURCES}, got {self.source!r}")
+
+    @property
+    def privileged(self) -> bool:
+        """True when the room layout came from the dataset rather than from observations."""
+        return self.source == "dataset"
+
+    @property
+    def area(self) -> float:
+        """Polygon area (shoelace formula), m^2."""
+        x, y = self.polygon[:, 0], self.polygon[:, 1]
+        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        """Boolean per (x, y) row: inside the polygon."""
+        return MplPath(self.polygon).contains_points(np.atleast_2d(xy))
+
+    def boundary_distance(self, xy: np.ndarray) -> float:
+        """Distance from one point to the polygon's boundary."""
+        a = self.polygon
+        b = np.roll(a, -1, axis=0)
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1)
+        return float(np.min(np.linalg.norm(a + t[:, None] * ab - xy, axis=1)))
+
+
+@dataclass
+class Anchor:
+    """An anchor object instance l_k (a node v_k of the 3DSG)."""
+
+    id: int
+    category: str
+    confidence: float  # C_conf^(k) in [0, 1] (eq. 2)
+    centroid: np.ndarray  # (3,) world
+    box_min: np.ndarray  # (3,) axis-aligned box
+    box_max: np.ndarray
+    num_points: int = 0
+    n_obs: int = 1
+    room_id: int | None = None
+
+    def __post_init__(self) -> None:
+        self.centroid = np.asarray(self.centroid, dtype=np.float64).reshape(3)
+        self.box_min = np.asarray(self.box_min, dtype=np.float64).reshape(3)
+        self.box_max = np.asarray(self.box_max, dtype=np.float64).reshape(3)
+        if not (np.isfinite(self.centroid).all() and np.isfinite(self.box_min).all()
+                and np.isfinite(self.box_max).all()):
+            raise ValueError(f"anchor {self.id} centroid and box must be finite")
+        if np.any(self.box_min > self.box_max):
+            raise ValueError(f"anchor {self.id} box_min {self.box_min} exceeds box_max {self.box_max}")
+        if not 0.0 <= self.confidence <= 1.0:
+            raise ValueError(f"anchor {self.id} confidence must lie in [0, 1], got {self.confidence}")
+
+    @property
+    def position_2d(self) -> np.ndarray:
+        """mu_k: the centroid projected onto the ground plane (eq. 3)."""
+        return self.centroid[:2].copy()
+
+    @property
+    def footprint(self) -> tuple[np.ndarray, np.ndarray]:
+        """XY box (min, max)."""
+        return self.box_min[:2], self.box_max[:2]
+
+
+@dataclass(frozen=True)
+class Edge:
+    """A directed relation: in_room (anchor -> room), on (upper -> lower), near (low id -> high id)."""
+
+    kind: EdgeKind
+    source: int
+    target: int
+
+
+class EdgeParams(BaseModel):
+    """Thresholds of the edge rules (metres)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    # |upper.box_min.z - lower.box_max.z| <= support_gap: 0.08 m covers one 0.05 m voxel of
+    # quantisation on each surface plus depth noise.
+    support_gap: float = Field(0.08, gt=0)
+    # Fraction of the upper box's footprint that must lie over the lower box's footprint.
+    min_support_overlap: float = Field(0.3, gt=0, le=1)
+    near_distance: float = Field(1.0, gt=0)
+    # An anchor whose centroid lies outside every polygon (walls, segmentation gaps) joins the
+    # nearest room whose boundary is within this distance.
+    room_margin: float = Field(0.3, ge=0)
+
+
+@dataclass
+class SceneGraph:
+    """Rooms, anchors and edges, plus free-form metadata (house, seed, coverage, ...)."""
+
+    rooms: list[Room] = field(default_factory=list)
+    anchors: list[Anchor] = field(default_factory=list)
+    edges: list[Edge] = field(default_factory=list)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def room(self, room_id: int) -> Room:
+        """The room with this id; KeyError naming it otherwise."""
+        for r in self.rooms:
+            if r.id == room_id:
+                return r
+        raise KeyError(f"no room with id {room_id}")
+
+    def anchor(self, anchor_id: int) -> Anchor:
+        """The anchor with this id; KeyError naming it otherwise."""
+        for a in self.anchors:
+            if a.id == anchor_id:
+                return a
+        raise KeyError(f"no anchor with id {anchor_id}")
+
+    def edges_of(self, kind: EdgeKind) -> list[Edge]:
+        return [e for e in self.edges if e.kind == kind]
+
+    def find_support(self, anchor_id: int) -> Anchor | None:
+        """The anchor this one stands on, or None."""
+        for e in self.edges:
+            if e.kind == "on" and e.source == anchor_id:
+                return self.anchor(e.target)
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format_version": FORMAT_VERSION,
+            "rooms": [
+                {"id": r.id, "type": r.type, "source": r.source, "polygon": r.polygon.tolist()} for r in self.rooms
+            ],
+            "anchors": [
+                {
+                    "id": a.id,
+                    "category": a.category,
+                    "confidence": float(a.confidence),
+                    "centroid": a.centroid.tolist(),
+                    "box_min": a.box_min.tolist(),
+                    "box_max": a.box_max.tolist(),
+                    "num_points": int(a.num_points),
+                    "n_obs": int(a.n_obs),
+                    "room_id": a.room_id,
+                }
+                for a in self.anchors
+            ],
+            "edges": [{"kind": e.kind, "source": e.source, "target": e.target} for e in self.edges],
+            "metadata": self.metadata,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the versioned JSON file; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SceneGraph:
+        """Read a file written by :meth:`save`; SceneGraphFormatError names the file and field."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise SceneGraphFormatError(f"{path}: cannot read scene graph ({exc.strerror})") from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SceneGraphFormatError(
+                f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})"
+            ) from exc
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<dict>") -> SceneGraph:
+        """Validate and build; ``source`` names the origin in error messages."""
+        return _GraphReader(source).read(data)
+
+
+# ---------------------------------------------------------------------------------------------
+# Edge rules
+
+
+def assign_rooms(anchors: Sequence[Anchor], rooms: Sequence[Room], margin: float = 0.3) -> list[int | None]:
+    """Room id per anchor: the smallest polygon containing its centroid (x, y); else the room
+    whose boundary is nearest when within ``margin``; else None."""
+    out: list[int | None] = []
+    by_area = sorted(rooms, key=lambda r: r.area)
+    for a in anchors:
+        xy = a.centroid[:2]
+        inside = next((r.id for r in by_area if r.contains(xy)[0]), None)
+        if inside is None and rooms:
+            dists = [r.boundary_distance(xy) for r in rooms]
+            k = int(np.argmin(dists))
+            inside = rooms[k].id if dists[k] <= margin else None
+        out.append(inside)
+    return out
+
+
+def _footprint_overlap_fraction(upper: Anchor, lower: Anchor) -> float:
+    """Fraction of the upper footprint over the lower one; a degenerate (zero-area) upper
+    footprint counts as fully supported when its centre lies over the lower footprint."""
+    (ua, ub), (la, lb) = upper.footprint, lower.footprint
+    side = np.clip(np.minimum(ub, lb) - np.maximum(ua, la), 0.0, None)
+    area = float(np.prod(ub - ua))
+    if area <= 0.0:
+        centre = 0.5 * (ua + ub)
+        return float(np.all(centre >= la) and np.all(centre <= lb))
+    return float(np.prod(side)) / area
+
+
+def support_edges(anchors: Sequence[Anchor], support_gap: float = 0.08,
+                  min_overlap: float = 0.3) -> list[Edge]:
+    """``on`` edges: at most one support per anchor, the lower anchor whose top is closest to
+    the upper's bottom (then the largest footprint overlap)."""
+    edges = []
+    for up in anchors:
+        best: tuple[float, float, int] | None = None
+        for low in anchors:
+            if low.id == up.id or low.box_max[2] >= up.box_max[2]:
+                continue  # a support must end below the supported object's top
+            gap = abs(up.box_min[2] - low.box_max[2])
+            if gap > support_gap:
+                continue
+            overlap = _footprint_overlap_fraction(up, low)
+            if overlap < min_overlap:
+                continue
+            key = (gap, -overlap, low.id)
+            if best is None or key < best:
+                best = key
+        if best is not None:
+            edges.append(Edge("on", up.id, best[2]))
+    return edges
+
+
+def near_edges(anchors: Sequence[Anchor], near_distance: float = 1.0) -> list[Edge]:
+    """``near`` edges for every pair with 3D centroid distance < near_distance (source < target)."""
+    if len(anchors) < 2:
+        return []
+    c = np.stack([a.centroid for a in anchors])
+    ids = np.array([a.id for a in anchors])
+    d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
+    i, j = np.nonzero(np.triu(d < near_distance, k=1))
+    return [Edge("near", int(min(ids[a], ids[b])), int(max(ids[a], ids[b]))) for a, b in zip(i, j)]
+
+
+def compute_edges(anchors: Sequence[Anchor], rooms: Sequence[Room], params: EdgeParams | None = None) -> list[Edge]:
+    """All edges; also sets each anchor's ``room_id``."""
+    p = params or EdgeParams()
+    edges: list[Edge] = []
+    for a, room_id in zip(anchors, assign_rooms(anchors, rooms, p.room_margin)):
+        a.room_id = room_id
+        if room_id is not None:
+            edges.append(Edge("in_room", a.id, room_id))
+    edges += support_edges(anchors, p.support_gap, p.min_support_overlap)
+    edges += near_edges(anchors, p.near_distance)
+    return edges
+
+
+def build_scene_graph(anchors: Iterable[Anchor], rooms: Iterable[Room], params: EdgeParams | None = None,
+                      metadata: Mapping[str, Any] | None = None) -> SceneGraph:
+    """A SceneGraph with rooms assigned and all edges computed."""
+    anchors, rooms = list(anchors), list(rooms)
+    edges = compute_edges(anchors, rooms, params)
+    meta = dict(metadata or {})
+    meta.setdefault("edge_params", (params or EdgeParams()).model_dump())
+    return SceneGraph(rooms=rooms, anchors=anchors, edges=edges, metadata=meta)
+
+
+def anchors_from_merger(anchor_arrays: Mapping[str, np.ndarray],
+                        category_names: Sequence[str] | Mapping[int, str]) -> list[Anchor]:
+    """Anchors from ``InstanceMerger.anchors()`` arrays; category ids name into ``category_names``."""
+    out = []
+    for k in range(len(anchor_arrays["id"])):
+        cat = int(anchor_arrays["category"][k])
+        try:
+            name = category_names[cat]
+        except (IndexError, KeyError):
+            raise KeyError(f"anchor {int(anchor_arrays['id'][k])}: category id {cat} has no name "
+                           f"(category_names has {len(category_names)} entries)") from None
+        out.append(Anchor(
+            id=int(anchor_arrays["id"][k]),
+            category=str(name),
+            confidence=float(anchor_arrays["confidence"][k]),
+            centroid=anchor_arrays["centroid"][k],
+            box_min=anchor_arrays["box_min"][k],
+            box_max=anchor_arrays["box_max"][k],
+            num_points=int(anchor_arrays["num_points"][k]),
+            n_obs=int(anchor_arrays["n_obs"][k]),
+        ))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading with field-level errors
+
+
+class _GraphReader:
+    """Validates a decoded JSON document field by field; every error names source and field."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> SceneGraphFormatError:
+        return SceneGraphFormatError(f"{self.source}: field '{where}': {problem}")
+
+    def get(self, obj: Mapping[str, Any], key: str, where: str, kind: type | tuple[type, ...]) -> Any:
+        if key not in obj:
+            raise self.fail(f"{where}{key}", "missing")
+        value = obj[key]
+        # bool is an int in Python; never accept it for numbers.
+        if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
+            raise self.fail(f"{where}{key}", f"expected {_kind_name(kind)}, got a boolean")
+        if not isinstance(value, kind):
+            raise self.fail(f"{where}{key}", f"expected {_kind_name(kind)}, got {type(value).__name__}")
+        return value
+
+    def vector(self, obj: Mapping[str, Any], key: str, where: str, n: int) -> np.ndarray:
+        value = self.get(obj, key, where, list)
+        if len(value) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise self.fail(f"{where}{key}", f"expected {n} numbers, got {value!r}")
+        arr = np.asarray(value, dtype=np.float64)
+        if not np.isfinite(arr).all():
+            raise self.fail(f"{where}{key}", f"values must be finite, got {value!r}")
+        return arr
+
+    def read(self, data: Any) -> SceneGraph:
+        if not isinstance(data, dict):
+            raise SceneGraphFormatError(f"{self.source}: expected a JSON object, got {type(data).__name__}")
+        version = self.get(data, "format_version", "", int)
+        if version not in SUPPORTED_VERSIONS:
+            raise self.fail("format_version", f"version {version} is not supported (this igv reads "
+                            f"{', '.join(map(str, SUPPORTED_VERSIONS))})")
+        rooms = [self.room(r, f"rooms[{i}].") for i, r in enumerate(self.get(data, "rooms", "", list))]
+        anchors = [self.anchor(a, f"anchors[{i}].") for i, a in enumerate(self.get(data, "anchors", "", list))]
+        self.unique_ids(rooms, "rooms")
+        self.unique_ids(anchors, "anchors")
+        room_ids = {r.id for r in rooms}
+        for i, a in enumerate(anchors):
+            if a.room_id is not None and a.room_id not in room_ids:
+                raise self.fail(f"anchors[{i}].room_id", f"room {a.room_id} does not exist")
+        anchor_ids = {a.id for a in anchors}
+        edges = [self.edge(e, f"edges[{i}].", anchor_ids, room_ids)
+                 for i, e in enumerate(self.get(data, "edges", "", list))]
+        metadata = data.get("metadata", {})
+        if not isinstance(metadata, dict):
+            raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
+        return SceneGraph(rooms=rooms, anchors=anchors, edges=edges, metadata=metadata)
+
+    def unique_ids(self, items: Sequence[Room] | Sequence[Anchor], name: str) -> None:
+        seen: set[int] = set()
+        for i, item in enumerate(items):
+            if item.id in seen:
+                raise self.fail(f"{name}[{i}].id", f"duplicate id {item.id}")
+            seen.add(item.id)
+
+    def room(self, obj: Any, where: str) -> Room:
+        if not isinstance(obj, dict):
+            raise self.fail(where.rstrip("."), "expected an object")
+        rid = self.get(obj, "id", where, int)
+        rtype = self.get(obj, "type", where, str)
+        source = self.get(obj, "source", where, str)
+        if source not in ROOM_SOURCES:
+            raise self.fail(f"{where}source", f"expected one of {ROOM_SOURCES}, got {source!r}")
+        poly = self.get(obj, "polygon", where, list)
+        try:
+            arr = np.asarray(poly, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self.fail(f"{where}polygon", "expected a list of [x, y] pairs") from None
+        if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.isfinite(arr).all():
+            raise self.fail(f"{where}polygon", f"expected >= 3 finite [x, y] pairs, got shape {arr.shape}")
+        return Room(id=rid, type=rtype, polygon=arr, source=source)  # type: ignore[arg-type]
+
+    def anchor(self, obj: Any, where: str) -> Anchor:
+        if not isinstance(obj, dict):
+            raise self.fail(where.rstrip("."), "expected an object")
+        conf = float(self.get(obj, "confidence", where, (int, float)))
+        if not (math.isfinite(conf) and 0.0 <= conf <= 1.0):
+            raise self.fail(f"{where}confidence", f"expected a value in [0, 1], got {conf}")
+        box_min, box_max = self.vector(obj, "box_min", where, 3), self.vector(obj, "box_max", where, 3)
+        if np.any(box_min > box_max):
+            raise self.fail(f"{where}box_max", f"box_min {box_min.tolist()} exceeds box_max {box_max.tolist()}")
+        num_points = self.get(obj, "num_points", where, int)
+        n_obs = self.get(obj, "n_obs", where, int)
+        if num_points < 0 or n_obs < 0:
+            raise self.fail(f"{where}num_points", f"counts must be >= 0, got {num_points} and n_obs {n_obs}")
+        room_id = obj.get("room_id")
+        if room_id is not None and (isinstance(room_id, bool) or not isinstance(room_id, int)):
+            raise self.fail(f"{where}room_id", f"expected an integer or null, got {room_id!r}")
+        return Anchor(
+            id=self.get(obj, "id", where, int),
+            category=self.get(obj, "category", where, str),
+            confidence=conf,
+            centroid=self.vector(obj, "centroid", where, 3),
+            box_min=box_min,
+            box_max=box_max,
+            num_points=num_points,
+            n_obs=n_obs,
+            room_id=room_id,
+        )
+
+    def edge(self, obj: Any, where: str, anchor_ids: set[int], room_ids: set[int]) -> Edge:
+        if not isinstance(obj, dict):
+            raise self.fail(where.rstrip("."), "expected an object")
+        kind = self.get(obj, "kind", where, str)
+        if kind not in EDGE_KINDS:
+            raise self.fail(f"{where}kind", f"expected one of {EDGE_KINDS}, got {kind!r}")
+        src, dst = self.get(obj, "source", where, int), self.get(obj, "target", where, int)
+        if src not in anchor_ids:
+            raise self.fail(f"{where}source", f"anchor {src} does not exist")
+        if dst not in (room_ids if kind == "in_room" else anchor_ids):
+            raise self.fail(f"{where}target", f"{'room' if kind == 'in_room' else 'anchor'} {dst} does not exist")
+        return Edge(kind, src, dst)  # type: ignore[arg-type]
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    names = {int: "an integer", float: "a number", str: "a string", list: "a list", dict: "an object"}
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(names.get(k, k.__name__) for k in kinds)

@@ -1,0 +1,211 @@
+"""Seeded ObjectNav episodes with temporal change, saved as habitat-like JSON.
+
+An episode fixes the house, the target category, the relocations that turn the prior snapshot T into
+the world at t, and a start pose: a navigable cell from which the goal region at t (``metrics.py``) is
+reachable at a geodesic distance of at least ``MIN_GEODESIC``. Positions are in our z-up world frame;
+``start_rotation`` is the habitat-style quaternion [x, y, z, w] of the yaw about +z.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from igv.sim.change import ChangeModel, PlacementRules, Relocation, relocate
+from igv.sim.geometry import distance_to_footprint
+from igv.sim.metrics import goal_distance_field
+from igv.sim.observation import CameraConfig
+from igv.sim.world import FLOOR, World
+
+# Small objects the benchmark searches for: the paper's ObjectNav-style targets that ProcTHOR places on
+# receptacles (statues, vases, plants, laptops, books, clocks, toys, and a few other common ones). An
+# episode only uses those present in its house.
+TARGET_CATEGORIES = ("AlarmClock", "Book", "Bowl", "Candle", "CellPhone", "HousePlant", "Laptop", "Mug",
+                     "RemoteControl", "Statue", "TeddyBear", "Vase")
+MIN_GEODESIC = 1.0  # metres from the start to the goal region
+EPISODES_FORMAT = "igv-objectnav-episodes"
+EPISODES_VERSION = 1
+
+
+class EpisodeError(ValueError):
+    """An episode that cannot be run in its world (the message says why)."""
+
+
+@dataclass
+class Episode:
+    episode_id: str
+    house: str  # World.name (ProcTHOR house id)
+    start_position: list[float]  # [x, y, z] metres, z = 0 (floor)
+    start_rotation: list[float]  # quaternion [x, y, z, w] about +z
+    object_category: str
+    relocation_level: float = 0.0
+    seed: int = 0
+    relocations: list[dict[str, Any]] = field(default_factory=list)
+    info: dict[str, Any] = field(default_factory=dict)  # geodesic_distance, euclidean_distance, ...
+
+    @property
+    def start_yaw(self) -> float:
+        x, y, z, w = self.start_rotation
+        return 2.0 * math.atan2(z, w)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "episode") -> Episode:
+        required = ("episode_id", "house", "start_position", "start_rotation", "object_category")
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise EpisodeError(f"{where}: missing field(s) {missing}")
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def yaw_quaternion(yaw: float) -> list[float]:
+    return [0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)]
+
+
+def apply_relocations(world_T: World, relocations: Sequence[dict[str, Any]]) -> World:
+    """The world at t from the prior snapshot and an episode's recorded moves."""
+    moved = []
+    for k, data in enumerate(relocations):
+        rel = Relocation.from_dict(data) if isinstance(data, dict) else data
+        try:
+            inst = world_T.instance(rel.instance_id)
+        except KeyError as exc:
+            raise EpisodeError(f"relocations[{k}]: {exc.args[0]}") from None
+        if inst.category != rel.category:
+            raise EpisodeError(f"relocations[{k}]: instance {rel.instance_id} is a {inst.category}, "
+                               f"the episode says {rel.category} (episode made for another house?)")
+        moved.append(inst.moved_to(np.array(rel.to_box), rel.to_parent, rel.to_room))
+    return world_T.with_instances(moved)
+
+
+def validate_episode(world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None) -> float:
+    """Check an episode can be run; returns the geodesic distance start -> goal region at t.
+
+    Raises EpisodeError when the target category has no instance, the start is not on a navigable cell
+    (naming the nearest obstacle), or the goal region is unreachable from the start.
+    """
+    camera = camera or CameraConfig()
+    if world_T.find_category_id(episode.object_category) is None or not world_t.instances_of(episode.object_category):
+        raise EpisodeError(f"episode {episode.episode_id}: target category {episode.object_category!r} has no "
+                           f"instance in house {world_t.name!r}")
+    xy = np.asarray(episode.start_position[:2], dtype=np.float64)
+    if not world_t.is_navigable(xy):
+        raise EpisodeError(f"episode {episode.episode_id}: start ({xy[0]:.2f}, {xy[1]:.2f}) is not navigable "
+                           f"({_obstacle_near(world_t, xy)})")
+    field_t = goal_distance_field(world_t, episode.object_category, camera.mount_height)
+    row, col = world_t.world_to_cells(xy)[0]
+    distance = float(field_t[row, col])
+    if not math.isfinite(distance):
+        raise EpisodeError(f"episode {episode.episode_id}: no {episode.object_category} can be reached and seen "
+                           f"from the start ({xy[0]:.2f}, {xy[1]:.2f})")
+    return distance
+
+
+def _obstacle_near(world: World, xy: np.ndarray) -> str:
+    best, best_d = None, math.inf
+    for inst in world.instances:
+        if inst.category == FLOOR:
+            continue
+        for box in inst.boxes:
+            d = float(distance_to_footprint(box, xy[None, :])[0])
+            if d < best_d and box[2] - 0.5 * box[5] < world.navigation.robot_height:
+                best, best_d = inst, d
+    if best is not None and best_d < world.navigation.robot_radius:
+        return f"{best_d:.2f} m from {best.category} instance {best.id} ({best.name}), robot radius " \
+               f"{world.navigation.robot_radius} m"
+    if world.room_at(xy) is None:
+        return "outside every room"
+    return "off the floor"
+
+
+def generate_episodes(
+    worlds: Sequence[World],
+    count: int,
+    relocation: float,
+    seed: int,
+    categories: Sequence[str] = TARGET_CATEGORIES,
+    camera: CameraConfig | None = None,
+    model: ChangeModel | None = None,
+    rules: PlacementRules | None = None,
+    max_tries: int = 20,
+) -> list[Episode]:
+    """``count`` episodes spread round-robin over the worlds; episode k draws from seed (seed, k)."""
+    if count < 0:
+        raise ValueError(f"count must be >= 0, got {count}")
+    if not worlds:
+        raise ValueError("generate_episodes: no worlds")
+    camera = camera or CameraConfig()
+    rules = rules or PlacementRules.load()
+    episodes = []
+    for k in range(count):
+        world = worlds[k % len(worlds)]
+        rng = np.random.default_rng([seed, k])
+        present = [c for c in categories if world.instances_of(c)]
+        if not present:
+            raise EpisodeError(f"house {world.name!r} has none of the target categories {list(categories)}")
+        for _ in range(max_tries):
+            category = present[int(rng.integers(len(present)))]
+            change_seed = int(rng.integers(2**31))
+            world_t, moves = relocate(world, category, relocation, change_seed, model, rules)
+            field_t = goal_distance_field(world_t, category, camera.mount_height)
+            candidates = np.argwhere(np.isfinite(field_t) & (field_t >= MIN_GEODESIC) & world_t.navigable)
+            if len(candidates) == 0:
+                continue
+            row, col = candidates[int(rng.integers(len(candidates)))]
+            xy = world_t.grid.cell_to_world(np.array([[row, col]], dtype=np.int32))[0]
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            targets = world_t.instances_of(category)
+            episodes.append(Episode(
+                episode_id=f"{world.name}-{seed}-{k}",
+                house=world.name,
+                start_position=[float(xy[0]), float(xy[1]), 0.0],
+                start_rotation=yaw_quaternion(yaw),
+                object_category=category,
+                relocation_level=float(relocation),
+                seed=change_seed,
+                relocations=[m.to_dict() for m in moves],
+                info={
+                    "geodesic_distance": float(field_t[row, col]),
+                    "euclidean_distance": float(min(distance_to_footprint(t.boxes[0], xy[None, :])[0]
+                                                    for t in targets)),
+                    "start_room": world_t.room_at(xy),
+                    "target_instances": [t.id for t in targets],
+                    "relocated_targets": sum(1 for m in moves if not m.distractor),
+                    "distractor_moves": sum(1 for m in moves if m.distractor),
+                },
+            ))
+            break
+        else:
+            raise EpisodeError(f"house {world.name!r}: no start with a reachable target after {max_tries} tries")
+    return episodes
+
+
+def save_episodes(episodes: Sequence[Episode], path: str | Path, houses: str = "") -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"format": EPISODES_FORMAT, "version": EPISODES_VERSION, "houses": houses,
+            "episodes": [e.to_dict() for e in episodes]}
+    path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise EpisodeError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+    if not isinstance(data, dict) or data.get("format") != EPISODES_FORMAT:
+        raise EpisodeError(f"{path}: not an {EPISODES_FORMAT} file (field 'format')")
+    if data.get("version") != EPISODES_VERSION:
+        raise EpisodeError(f"{path}: version {data.get('version')!r}, this code reads {EPISODES_VERSION}")
+    return [Episode.from_dict(e, where=f"{path}: episodes[{i}]") for i, e in enumerate(data.get("episodes", []))]

@@ -1,0 +1,67 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <vector>
+
+#include "igv/sim/geodesic.hpp"
+
+using igv::mapping::Cell;
+using igv::sim::NavGrid;
+
+TEST(Geodesic, OpenSpaceStaysWithinTheDocumentedBoundOfEuclidean) {
+  const int n = 121;
+  std::vector<std::uint8_t> free(n * n, 1);
+  const NavGrid grid{free.data(), n, n, 0.05};
+  const auto dist = igv::sim::geodesic_distance(grid, {{60, 60}});
+  double worst = 0.0;
+  for (int r = 0; r < n; ++r) {
+    for (int c = 0; c < n; ++c) {
+      const double euclid = 0.05 * std::hypot(r - 60, c - 60);
+      if (euclid == 0.0) continue;
+      const double rel = dist[r * n + c] / euclid - 1.0;
+      EXPECT_GE(rel, -1e-6);  // never shorter than a straight line
+      worst = std::max(worst, rel);
+    }
+  }
+  EXPECT_LT(worst, 1.0 / std::cos(0.5 * std::atan(1.0 / 3.0)) - 1.0 + 1e-6);
+  EXPECT_GT(worst, 0.01);  // the bound is attained (between 0 and 18.4 deg), so it is tight
+}
+
+TEST(Geodesic, UCorridorGivesTheExactStepCount) {
+  // Free cells: column 0, row 4 and column 4 of a 5x5 grid (a U); no diagonal can cut its corners.
+  std::vector<std::uint8_t> free(25, 0);
+  for (int i = 0; i < 5; ++i) free[i * 5 + 0] = free[4 * 5 + i] = free[i * 5 + 4] = 1;
+  const NavGrid grid{free.data(), 5, 5, 0.1};
+  const auto dist = igv::sim::geodesic_distance(grid, {{0, 0}});
+  EXPECT_NEAR(dist[0 * 5 + 4], 1.2, 1e-6);  // 4 + 4 + 4 cells
+  EXPECT_TRUE(std::isinf(dist[2 * 5 + 2]));  // blocked cell
+  const auto path = igv::sim::geodesic_path(grid, {0, 0}, {0, 4});
+  ASSERT_GE(path.size(), 2u);
+  EXPECT_EQ(path.front().row, 0);
+  EXPECT_EQ(path.back().col, 4);
+}
+
+TEST(Geodesic, SealedRegionIsUnreachable) {
+  std::vector<std::uint8_t> free(9 * 9, 1);
+  for (int i = 0; i < 9; ++i) free[i * 9 + 4] = 0;  // a full wall
+  const NavGrid grid{free.data(), 9, 9, 0.05};
+  const auto dist = igv::sim::geodesic_distance(grid, {{4, 0}});
+  EXPECT_TRUE(std::isinf(dist[4 * 9 + 8]));
+  EXPECT_TRUE(igv::sim::geodesic_path(grid, {4, 0}, {4, 8}).empty());
+}
+
+TEST(Geodesic, RejectsSourcesOffTheGridOrBlocked) {
+  std::vector<std::uint8_t> free(4, 1);
+  free[3] = 0;
+  const NavGrid grid{free.data(), 2, 2, 0.05};
+  EXPECT_THROW(igv::sim::geodesic_distance(grid, {{0, 0}, {2, 0}}), std::invalid_argument);
+  try {
+    igv::sim::geodesic_distance(grid, {{0, 0}, {1, 1}});
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sources[1]"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(igv::sim::geodesic_distance({free.data(), 2, 2, 0.0}, {{0, 0}}), std::invalid_argument);
+}

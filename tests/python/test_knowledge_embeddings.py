@@ -1,0 +1,222 @@
+"""Text embedders: MiniLM (bundled, offline) and ConceptNet Numberbatch (generated official-format files)."""
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from igv.knowledge.embeddings import (
+    MiniLMEmbedder,
+    NumberbatchEmbedder,
+    bundled_minilm_dir,
+    make_embedder,
+)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# MiniLM
+# ---------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def minilm():
+    pytest.importorskip("sentence_transformers", reason="MiniLM needs sentence-transformers (igv[models])")
+    return MiniLMEmbedder()
+
+
+def test_minilm_rows_are_unit_float32(minilm):
+    vectors = minilm.embed(["vase", "a photo of a kitchen", "tv stand"])
+    assert vectors.dtype == np.float32 and vectors.shape == (3, minilm.dim) and minilm.dim == 384
+    np.testing.assert_allclose(np.linalg.norm(vectors, axis=1), 1.0, atol=1e-5)
+
+
+def test_minilm_matches_manual_mean_pooling(minilm):
+    # Independent reference: raw transformers forward + attention-masked mean pooling + L2 norm.
+    import torch
+    from transformers import AutoModel, AutoTokenizer
+
+    model_dir = bundled_minilm_dir()
+    tokenizer = AutoTokenizer.from_pretrained(model_dir, local_files_only=True)
+    model = AutoModel.from_pretrained(model_dir, local_files_only=True).eval()
+    texts = ["vase", "a flower pot on a shelf"]
+    batch = tokenizer(texts, padding=True, return_tensors="pt")
+    with torch.no_grad():
+        tokens = model(**batch).last_hidden_state
+    mask = batch["attention_mask"].unsqueeze(-1).float()
+    pooled = (tokens * mask).sum(1) / mask.sum(1)
+    expected = torch.nn.functional.normalize(pooled, dim=1).numpy()
+    np.testing.assert_allclose(minilm.embed(texts), expected, atol=1e-5)
+
+
+def test_minilm_related_words_are_closer(minilm):
+    sims = minilm.similarity(["vase"], ["flower pot", "refrigerator"])[0]
+    assert sims[0] > sims[1] + 0.1
+    sims = minilm.similarity(["toilet paper"], ["bathroom", "kitchen"])[0]
+    assert sims[0] > sims[1]
+
+
+def test_minilm_is_deterministic_and_cache_hits_do_not_recompute(minilm):
+    fresh = MiniLMEmbedder()  # a second model instance computes the same vectors
+    first = fresh.embed(["teddy bear", "dog bed", "teddy bear"])
+    assert fresh.stats.computed == 2 and fresh.stats.hits == 0  # the duplicate is computed once
+    again = fresh.embed(["dog bed", "teddy bear"])
+    assert fresh.stats.computed == 2 and fresh.stats.hits == 2
+    np.testing.assert_array_equal(again, first[[1, 0]])
+    np.testing.assert_allclose(minilm.embed(["teddy bear"])[0], first[0], atol=1e-6)
+
+
+def test_embed_edge_cases(minilm):
+    empty = minilm.embed([])
+    assert empty.shape == (0, 384) and empty.dtype == np.float32
+    with pytest.raises(TypeError, match=r"texts\[1\]"):
+        minilm.embed(["vase", 3, "cup"])
+    with pytest.raises(TypeError, match="single str"):
+        minilm.embed("vase")
+
+
+def test_embed_categories_normalises_names(minilm):
+    np.testing.assert_array_equal(minilm.embed_categories(["HousePlant"]), minilm.embed(["house plant"]))
+
+
+def test_minilm_disk_cache_round_trip(minilm, tmp_path):
+    writer = MiniLMEmbedder(cache_dir=tmp_path)
+    vectors = writer.embed(["sofa", "armchair"])
+    assert len(list(tmp_path.glob("*.npy"))) == 1 and len(list(tmp_path.glob("*.json"))) == 1
+    reader = MiniLMEmbedder(cache_dir=tmp_path)
+    np.testing.assert_array_equal(reader.embed(["armchair", "sofa"]), vectors[[1, 0]])
+    assert reader.stats.computed == 0 and reader.stats.hits == 2
+
+
+def test_minilm_model_dir_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        MiniLMEmbedder(model_dir=tmp_path / "nope")
+    (tmp_path / "modules.json").write_text("[]")
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        MiniLMEmbedder(model_dir=tmp_path)
+
+
+def test_minilm_cuda_requested_without_gpu(minilm):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is present; the no-CUDA error path cannot be exercised")
+    with pytest.raises(RuntimeError, match="CUDA is not available"):
+        MiniLMEmbedder(device="cuda")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Numberbatch
+# ---------------------------------------------------------------------------------------------------------
+DIM = 6
+_rng = np.random.default_rng(7)
+VECTORS = {
+    term: _rng.normal(size=DIM).round(4)
+    for term in (
+        "vase",
+        "flower_pot",
+        "flower",
+        "pot",
+        "blue",
+        "kitchen",
+        "tv_stand",
+        "dining_table",
+        "table",
+    )
+}
+GERMAN_VASE = _rng.normal(size=DIM).round(4)  # /c/de/vase must never be read as English "vase"
+
+
+def _write_numberbatch(path, uri_prefix: bool, gz: bool) -> None:
+    lines = []
+    if uri_prefix:
+        lines.append("/c/de/vase " + " ".join(f"{v:.4f}" for v in GERMAN_VASE))
+    for term, vec in VECTORS.items():
+        key = f"/c/en/{term}" if uri_prefix else term
+        lines.append(key + " " + " ".join(f"{v:.4f}" for v in vec))
+    text = f"{len(lines)} {DIM}\n" + "\n".join(lines) + "\n"
+    if gz:
+        with gzip.open(path, "wt", encoding="utf-8") as f:
+            f.write(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+@pytest.fixture(
+    params=[(False, False), (False, True), (True, False), (True, True)],
+    ids=["bare-plain", "bare-gz", "uri-plain", "uri-gz"],
+)
+def numberbatch_file(request, tmp_path):
+    uri_prefix, gz = request.param
+    path = tmp_path / ("numberbatch.txt.gz" if gz else "numberbatch.txt")
+    _write_numberbatch(path, uri_prefix, gz)
+    return path
+
+
+def test_numberbatch_reads_rows_in_both_formats(numberbatch_file):
+    nb = NumberbatchEmbedder(numberbatch_file, terms=["vase", "flower pot", "tv stand"])
+    assert nb.dim == DIM
+    out = nb.embed(["vase", "flower pot", "tv stand", "TV Stand"])
+    expected = np.stack([_unit(VECTORS[t]) for t in ("vase", "flower_pot", "tv_stand", "tv_stand")])
+    np.testing.assert_allclose(out, expected, atol=1e-6)
+    assert out.dtype == np.float32
+
+
+def test_numberbatch_oov_back_off_averages_word_vectors(numberbatch_file):
+    nb = NumberbatchEmbedder(numberbatch_file)
+    blue_vase = nb.embed(["blue vase"])[0]  # no "blue_vase" row: mean of unit word vectors, renormalised
+    np.testing.assert_allclose(blue_vase, _unit(_unit(VECTORS["blue"]) + _unit(VECTORS["vase"])), atol=1e-6)
+    purple_vase = nb.embed(["purple vase"])[0]  # unknown words are skipped, known ones averaged
+    np.testing.assert_allclose(purple_vase, _unit(VECTORS["vase"]), atol=1e-6)
+    with pytest.raises(KeyError, match="zebra"):
+        nb.embed(["zebra"])
+    with pytest.raises(KeyError, match="purple zebra"):
+        nb.embed(["purple zebra"])
+
+
+def test_numberbatch_row_cache_keeps_only_needed_rows(tmp_path):
+    source = tmp_path / "nb.txt.gz"
+    _write_numberbatch(source, uri_prefix=True, gz=True)
+    cache = tmp_path / "cache"
+    first = NumberbatchEmbedder(source, terms=["dining table", "kitchen"], cache_dir=cache)
+    assert first.scans == 1
+    index = json.loads(next(cache.glob("*.json")).read_text())
+    # the phrase's own row plus its words (for back-off) and nothing else
+    assert index["terms"] == ["dining_table", "kitchen", "table"]
+    assert index["absent"] == ["dining"]
+    matrix = np.load(next(cache.glob("*.npy")))
+    assert matrix.shape == (3, DIM)
+
+    second = NumberbatchEmbedder(source, terms=["dining table", "kitchen"], cache_dir=cache)
+    assert second.scans == 0  # served from the .npy cache without reading the source
+    np.testing.assert_array_equal(second.embed(["kitchen"]), first.embed(["kitchen"]))
+    second.embed(["vase"])  # not scanned for before: one more scan, for the new term only
+    assert second.scans == 1 and "vase" in second.known_terms and "flower" not in second.known_terms
+    with pytest.raises(KeyError):
+        second.embed(["dining"])
+    assert second.scans == 1  # known-absent terms are not searched for again
+
+
+def test_numberbatch_bad_files(tmp_path):
+    no_header = tmp_path / "a.txt"
+    no_header.write_text("vase 0.1 0.2\n")
+    with pytest.raises(ValueError, match="header"):
+        NumberbatchEmbedder(no_header)
+    short_row = tmp_path / "b.txt"
+    short_row.write_text("2 3\nvase 0.1 0.2 0.3\ncup 0.1 0.2\n")
+    with pytest.raises(ValueError, match=r"b\.txt:3.*'cup' has 2 values"):
+        NumberbatchEmbedder(short_row, terms=["cup"])
+    with pytest.raises(FileNotFoundError):
+        NumberbatchEmbedder(tmp_path / "missing.txt")
+
+
+def test_make_embedder_names(tmp_path):
+    path = tmp_path / "nb.txt"
+    _write_numberbatch(path, uri_prefix=False, gz=False)
+    assert make_embedder("numberbatch", numberbatch_path=path).name == "numberbatch:nb.txt"
+    with pytest.raises(ValueError, match="numberbatch_path"):
+        make_embedder("numberbatch")
+    with pytest.raises(ValueError, match="unknown embedder"):
+        make_embedder("glove")
