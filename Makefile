@@ -50,11 +50,11 @@ install: apt venv
 lint: venv
 	$(VENV)/bin/ruff check python tests benchmarks
 	$(VENV)/bin/ruff format --check python tests benchmarks
-	clang-format --dry-run --Werror $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
+	$(VENV)/bin/clang-format --dry-run --Werror $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
 
 format: venv
 	$(VENV)/bin/ruff format python tests benchmarks
-	clang-format -i $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
+	$(VENV)/bin/clang-format -i $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
 
 bench: install
 	@mkdir -p outputs/bench

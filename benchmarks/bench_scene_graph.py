@@ -46,8 +46,11 @@ def surface_objects(n_points: int, n_objects: int, n_categories: int, seed: int)
         pts.append(centre + u + rng.normal(0.0, 0.01, (per, 3)))
         labels.append(np.full(per, k % n_categories))
     scores = rng.uniform(0.5, 1.0, per * n_objects)
-    return (np.concatenate(pts).astype(np.float32), np.concatenate(labels).astype(np.int32),
-            scores.astype(np.float32))
+    return (
+        np.concatenate(pts).astype(np.float32),
+        np.concatenate(labels).astype(np.int32),
+        scores.astype(np.float32),
+    )
 
 
 def volumetric_blobs(n_points: int, n_objects: int, n_categories: int, seed: int) -> tuple[np.ndarray, ...]:
@@ -75,10 +78,18 @@ def same_clusters(native: dict, reference: list[dict]) -> bool:
     """Same multiset of (category, size) and matching centroids (order-free)."""
     if len(native["category"]) != len(reference):
         return False
-    nat = sorted(zip(native["category"].tolist(), native["num_points"].tolist(), native["centroid"].tolist()))
+    nat = sorted(
+        zip(
+            native["category"].tolist(),
+            native["num_points"].tolist(),
+            native["centroid"].tolist(),
+            strict=True,
+        )
+    )
     ref = sorted((r["category"], r["num_points"], r["centroid"].tolist()) for r in reference)
     return all(
-        a[0] == b[0] and a[1] == b[1] and np.allclose(a[2], b[2], atol=1e-4) for a, b in zip(nat, ref)
+        a[0] == b[0] and a[1] == b[1] and np.allclose(a[2], b[2], atol=1e-4)
+        for a, b in zip(nat, ref, strict=True)
     )
 
 
@@ -89,7 +100,9 @@ def run_case(name: str, cloud: tuple[np.ndarray, ...], repeats: int, threads: in
     sg.cluster_frame(points, labels, scores, params)  # warm-up (page faults, thread start)
     t_native, native = best_of(lambda: sg.cluster_frame(points, labels, scores, params), repeats)
     t_ref, ref = best_of(lambda: reference_clusters(points, labels, scores), max(1, repeats // 2))
-    voxels = sum(len(sg.voxel_downsample(points[labels == c], scores[labels == c])[0]) for c in np.unique(labels))
+    voxels = sum(
+        len(sg.voxel_downsample(points[labels == c], scores[labels == c])[0]) for c in np.unique(labels)
+    )
     return {
         "case": name,
         "points": int(len(points)),
@@ -112,8 +125,12 @@ def main() -> None:
     args = parser.parse_args()
 
     cases = [
-        run_case("surface_objects", surface_objects(args.points, 100, 20, args.seed), args.repeats, args.threads),
-        run_case("volumetric_blobs", volumetric_blobs(args.points, 100, 20, args.seed), args.repeats, args.threads),
+        run_case(
+            "surface_objects", surface_objects(args.points, 100, 20, args.seed), args.repeats, args.threads
+        ),
+        run_case(
+            "volumetric_blobs", volumetric_blobs(args.points, 100, 20, args.seed), args.repeats, args.threads
+        ),
     ]
     for c in cases:
         print(
@@ -128,8 +145,11 @@ def main() -> None:
         "goal_s": GOAL_S,
         "goal_met": goal_met,
         "cases": cases,
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
-                    "loadavg_1min": os.getloadavg()[0]},
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "loadavg_1min": os.getloadavg()[0],
+        },
         "threads": args.threads,
         "seed": args.seed,
     }

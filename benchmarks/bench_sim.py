@@ -102,22 +102,24 @@ def synthetic_house(seed: int = 0, rooms_x: int = 3, rooms_y: int = 2, room: flo
     return boxes_arr, np.arange(len(boxes_arr), dtype=np.int32), np.asarray(categories, dtype=np.int32)
 
 
-def procthor_house(max_index: int = 40):
-    """The dev house with the most rooms among the first ``max_index``, or None without data / loader."""
+def procthor_house(max_index: int = 200):
+    """The dev house with the most rooms, then objects, among the first ``max_index`` (ProcTHOR houses here
+    have 2-3 rooms), or None without the data or H3's loader."""
     data = Path(os.environ.get("IGV_SHARED_DATA", REPO.parent / "shared" / "data")) / "procthor"
     houses = data / "houses_dev.jsonl.gz"
     try:
-        from igv.sim.procthor import load_procthor
+        from igv.sim.procthor import iter_house_lines, load_procthor
     except ImportError:
         return None
     if not houses.exists():
         return None
-    best = None
-    for index in range(max_index):
-        world = load_procthor(houses, index)
-        if best is None or len(world.rooms) > len(best[1].rooms):
-            best = (index, world)
-    index, world = best
+    sizes = []  # (rooms, top-level objects) per house; the data holds 2-3 room houses only
+    for _, house in iter_house_lines(houses):
+        sizes.append((len(house.get("rooms", [])), len(house.get("objects", []))))
+        if len(sizes) == max_index:
+            break
+    index = max(range(len(sizes)), key=lambda i: sizes[i])
+    world = load_procthor(houses, index)
     return f"procthor dev #{index} ({len(world.rooms)} rooms)", *world.box_arrays()
 
 
@@ -146,15 +148,19 @@ def time_frames(world, poses: np.ndarray, cfg: CameraConfig, accelerated: bool) 
     return len(poses) / (time.perf_counter() - start)
 
 
-def bench_camera(name: str, boxes, inst, cat, frames: int, reference_frames: int) -> dict:
+def bench_camera(name: str, boxes, inst, cat, frames: int, reference_frames: int, pitch: float) -> dict:
+    """Level poses (pitch 0, the robot's camera) take the renderer's column fast path; pitched ones the
+    general per-pixel grid traversal. Both are compared with the brute-force renderer on the same poses."""
     cfg = CameraConfig()
     world = sim.BoxWorld(boxes, inst, cat)
     poses = free_camera_poses(world, boxes, frames, cfg.mount_height, seed=1)
+    poses[:, 4] = pitch
     time_frames(world, poses[:20], cfg, True)  # warm-up
     fast = time_frames(world, poses, cfg, True)
     slow = time_frames(world, poses[:reference_frames], cfg, False)
     return {
         "house": name,
+        "pitch": pitch,
         "boxes": int(len(boxes)),
         "resolution": f"{cfg.width}x{cfg.height}",
         "grid_cell_m": round(world.cell_size, 3),
@@ -199,14 +205,19 @@ def main() -> None:
     real = procthor_house()
     if real is not None:
         houses.append(real)
-    camera = [bench_camera(*h, frames=args.frames, reference_frames=args.reference_frames) for h in houses]
+    camera = [
+        bench_camera(*h, frames=args.frames, reference_frames=args.reference_frames, pitch=pitch)
+        for h in houses
+        for pitch in (0.0, -0.3)
+    ]
     geodesic = bench_geodesic(repeats=3)
 
-    print(f"{'house':42s} {'boxes':>5s} {'fps':>8s} {'brute fps':>10s} {'speed-up':>8s}")
+    print(f"{'house':42s} {'pitch':>5s} {'boxes':>5s} {'fps':>8s} {'brute fps':>10s} {'speed-up':>8s}")
     for r in camera:
+        target = "met" if r["meets_target"] else "NOT met"
         print(
-            f"{r['house']:42s} {r['boxes']:5d} {r['fps']:8.1f} {r['fps_brute_force']:10.1f} {r['speedup']:7.1f}x"
-            f"  (target >= 300 fps: {'met' if r['meets_target'] else 'NOT met'})"
+            f"{r['house']:42s} {r['pitch']:5.1f} {r['boxes']:5d} {r['fps']:8.1f} {r['fps_brute_force']:10.1f}"
+            f" {r['speedup']:7.1f}x  (target >= 300 fps: {target})"
         )
     for k, v in geodesic.items():
         print(f"{k}: {v} ms")

@@ -105,6 +105,18 @@ DepthView layer_depth(const CArray<float>& depth) {
   return DepthView{depth.data(), static_cast<int>(depth.shape(0)), static_cast<int>(depth.shape(1))};
 }
 
+// A depth frame for the layers: floating point metres only (an integer image such as uint16 millimetres
+// would be off by 1000x after a silent cast), converted to C-contiguous float32.
+CArray<float> layer_metric_depth(const py::array& depth) {
+  if (depth.dtype().kind() != 'f') {
+    throw std::invalid_argument("depth must be (H, W) float32 metres, got dtype " +
+                                py::str(depth.dtype()).cast<std::string>());
+  }
+  CArray<float> metres = CArray<float>::ensure(depth);
+  if (!metres) throw std::invalid_argument("depth could not be converted to float32");
+  return metres;
+}
+
 WedgeOptions layer_wedge_options(double z_min, double z_max, double empty_column_range) {
   return WedgeOptions{z_min, z_max, empty_column_range};
 }
@@ -136,8 +148,9 @@ void bind_explored_mask(py::module_& m) {
       .def_property_readonly("explore_range", &ExploredMask::explore_range)
       .def(
           "update",
-          [](ExploredMask& self, const CArray<float>& depth, const CArray<double>& pose, double hfov) {
-            const DepthView view = layer_depth(depth);
+          [](ExploredMask& self, const py::array& depth, const CArray<double>& pose, double hfov) {
+            const CArray<float> metres = layer_metric_depth(depth);
+            const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
             py::gil_scoped_release release;
             return self.update(view, camera, hfov);
@@ -178,9 +191,10 @@ void bind_vlm_score_map(py::module_& m) {
       .def_property_readonly("grid", &VlmScoreMap::grid)
       .def(
           "update",
-          [](VlmScoreMap& self, const CArray<double>& pose, const CArray<float>& depth, double v_obs, double hfov,
+          [](VlmScoreMap& self, const CArray<double>& pose, const py::array& depth, double v_obs, double hfov,
              double max_range) {
-            const DepthView view = layer_depth(depth);
+            const CArray<float> metres = layer_metric_depth(depth);
+            const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
             py::gil_scoped_release release;
             return self.update(camera, view, v_obs, hfov, max_range);
@@ -325,29 +339,31 @@ void bind_occupancy(py::module_& m) {
       .def_readonly("no_return", &InsertStats::no_return)
       .def_readonly("invalid", &InsertStats::invalid)
       .def("__repr__", [](const InsertStats& s) {
-        return "OccupancyInsertStats(hits=" + std::to_string(s.hits) + ", truncated=" + std::to_string(s.truncated) +
-               ", no_return=" + std::to_string(s.no_return) + ", invalid=" + std::to_string(s.invalid) + ")";
+        return "OccupancyInsertStats(hits=" + std::to_string(s.hits) +
+               ", truncated=" + std::to_string(s.truncated) + ", no_return=" + std::to_string(s.no_return) +
+               ", invalid=" + std::to_string(s.invalid) + ")";
       });
 
   const double z_lo = igv::mapping::kDefaultBandMin, z_hi = igv::mapping::kDefaultBandMax;
-  py::class_<OccupancyMap>(m, "OccupancyMap",
-                           "OctoMap occupancy from depth frames, projected over a height band onto a Grid2D.")
-      .def(py::init<const Grid2D&, double>(), py::arg("grid"), py::arg("octree_resolution") = 0.1)
+  py::class_<OccupancyMap> occupancy(
+      m, "OccupancyMap", "OctoMap occupancy from depth frames, projected over a height band onto a Grid2D.");
+  occupancy.attr("DEFAULT_BAND") = py::make_tuple(z_lo, z_hi);
+  occupancy.def(py::init<const Grid2D&, double>(), py::arg("grid"), py::arg("octree_resolution") = 0.1)
       .def_property_readonly("grid", &OccupancyMap::grid)
       .def_property_readonly("octree_resolution", &OccupancyMap::octree_resolution)
       .def_property_readonly("num_nodes", [](const OccupancyMap& self) { return self.octree().size(); })
       .def(
           "insert_depth",
-          [](OccupancyMap& self, const py::array& depth, const CArray<double>& pose, double hfov, double max_range,
-             double min_range, bool clear_no_return) {
+          [](OccupancyMap& self, const py::array& depth, const CArray<double>& pose, double hfov,
+             double max_range, double min_range, bool clear_no_return) {
             const CArray<float> metres = occupancy_depth(depth);
             const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
             py::gil_scoped_release release;
             return self.insert_depth(view, camera, {hfov, max_range, min_range, clear_no_return});
           },
-          py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("max_range"), py::arg("min_range") = 0.0,
-          py::arg("clear_no_return") = false,
+          py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("max_range"),
+          py::arg("min_range") = 0.0, py::arg("clear_no_return") = false,
           "Inserts an (H, W) float depth frame (z-buffer metres) seen from pose (x, y, z, yaw[, pitch]).")
       .def(
           "project",
@@ -386,7 +402,8 @@ void bind_occupancy(py::module_& m) {
             return owned_array(std::move(values), {self.grid().height(), self.grid().width()});
           },
           py::arg("robot_radius"), py::arg("z_min") = z_lo, py::arg("z_max") = z_hi,
-          "(H, W) uint8: free cells farther than robot_radius from every occupied cell; unknown is not navigable.")
+          "(H, W) uint8: free cells farther than robot_radius from every occupied cell; unknown is not "
+          "navigable.")
       .def(
           "frontier_mask",
           [](OccupancyMap& self, double z_min, double z_max) {
@@ -397,7 +414,8 @@ void bind_occupancy(py::module_& m) {
             }
             return owned_array(std::move(values), {self.grid().height(), self.grid().width()});
           },
-          py::arg("z_min") = z_lo, py::arg("z_max") = z_hi, "(H, W) uint8: free cells with an unknown 4-neighbour.")
+          py::arg("z_min") = z_lo, py::arg("z_max") = z_hi,
+          "(H, W) uint8: free cells with an unknown 4-neighbour.")
       .def(
           "frontiers",
           [](OccupancyMap& self, double z_min, double z_max) {
@@ -414,9 +432,11 @@ void bind_occupancy(py::module_& m) {
             }
             return owned_array(std::move(rc), {static_cast<py::ssize_t>(cells.size()), 2});
           },
-          py::arg("z_min") = z_lo, py::arg("z_max") = z_hi, "(N, 2) int32 (row, col) frontier cells, row-major.")
+          py::arg("z_min") = z_lo, py::arg("z_max") = z_hi,
+          "(N, 2) int32 (row, col) frontier cells, row-major.")
       .def(
-          "save", [](const OccupancyMap& self, const std::filesystem::path& path) { self.save(path.string()); },
+          "save",
+          [](const OccupancyMap& self, const std::filesystem::path& path) { self.save(path.string()); },
           py::arg("path"), "Writes the octree as an OctoMap .bt file.")
       .def(
           "load", [](OccupancyMap& self, const std::filesystem::path& path) { self.load(path.string()); },

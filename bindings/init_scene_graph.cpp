@@ -5,6 +5,9 @@
 #include <pybind11/stl.h>
 
 #include <cstdint>
+#include <iomanip>
+#include <limits>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -25,6 +28,21 @@ void require_kind(const py::array& a, const char* name, const std::string& kinds
   if (kinds.find(kind) == std::string::npos) {
     throw std::invalid_argument(std::string(name) + " must be " + expected + ", got dtype " +
                                 std::string(py::str(a.dtype())));
+  }
+}
+
+// forcecast would wrap int64 ids silently; wider integer labels must fit in int32.
+void require_int32_range(const py::array& labels) {
+  const bool may_overflow =
+      labels.dtype().itemsize() > 4 || (labels.dtype().kind() == 'u' && labels.dtype().itemsize() == 4);
+  if (!may_overflow || labels.size() == 0) return;
+  const auto lo = labels.attr("min")().cast<double>();
+  const auto hi = labels.attr("max")().cast<double>();
+  if (lo < std::numeric_limits<std::int32_t>::min() || hi > std::numeric_limits<std::int32_t>::max()) {
+    std::ostringstream msg;
+    msg << std::fixed << std::setprecision(0) << "labels must fit in int32, got values in [" << lo << ", "
+        << hi << "]";
+    throw std::invalid_argument(msg.str());
   }
 }
 
@@ -54,6 +72,7 @@ FrameArrays convert_frame(const py::array& points, const py::array& labels, cons
   f.points = convert_points(points);
   const py::ssize_t n = f.points.shape(0);
   require_kind(labels, "labels", "iu", "(N,) int32 category ids");
+  require_int32_range(labels);
   f.labels = CArray<std::int32_t>::ensure(labels);
   require_shape(f.labels, "labels", {n}, "(N,) int32 category ids, N = len(points)");
   f.scores = convert_scores(scores, n);
@@ -88,7 +107,8 @@ py::dict instances_to_dict(const std::vector<Instance>& inst) {
   auto np_ = num_points.mutable_unchecked<1>();
   auto ms = mean_score.mutable_unchecked<1>();
   auto yw = yaw.mutable_unchecked<1>();
-  auto ce = centroid.mutable_unchecked<2>(), lo = box_min.mutable_unchecked<2>(), hi = box_max.mutable_unchecked<2>();
+  auto ce = centroid.mutable_unchecked<2>(), lo = box_min.mutable_unchecked<2>(),
+       hi = box_max.mutable_unchecked<2>();
   auto oc = obb_center.mutable_unchecked<2>(), oe = obb_extent.mutable_unchecked<2>();
   for (std::size_t i = 0; i < n; ++i) {
     const auto k = static_cast<py::ssize_t>(i);
@@ -125,11 +145,13 @@ py::dict anchors_to_dict(const InstanceMerger& merger) {
   py::array_t<std::int64_t> num_points(sn);
   py::array_t<double> confidence(sn), mean_score(sn), max_score(sn);
   auto centroid = vec3_array<double>(n), box_min = vec3_array<double>(n), box_max = vec3_array<double>(n);
-  auto id_ = id.mutable_unchecked<1>(), ca = category.mutable_unchecked<1>(), no = n_obs.mutable_unchecked<1>();
+  auto id_ = id.mutable_unchecked<1>(), ca = category.mutable_unchecked<1>(),
+       no = n_obs.mutable_unchecked<1>();
   auto npt = num_points.mutable_unchecked<1>();
   auto cf = confidence.mutable_unchecked<1>(), ms = mean_score.mutable_unchecked<1>(),
        mx = max_score.mutable_unchecked<1>();
-  auto ce = centroid.mutable_unchecked<2>(), lo = box_min.mutable_unchecked<2>(), hi = box_max.mutable_unchecked<2>();
+  auto ce = centroid.mutable_unchecked<2>(), lo = box_min.mutable_unchecked<2>(),
+       hi = box_max.mutable_unchecked<2>();
   for (std::size_t i = 0; i < n; ++i) {
     const auto k = static_cast<py::ssize_t>(i);
     const Anchor& a = anchors[i];
@@ -161,11 +183,12 @@ py::dict anchors_to_dict(const InstanceMerger& merger) {
 }
 
 void bind_params(py::module_& m) {
-  py::class_<ClusterParams>(m, "ClusterParams", "VoxelGrid + Euclidean clustering settings (defaults for 0.05 m).")
+  py::class_<ClusterParams>(m, "ClusterParams",
+                            "VoxelGrid + Euclidean clustering settings (defaults for 0.05 m).")
       .def(py::init([](float voxel_size, float cluster_tolerance, int min_cluster_size, int max_cluster_size,
                        bool oriented_boxes, int num_threads) {
-             ClusterParams p{voxel_size, cluster_tolerance, min_cluster_size, max_cluster_size, oriented_boxes,
-                             num_threads};
+             ClusterParams p{voxel_size,       cluster_tolerance, min_cluster_size,
+                             max_cluster_size, oriented_boxes,    num_threads};
              validate(p);
              return p;
            }),
@@ -207,11 +230,11 @@ void bind_params(py::module_& m) {
 void bind_functions(py::module_& m) {
   m.def(
       "cluster_frame",
-      [](const py::array& points, const py::array& labels, const py::array& scores, const ClusterParams& params) {
+      [](const py::array& points, const py::array& labels, const py::array& scores,
+         const ClusterParams& params) {
         const FrameArrays f = convert_frame(points, labels, scores);
-        const auto inst = with_frame(f, [&](const auto& p, const auto& l, const auto& s) {
-          return cluster_frame(p, l, s, params);
-        });
+        const auto inst = with_frame(
+            f, [&](const auto& p, const auto& l, const auto& s) { return cluster_frame(p, l, s, params); });
         return instances_to_dict(inst);
       },
       py::arg("points"), py::arg("labels"), py::arg("scores"), py::arg("params") = ClusterParams{},
@@ -247,17 +270,18 @@ void bind_merger(py::module_& m) {
            py::arg("cluster") = ClusterParams{})
       .def(
           "add_frame",
-          [](InstanceMerger& self, const py::array& points, const py::array& labels, const py::array& scores) {
+          [](InstanceMerger& self, const py::array& points, const py::array& labels,
+             const py::array& scores) {
             const FrameArrays f = convert_frame(points, labels, scores);
-            const auto ids = with_frame(f, [&](const auto& p, const auto& l, const auto& s) {
-              return self.add_frame(p, l, s);
-            });
+            const auto ids = with_frame(
+                f, [&](const auto& p, const auto& l, const auto& s) { return self.add_frame(p, l, s); });
             py::array_t<std::int32_t> out(static_cast<py::ssize_t>(ids.size()));
             std::copy(ids.begin(), ids.end(), out.mutable_data());
             return out;
           },
           py::arg("points"), py::arg("labels"), py::arg("scores"),
-          "Cluster and merge one frame; returns the anchor id of each of its instances (int32).")
+          "Cluster and merge one frame; returns the anchor id of each of its instances (int32).\n"
+          "Runs without the GIL: do not call it on the same merger from two threads at once.")
       .def("anchors", &anchors_to_dict,
            "Dict of arrays over anchors: id, category, confidence (C_conf), centroid/box_min/box_max (K, 3)\n"
            "float64, num_points, n_obs, mean_score, max_score.")

@@ -62,8 +62,8 @@ T* output_buffer(py::array& a, const char* name, const char* dtype, py::ssize_t 
   return static_cast<T*>(a.mutable_data());
 }
 
-BoxWorld make_world(const CArray<double>& boxes, const CArray<int>& instance_ids, const CArray<int>& category_ids,
-                    double cell_size) {
+BoxWorld make_world(const CArray<double>& boxes, const CArray<int>& instance_ids,
+                    const CArray<int>& category_ids, double cell_size) {
   require_shape(boxes, "boxes", {-1, 7}, "(N, 7) float64 [cx, cy, cz, sx, sy, sz, yaw]");
   require_shape(instance_ids, "instance_ids", {-1}, "(N,) int32");
   require_shape(category_ids, "category_ids", {-1}, "(N,) int32");
@@ -92,11 +92,13 @@ py::tuple render(const BoxWorld& world, const CArray<double>& camera_pose, int w
 }
 
 void render_into(const BoxWorld& world, const CArray<double>& camera_pose, double hfov, double min_depth,
-                 double max_depth, py::array depth, py::array instance, py::array category, bool accelerated) {
+                 double max_depth, py::array depth, py::array instance, py::array category,
+                 bool accelerated) {
   const CameraPose pose = to_pose(camera_pose);
   require_shape(depth, "depth", {-1, -1}, "(H, W) float32");
   const py::ssize_t h = depth.shape(0), w = depth.shape(1);
-  const igv::sim::FrameBuffers out{output_buffer<float>(depth, "depth", "float32", h, w), output_buffer<std::int32_t>(instance, "instance", "int32", h, w),
+  const igv::sim::FrameBuffers out{output_buffer<float>(depth, "depth", "float32", h, w),
+                                   output_buffer<std::int32_t>(instance, "instance", "int32", h, w),
                                    output_buffer<std::int32_t>(category, "category", "int32", h, w)};
   const BoxCamera camera(static_cast<int>(w), static_cast<int>(h), hfov, {min_depth, max_depth});
   py::gil_scoped_release release;
@@ -114,7 +116,8 @@ py::tuple raycast(const BoxWorld& world, const CArray<double>& origins, const CA
   {
     py::gil_scoped_release release;
     const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> o(origins.data(), n, 3);
-    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> d(directions.data(), n, 3);
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> d(directions.data(), n,
+                                                                                        3);
     for (std::size_t i = 0; i < n; ++i) {
       const auto hit = world.raycast(o.row(i).transpose(), d.row(i).transpose(), t_max, accelerated);
       t[i] = hit.t;
@@ -129,7 +132,8 @@ py::array_t<bool> line_of_sight_many(const BoxWorld& world, const CArray<double>
                                      const std::optional<CArray<int>>& ignore_instances) {
   require_shape(a, "a", {-1, 3}, "(N, 3) float64");
   require_shape(b, "b", {a.shape(0), 3}, "(N, 3) float64 like a");
-  if (ignore_instances) require_shape(*ignore_instances, "ignore_instances", {a.shape(0)}, "(N,) int32 like a");
+  if (ignore_instances)
+    require_shape(*ignore_instances, "ignore_instances", {a.shape(0)}, "(N,) int32 like a");
   const auto n = static_cast<std::size_t>(a.shape(0));
   py::array_t<bool> out(static_cast<py::ssize_t>(n));
   bool* o = out.mutable_data();
@@ -152,7 +156,8 @@ py::array_t<float> geodesic_distance(const CArray<std::uint8_t>& free, const CAr
   const auto grid = nav_grid(free, resolution);
   require_shape(sources, "sources", {-1, 2}, "(N, 2) int (row, col)");
   std::vector<Cell> cells(static_cast<std::size_t>(sources.shape(0)));
-  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = {sources.data()[2 * i], sources.data()[2 * i + 1]};
+  for (std::size_t i = 0; i < cells.size(); ++i)
+    cells[i] = {sources.data()[2 * i], sources.data()[2 * i + 1]};
   std::vector<float> dist;
   {
     py::gil_scoped_release release;
@@ -204,8 +209,8 @@ void bind_world(py::module_& m) {
                                                {static_cast<py::ssize_t>(w.size())});
                              })
       .def_property_readonly("cell_size", &BoxWorld::cell_size)
-      .def_property_readonly("grid_shape",
-                             [](const BoxWorld& w) { return py::make_tuple(w.grid_height(), w.grid_width()); })
+      .def_property_readonly(
+          "grid_shape", [](const BoxWorld& w) { return py::make_tuple(w.grid_height(), w.grid_width()); })
       .def("render", &render, py::arg("camera_pose"), py::arg("width"), py::arg("height"), py::arg("hfov"),
            py::arg("min_depth"), py::arg("max_depth"), py::arg("accelerated") = true,
            "camera_pose (x, y, z, yaw, pitch) -> (depth float32 (H, W) z-buffer metres, NaN = no return; "
@@ -226,7 +231,8 @@ void bind_world(py::module_& m) {
           py::arg("a"), py::arg("b"), py::arg("ignore_instance") = -1,
           "True when no box (except instance ignore_instance) has interior points on segment a-b.")
       .def("line_of_sight_many", &line_of_sight_many, py::arg("a"), py::arg("b"),
-           py::arg("ignore_instances") = py::none(), "Batched line_of_sight: (N, 3), (N, 3), (N,) -> bool (N,).");
+           py::arg("ignore_instances") = py::none(),
+           "Batched line_of_sight: (N, 3), (N, 3), (N,) -> bool (N,).");
 }
 
 }  // namespace

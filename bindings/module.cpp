@@ -15,6 +15,6 @@ PYBIND11_MODULE(_core, m) {
   init_mapping(mapping);
   auto sim = m.def_submodule("sim", "Simulator core: box-world camera, line of sight, geodesic distances");
   init_sim(sim);
-  auto scene_graph = m.def_submodule("scene_graph", "PCL clustering of labelled clouds into scene-graph anchors");
+  auto scene_graph = m.def_submodule("scene_graph", "PCL clustering of labelled clouds into anchors");
   init_scene_graph(scene_graph);
 }

@@ -60,5 +60,15 @@ def _add_sim_app() -> None:
 _add_sim_app()
 
 
+def _add_prior_app() -> None:
+    # igv.scene_graph.cli imports only typer at module level; the graph code loads inside its commands.
+    from igv.scene_graph.cli import prior_app
+
+    app.add_typer(prior_app, name="prior")
+
+
+_add_prior_app()
+
+
 def main() -> None:
     app()

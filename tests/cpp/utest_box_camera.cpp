@@ -27,7 +27,9 @@ Frame render(const BoxWorld& world, const BoxCamera& cam, const CameraPose& pose
   return f;
 }
 
-BoxWorld one_box(const BoxSpec& b, int instance = 7, int category = 3) { return BoxWorld({b}, {instance}, {category}); }
+BoxWorld one_box(const BoxSpec& b, int instance = 7, int category = 3) {
+  return BoxWorld({b}, {instance}, {category});
+}
 
 // 5x5 image: the centre pixel (2, 2) looks exactly along the optical axis.
 const BoxCamera kCentreCam(5, 5, 1.0, {0.1, 10.0});
@@ -78,7 +80,7 @@ TEST(BoxCamera, DepthIsTheZBufferNotTheRayLength) {
       const float d = f.depth[static_cast<std::size_t>(v) * 16 + u];
       EXPECT_NEAR(d, 4.0, 1e-6);
       const Eigen::Vector3d ray = cam.pinhole().world_ray(pose, v, u);
-      EXPECT_GT(ray.norm(), 1.3);  // a corner ray of a 79 deg camera
+      EXPECT_GT(ray.norm(), 1.3);                             // a corner ray of a 79 deg camera
       EXPECT_NEAR((pose.origin() + d * ray).x(), 4.0, 1e-6);  // back-projection lands on the wall
     }
   }
@@ -137,13 +139,14 @@ TEST(BoxCamera, AcceleratedMatchesBruteForceOnARandomWorld) {
 }
 
 TEST(BoxWorld, LineOfSightIsBlockedByBoxesBetweenButNotByTouching) {
-  const BoxWorld world({{2.0, 0.0, 1.0, 0.2, 2.0, 2.0, 0.0}, {5.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0}}, {1, 2}, {0, 0});
+  const BoxWorld world({{2.0, 0.0, 1.0, 0.2, 2.0, 2.0, 0.0}, {5.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0}}, {1, 2},
+                       {0, 0});
   const Eigen::Vector3d eye(0.0, 0.0, 0.88), target(5.0, 0.0, 0.5);
   EXPECT_FALSE(world.line_of_sight(eye, target, 2));  // the wall at x = 2 is in the way
   EXPECT_TRUE(world.line_of_sight({3.0, 0.0, 0.88}, target, 2));
   EXPECT_FALSE(world.line_of_sight({3.0, 0.0, 0.88}, target));  // the target box itself blocks its centre
   EXPECT_TRUE(world.line_of_sight({3.0, 0.0, 0.88}, {4.5, 0.0, 0.5}));  // ends on the target's face
-  EXPECT_TRUE(world.line_of_sight({0.0, 2.0, 2.5}, {5.0, 2.0, 2.5}));  // passes beside and above
+  EXPECT_TRUE(world.line_of_sight({0.0, 2.0, 2.5}, {5.0, 2.0, 2.5}));   // passes beside and above
 }
 
 TEST(BoxWorld, RejectsBadBoxesNamingTheField) {

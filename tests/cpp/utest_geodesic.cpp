@@ -35,7 +35,7 @@ TEST(Geodesic, UCorridorGivesTheExactStepCount) {
   for (int i = 0; i < 5; ++i) free[i * 5 + 0] = free[4 * 5 + i] = free[i * 5 + 4] = 1;
   const NavGrid grid{free.data(), 5, 5, 0.1};
   const auto dist = igv::sim::geodesic_distance(grid, {{0, 0}});
-  EXPECT_NEAR(dist[0 * 5 + 4], 1.2, 1e-6);  // 4 + 4 + 4 cells
+  EXPECT_NEAR(dist[0 * 5 + 4], 1.2, 1e-6);   // 4 + 4 + 4 cells
   EXPECT_TRUE(std::isinf(dist[2 * 5 + 2]));  // blocked cell
   const auto path = igv::sim::geodesic_path(grid, {0, 0}, {0, 4});
   ASSERT_GE(path.size(), 2u);

@@ -13,8 +13,8 @@
 
 using igv::mapping::CameraPose;
 using igv::mapping::CellState;
-using igv::mapping::DepthView;
 using igv::mapping::DepthInsertOptions;
+using igv::mapping::DepthView;
 using igv::mapping::Grid2D;
 using igv::mapping::OccupancyMap;
 
@@ -59,13 +59,16 @@ std::vector<std::int8_t> probe_projection(const OccupancyMap& map, double z_min,
 constexpr double kWallX = 3.05;
 const CameraPose kFacingWall{0.02, 0.03, 1.0, 0.0, 0.0};
 
-std::vector<float> wall_depth() { return std::vector<float>(kW * kH, static_cast<float>(kWallX - kFacingWall.x)); }
+std::vector<float> wall_depth() {
+  return std::vector<float>(kW * kH, static_cast<float>(kWallX - kFacingWall.x));
+}
 
 }  // namespace
 
 TEST(OccupancyMap, FlatWallIsOccupiedExactlyAtItsColumnFreeInFrontUnknownBehind) {
   for (double grid_res : {0.1, 0.05}) {
-    const Grid2D grid(-2.0, -5.0, grid_res, static_cast<int>(8.0 / grid_res), static_cast<int>(10.0 / grid_res));
+    const Grid2D grid(-2.0, -5.0, grid_res, static_cast<int>(8.0 / grid_res),
+                      static_cast<int>(10.0 / grid_res));
     OccupancyMap map(grid, 0.1);
     const std::vector<float> depth = wall_depth();
     const auto stats = map.insert_depth(DepthView{depth.data(), kH, kW}, kFacingWall, {kHfov, 6.0});
@@ -81,7 +84,8 @@ TEST(OccupancyMap, FlatWallIsOccupiedExactlyAtItsColumnFreeInFrontUnknownBehind)
         const bool wall_column = x > 3.0 && x < 3.1;
         // A cell is occupied when its 0.1 m voxel holds a hit.
         const double y_lo = std::floor(y / 0.1) * 0.1, y_hi = y_lo + 0.1;
-        const bool hit_rows = y_hi > kFacingWall.y - half_span + 1e-9 && y_lo < kFacingWall.y + half_span - 1e-9;
+        const bool hit_rows =
+            y_hi > kFacingWall.y - half_span + 1e-9 && y_lo < kFacingWall.y + half_span - 1e-9;
         if (wall_column && hit_rows) {
           EXPECT_EQ(s, 1) << "wall cell (" << r << ", " << c << ")";
         } else {
@@ -151,10 +155,12 @@ TEST(OccupancyMap, NanAndInvalidPixelsFollowTheDocumentedRules) {
 
 TEST(OccupancyMap, IncrementalProjectionEqualsFullRecomputeAndBruteForce) {
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> xy(-3.0, 3.0), yaw(-M_PI, M_PI), pitch(-0.4, 0.2), depth_value(0.3, 4.0);
+  std::uniform_real_distribution<double> xy(-3.0, 3.0), yaw(-M_PI, M_PI), pitch(-0.4, 0.2),
+      depth_value(0.3, 4.0);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (double grid_res : {0.05, 0.1, 0.2}) {
-    const Grid2D grid(-4.0, -4.0, grid_res, static_cast<int>(8.0 / grid_res), static_cast<int>(8.0 / grid_res));
+    const Grid2D grid(-4.0, -4.0, grid_res, static_cast<int>(8.0 / grid_res),
+                      static_cast<int>(8.0 / grid_res));
     OccupancyMap map(grid, 0.1);
     std::vector<float> depth(40 * 30);
     for (int frame = 0; frame < 12; ++frame) {
@@ -166,7 +172,8 @@ TEST(OccupancyMap, IncrementalProjectionEqualsFullRecomputeAndBruteForce) {
       const auto& incremental = map.project(0.25, 1.15);
       ASSERT_EQ(incremental, map.project_full(0.25, 1.15)) << "grid " << grid_res << " frame " << frame;
       if (frame % 4 == 3) {
-        ASSERT_EQ(incremental, probe_projection(map, 0.25, 1.15)) << "grid " << grid_res << " frame " << frame;
+        ASSERT_EQ(incremental, probe_projection(map, 0.25, 1.15))
+            << "grid " << grid_res << " frame " << frame;
         map.project(0.0, 0.5);  // a band switch recomputes; switching back must stay consistent
       }
     }
@@ -301,16 +308,29 @@ TEST(OccupancyMap, RejectsBadInput) {
     }
     return std::string("no exception");
   };
-  EXPECT_NE(message([&] { map.insert_depth(image, kFacingWall, {0.0, 5.0}); }).find("hfov"), std::string::npos);
-  EXPECT_NE(message([&] { map.insert_depth(image, kFacingWall, {M_PI, 5.0}); }).find("hfov"), std::string::npos);
-  EXPECT_NE(message([&] { map.insert_depth(image, kFacingWall, {1.0, -1.0}); }).find("max_range"),
+  EXPECT_NE(message([&] {
+              map.insert_depth(image, kFacingWall, {0.0, 5.0});
+            }).find("hfov"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              map.insert_depth(image, kFacingWall, {M_PI, 5.0});
+            }).find("hfov"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              map.insert_depth(image, kFacingWall, {1.0, -1.0});
+            }).find("max_range"),
             std::string::npos);
   DepthInsertOptions bad_min{1.0, 5.0};
   bad_min.min_range = 6.0;
-  EXPECT_NE(message([&] { map.insert_depth(image, kFacingWall, bad_min); }).find("min_range"), std::string::npos);
-  EXPECT_NE(message([&] { map.insert_depth(image, CameraPose{0, std::nan(""), 1, 0, 0}, {1.0, 5.0}); }).find("pose"),
+  EXPECT_NE(message([&] { map.insert_depth(image, kFacingWall, bad_min); }).find("min_range"),
             std::string::npos);
-  EXPECT_NE(message([&] { map.insert_depth(DepthView{depth.data(), 0, kW}, kFacingWall, {1.0, 5.0}); }).find("depth"),
+  EXPECT_NE(message([&] {
+              map.insert_depth(image, CameraPose{0, std::nan(""), 1, 0, 0}, {1.0, 5.0});
+            }).find("pose"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              map.insert_depth(DepthView{depth.data(), 0, kW}, kFacingWall, {1.0, 5.0});
+            }).find("depth"),
             std::string::npos);
   EXPECT_NE(message([&] { map.project(1.0, 0.5); }).find("z_min"), std::string::npos);
   EXPECT_NE(message([&] { map.navigable(-0.1); }).find("robot_radius"), std::string::npos);

@@ -9,8 +9,8 @@
 #include "igv/scene_graph/clustering.hpp"
 #include "igv/scene_graph/instance_merger.hpp"
 
-using igv::scene_graph::ClusterParams;
 using igv::scene_graph::cluster_frame;
+using igv::scene_graph::ClusterParams;
 using igv::scene_graph::InstanceMerger;
 using igv::scene_graph::LabelsI;
 using igv::scene_graph::MergeParams;
@@ -116,7 +116,7 @@ TEST(SceneGraphClustering, MinClusterSizeDropsSpeckleAndNegativeLabelsAreIgnored
   Frame f;
   f.add_box({0, 0, 0}, {0.2f, 0.2f, 0.2f}, 2, 0.5f, 2000, rng);
   f.add_box({3, 0, 0}, {0.2f, 0.2f, 0.2f}, -1, 0.0f, 2000, rng);  // unlabelled: ignored
-  f.pts.emplace_back(5, 5, 5);  // a lone speckle voxel
+  f.pts.emplace_back(5, 5, 5);                                    // a lone speckle voxel
   f.labels.push_back(2);
   f.scores.push_back(0.9f);
   const auto inst = cluster(f);
@@ -145,9 +145,7 @@ TEST(SceneGraphClustering, OrientedBoxRecoversYaw) {
   EXPECT_NEAR(inst[0].oriented_box.center.x(), 1.0f, 0.03f);
 }
 
-TEST(SceneGraphClustering, EmptyCloudGivesNoInstances) {
-  EXPECT_TRUE(cluster(Frame{}).empty());
-}
+TEST(SceneGraphClustering, EmptyCloudGivesNoInstances) { EXPECT_TRUE(cluster(Frame{}).empty()); }
 
 TEST(SceneGraphClustering, BadInputThrows) {
   Frame f;
@@ -178,7 +176,8 @@ TEST(SceneGraphMerger, SameObjectInThreeJitteredFramesIsOneAnchor) {
   const float scores[3] = {0.9f, 0.7f, 0.8f};
   for (int frame = 0; frame < 3; ++frame) {
     Frame f;
-    f.add_box({1.0f + jitter(rng), 2.0f + jitter(rng), 0.4f}, {0.3f, 0.3f, 0.4f}, 4, scores[frame], 3000, rng);
+    f.add_box({1.0f + jitter(rng), 2.0f + jitter(rng), 0.4f}, {0.3f, 0.3f, 0.4f}, 4, scores[frame], 3000,
+              rng);
     const auto ids = merger.add_frame(f.points(), f.label_vector(), f.score_vector());
     ASSERT_EQ(ids.size(), 1u);
     EXPECT_EQ(ids[0], 0);
@@ -226,9 +225,10 @@ TEST(SceneGraphMerger, ConfidenceFormulaAndOverlap) {
   EXPECT_DOUBLE_EQ(igv::scene_graph::observation_confidence(0.5, 0, 2.0), 0.0);
   EXPECT_NEAR(igv::scene_graph::observation_confidence(1.0, 2, 2.0), 1.0 - std::exp(-1.0), 1e-12);
   // Two unit cubes shifted by half a side: intersection 0.5 of either.
-  EXPECT_NEAR(igv::scene_graph::box_overlap_fraction({0, 0, 0}, {1, 1, 1}, {0.5, 0, 0}, {1.5, 1, 1}, 0.0), 0.5,
-              1e-12);
-  EXPECT_DOUBLE_EQ(igv::scene_graph::box_overlap_fraction({0, 0, 0}, {1, 1, 1}, {2, 0, 0}, {3, 1, 1}, 0.0), 0.0);
+  EXPECT_NEAR(igv::scene_graph::box_overlap_fraction({0, 0, 0}, {1, 1, 1}, {0.5, 0, 0}, {1.5, 1, 1}, 0.0),
+              0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(igv::scene_graph::box_overlap_fraction({0, 0, 0}, {1, 1, 1}, {2, 0, 0}, {3, 1, 1}, 0.0),
+                   0.0);
   MergeParams bad;
   bad.n0 = 0.0;
   EXPECT_THROW(InstanceMerger{bad}, std::invalid_argument);

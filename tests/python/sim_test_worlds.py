@@ -18,21 +18,45 @@ def shared_data() -> Path:
     return Path(os.environ.get("IGV_SHARED_DATA", root.parent / "shared" / "data"))
 
 
-def build_world(floors: list[tuple[float, float, float, float]], walls: list[tuple[tuple, tuple]],
-                objects: list[tuple[str, np.ndarray, int | None]], name: str = "test",
-                polygon: list[tuple[float, float]] | None = None) -> World:
+def build_world(
+    floors: list[tuple[float, float, float, float]],
+    walls: list[tuple[tuple, tuple]],
+    objects: list[tuple[str, np.ndarray, int | None]],
+    name: str = "test",
+    polygon: list[tuple[float, float]] | None = None,
+) -> World:
     """floors: (x0, y0, x1, y1) rectangles of one room; walls: (p0, p1) 2.5 m high, 0.1 m thick;
     objects: (category, box, parent index into objects or None)."""
     x0, y0, x1, y1 = floors[0]
-    polygon = np.array(polygon if polygon is not None else [(x0, y0), (x1, y0), (x1, y1), (x0, y1)], dtype=float)
-    instances = [Instance(0, FLOOR, np.array([make_box(0.5 * (a + c), 0.5 * (b + d), -0.025, c - a, d - b, 0.05)
-                                               for a, b, c, d in floors]), "room|0")]
+    polygon = np.array(
+        polygon if polygon is not None else [(x0, y0), (x1, y0), (x1, y1), (x0, y1)], dtype=float
+    )
+    instances = [
+        Instance(
+            0,
+            FLOOR,
+            np.array(
+                [make_box(0.5 * (a + c), 0.5 * (b + d), -0.025, c - a, d - b, 0.05) for a, b, c, d in floors]
+            ),
+            "room|0",
+        )
+    ]
     for p0, p1 in walls:
-        instances.append(Instance(len(instances), WALL, np.array(wall_panel_boxes(p0, p1, 2.5, 0.1, [])), "room|0"))
+        instances.append(
+            Instance(len(instances), WALL, np.array(wall_panel_boxes(p0, p1, 2.5, 0.1, [])), "room|0")
+        )
     first = len(instances)
     for category, box, parent in objects:
-        instances.append(Instance(len(instances), category, np.asarray(box, dtype=np.float64)[None], "room|0",
-                                  None if parent is None else first + parent, f"{category}-{len(instances)}"))
+        instances.append(
+            Instance(
+                len(instances),
+                category,
+                np.asarray(box, dtype=np.float64)[None],
+                "room|0",
+                None if parent is None else first + parent,
+                f"{category}-{len(instances)}",
+            )
+        )
     return World(name, list(CATEGORIES), instances, [Room("room|0", "LivingRoom", polygon)])
 
 
@@ -57,5 +81,10 @@ def l_room() -> World:
     walls = outline(corners)
     table = make_box(3.25, 4.6, 0.35, 0.6, 0.5, 0.7)
     vase = make_box(3.25, 4.6, 0.85, 0.2, 0.2, 0.3)
-    return build_world([(0, 0, 4, 1.5), (2.5, 1.5, 4, 5)], walls, [("Table", table, None), ("Vase", vase, 0)], "L",
-                       polygon=corners)
+    return build_world(
+        [(0, 0, 4, 1.5), (2.5, 1.5, 4, 5)],
+        walls,
+        [("Table", table, None), ("Vase", vase, 0)],
+        "L",
+        polygon=corners,
+    )

@@ -55,9 +55,10 @@ def test_wrong_stop_and_budget_and_stuck():
     # Driving back and forth 1 m each way for the whole budget: budget.
     env = make_env(world, world, episode(1.0, 0.6), max_steps=120)
     env.reset()
-    for k in range(120):
-        _, done, info = env.step((MAX_FORWARD, math.pi / 6 if k % 10 in (4, 5, 6, 7, 8, 9) else 0.0))
-    assert done and info["metrics"]["failure_cause"] in (FAILURE_BUDGET, FAILURE_STUCK)
+    for k in range(120):  # 4 steps of 0.25 m, then 6 turns of 30 deg: shuttles over 1 m
+        _, done, info = env.step((0.0, math.pi / 6) if k % 10 >= 4 else (MAX_FORWARD, 0.0))
+    assert done and info["metrics"]["failure_cause"] == FAILURE_BUDGET
+    assert info["metrics"]["path_length"] == pytest.approx(12 * 1.0)
 
 
 def test_collision_stops_at_the_inflated_wall_and_clips_actions():
@@ -77,12 +78,15 @@ def test_collision_stops_at_the_inflated_wall_and_clips_actions():
 
 
 def _around_corner(start, goal, corner, r):
-    """Shortest path from start to goal wrapping around a disc of radius r at corner (tangents + arc)."""
+    """Shortest path from start to goal wrapping around a disc of radius r at a convex corner: two tangents
+    and an arc. The straight segment start-goal crosses the wall, so the path sweeps the reflex side:
+    the arc angle is 2 pi - angle(start, corner, goal) minus the two tangent angles."""
     s, g, c = (np.asarray(v, dtype=float) for v in (start, goal, corner))
     ds, dg = np.linalg.norm(s - c), np.linalg.norm(g - c)
-    between = math.acos(np.dot(s - c, g - c) / (ds * dg))
-    arc = between - math.acos(r / ds) - math.acos(r / dg)
-    return math.sqrt(ds**2 - r**2) + math.sqrt(dg**2 - r**2) + r * max(arc, 0.0)
+    reflex = 2.0 * math.pi - math.acos(np.dot(s - c, g - c) / (ds * dg))
+    arc = reflex - math.acos(r / ds) - math.acos(r / dg)
+    assert arc > 0.0
+    return math.sqrt(ds**2 - r**2) + math.sqrt(dg**2 - r**2) + r * arc
 
 
 def test_l_shaped_room_geodesic_matches_the_path_around_the_corner():
@@ -91,6 +95,7 @@ def test_l_shaped_room_geodesic_matches_the_path_around_the_corner():
     field = world.geodesic_from_points(np.array([start]))
     row, col = world.world_to_cells(np.array([goal]))[0]
     # The convex corner of the wall material is at (2.55, 1.45); the robot centre keeps 0.18 m from it.
+    # The grid distance may exceed the continuous one by the 32-neighbour bound (1.31 %) plus a cell.
     expected = _around_corner(start, goal, (2.55, 1.45), 0.18)
     assert expected > math.dist(start, goal) + 0.1  # the corner matters
     assert field[row, col] == pytest.approx(expected, rel=0.02)

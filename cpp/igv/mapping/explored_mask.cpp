@@ -35,14 +35,6 @@ std::size_t ExploredMask::update(const VisibleWedge& wedge) {
   return newly_explored;
 }
 
-bool find_cell(const Grid2D& grid, double x, double y, Cell& cell) {
-  const double col = std::floor((x - grid.origin_x()) / grid.resolution());
-  const double row = std::floor((y - grid.origin_y()) / grid.resolution());
-  if (!(col >= 0.0 && col < grid.width() && row >= 0.0 && row < grid.height())) return false;  // NaN fails too
-  cell = Cell{static_cast<int>(row), static_cast<int>(col)};
-  return true;
-}
-
 bool ExploredMask::contains_world(double x, double y) const {
   Cell c{};
   return find_cell(grid_, x, y, c) && explored(c.row, c.col);

@@ -7,13 +7,10 @@
 #include <vector>
 
 #include "igv/mapping/grid2d.hpp"
+#include "igv/mapping/grid_cells.hpp"
 #include "igv/mapping/visible_wedge.hpp"
 
 namespace igv::mapping {
-
-// The in-grid cell containing a world point, or false when the point is outside the grid or not finite.
-// Range-checks in floating point before any int conversion, so huge coordinates are safe.
-bool find_cell(const Grid2D& grid, double x, double y, Cell& cell);
 
 class ExploredMask {
  public:

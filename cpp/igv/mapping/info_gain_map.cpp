@@ -34,8 +34,9 @@ InfoGainMap::InfoGainMap(const Grid2D& grid, double truncation_sigmas, int mode_
       entropy_(grid.size(), 0.0),
       unexplored_(grid.size(), 1),
       value_(grid.size(), 0.0F),
-      entropy_prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1), 0.0),
-      semantic_prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1), 0.0) {
+      prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1)),
+      scratch_a_(grid.size(), 0.0),
+      scratch_b_(grid.size(), 0.0) {
   if (!(truncation_sigmas > 0.0) || !std::isfinite(truncation_sigmas)) {
     throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " + std::to_string(truncation_sigmas));
   }
@@ -79,7 +80,7 @@ void InfoGainMap::add_component(const GaussianAnchor& a, std::vector<double>& de
   const auto [row_lo, row_hi] =
       cell_span(a.mean.y() - half_y, a.mean.y() + half_y, grid_.origin_y(), res, grid_.height());
   for (int row = row_lo; row <= row_hi; ++row) {
-    const double dy = grid_.cell_center(row, 0).y() - a.mean.y();
+    const double dy = cell_centre_y(grid_, row) - a.mean.y();
     // The ellipse's chord on this row: ia dx^2 + 2 ib dy dx + ic dy^2 <= k^2.
     const double disc = ib * ib * dy * dy - ia * (ic * dy * dy - k2);
     if (disc < 0.0) continue;
@@ -87,11 +88,32 @@ void InfoGainMap::add_component(const GaussianAnchor& a, std::vector<double>& de
     const auto [col_lo, col_hi] = cell_span(a.mean.x() + (-ib * dy - root) / ia,
                                             a.mean.x() + (-ib * dy + root) / ia, grid_.origin_x(), res,
                                             grid_.width());
+    // The chord is an interval of the row: trim the padded span to the exact test q <= k^2 at both ends.
+    auto q_at = [&](int col) {
+      const double dx = cell_centre_x(grid_, col) - a.mean.x();
+      return ia * dx * dx + 2.0 * ib * dx * dy + ic * dy * dy;  // squared Mahalanobis distance
+    };
+    int lo = col_lo, hi = col_hi;
+    while (lo <= hi && !(q_at(lo) <= k2)) ++lo;
+    while (hi >= lo && !(q_at(hi) <= k2)) --hi;
+    if (lo > hi) continue;
     double* out = density.data() + grid_.index(row, 0);
-    for (int col = col_lo; col <= col_hi; ++col) {
-      const double dx = grid_.cell_center(row, col).x() - a.mean.x();
-      const double q = ia * dx * dx + 2.0 * ib * dx * dy + ic * dy * dy;  // squared Mahalanobis distance
-      if (q <= k2) out[col] += scale * std::exp(-0.5 * q);
+    // The recurrence below is used when its factors stay tame: the component is wider than a cell and the
+    // truncation at most 8 sigma (then r <= e^8 and g >= e^-32 along the chord). Otherwise evaluate directly.
+    if (ia * res * res > 1.0 || truncation_sigmas_ > 8.0) {
+      for (int col = lo; col <= hi; ++col) out[col] += scale * std::exp(-0.5 * q_at(col));
+      continue;
+    }
+    // Along a row q is quadratic in dx, so g = exp(-q/2) obeys g(dx + h) = g(dx) r(dx) with
+    // r(dx + h) = r(dx) exp(-ia h^2): two multiplications per cell instead of an exp.
+    const double dx0 = cell_centre_x(grid_, lo) - a.mean.x();
+    double g = scale * std::exp(-0.5 * q_at(lo));
+    double r = std::exp(-0.5 * (ia * (2.0 * dx0 * res + res * res) + 2.0 * ib * dy * res));
+    const double rr = std::exp(-ia * res * res);
+    for (int col = lo; col <= hi; ++col) {
+      out[col] += g;
+      g *= r;
+      r *= rr;
     }
   }
 }
@@ -107,7 +129,8 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
     throw std::invalid_argument("phi must have a positive entry, got all-zero weights (K = " +
                                 std::to_string(anchors.size()) + ")");
   }
-  std::vector<double> density(grid_.size(), 0.0);
+  std::vector<double>& density = scratch_a_;  // reused: a fresh 1 MB+ buffer per call costs page faults
+  std::fill(density.begin(), density.end(), 0.0);
   for (const auto& a : anchors) add_component(a, density);
   double total = 0.0;
   for (double d : density) total += d;
@@ -139,16 +162,15 @@ void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm) 
 void InfoGainMap::rebuild_query_sums() {
   const int w = grid_.width();
   for (int row = 0; row < grid_.height(); ++row) {
-    const std::size_t cell0 = grid_.index(row, 0), pre0 = static_cast<std::size_t>(row) * (w + 1);
-    double e = 0.0, s = 0.0;
-    entropy_prefix_[pre0] = semantic_prefix_[pre0] = 0.0;
+    const std::size_t cell0 = grid_.index(row, 0);
+    PrefixPair* prefix = prefix_.data() + static_cast<std::size_t>(row) * (w + 1);
+    prefix[0] = PrefixPair{};
     for (int col = 0; col < w; ++col) {
+      prefix[col + 1] = prefix[col];
       if (unexplored_[cell0 + col]) {  // the indicator 1[x not in M_exp] of eqs. (11)-(12)
-        e += entropy_[cell0 + col];
-        s += value_[cell0 + col];
+        prefix[col + 1].entropy += entropy_[cell0 + col];
+        prefix[col + 1].semantic += value_[cell0 + col];
       }
-      entropy_prefix_[pre0 + col + 1] = e;
-      semantic_prefix_[pre0 + col + 1] = s;
     }
   }
 }
@@ -159,7 +181,8 @@ void InfoGainMap::rebuild_best_mode() {
   const int h = grid_.height(), w = grid_.width(), s = mode_smoothing_cells_;
   // Separable box sum of the unexplored mass over the (2s+1)^2 window clipped at the border:
   // first along each row, then along each column.
-  std::vector<double> row_window(grid_.size(), 0.0), window(grid_.size(), 0.0);
+  std::vector<double>& row_window = scratch_a_;
+  std::vector<double>& window = scratch_b_;
   std::vector<double> prefix(static_cast<std::size_t>(std::max(h, w)) + 1, 0.0);
   for (int row = 0; row < h; ++row) {
     for (int col = 0; col < w; ++col) {
@@ -196,10 +219,6 @@ double InfoGainMap::unexplored_mass() const {
   return total;
 }
 
-double InfoGainMap::row_sum(const std::vector<double>& prefix, std::size_t row_offset, int col_lo, int col_hi) {
-  return prefix[row_offset + col_hi + 1] - prefix[row_offset + col_lo];
-}
-
 DiscGain InfoGainMap::query(double x, double y, double radius) const {
   if (!std::isfinite(x) || !std::isfinite(y)) {
     throw std::invalid_argument("query point must be finite, got (" + std::to_string(x) + ", " + std::to_string(y) +
@@ -208,27 +227,46 @@ DiscGain InfoGainMap::query(double x, double y, double radius) const {
   if (!(radius > 0.0) || !std::isfinite(radius)) {
     throw std::invalid_argument("radius must be finite and > 0 m, got " + std::to_string(radius));
   }
+  return disc_gain(x, y, radius);
+}
+
+DiscGain InfoGainMap::disc_gain(double x, double y, double radius) const {
   DiscGain gain;
   const double res = grid_.resolution();
   const int w = grid_.width();
   const double r2 = radius * radius;
+  // Cell centres are at origin + (col + 0.5) * res: cx is x in column units relative to the first centre.
+  const double cx = (x - grid_.origin_x()) / res - 0.5;
   const auto [row_lo, row_hi] = cell_span(y - radius, y + radius, grid_.origin_y(), res, grid_.height());
   for (int row = row_lo; row <= row_hi; ++row) {
-    const double dy = grid_.cell_center(row, 0).y() - y;
-    if (dy * dy > r2) continue;
-    const double half_chord = std::sqrt(r2 - dy * dy);
-    auto [col_lo, col_hi] = cell_span(x - half_chord, x + half_chord, grid_.origin_x(), res, w);
-    // cell_span pads by one cell; trim to centres inside the disc (the same test as the reference).
+    const double dy = cell_centre_y(grid_, row) - y;
+    const double rem = r2 - dy * dy;
+    if (rem < 0.0) continue;
+    const double half_chord = std::sqrt(rem) / res;
+    // First and last column whose centre is inside the chord; then fix rounding with the exact test, which is
+    // the same as the reference's: (x_c - x)^2 + dy^2 <= r^2.
     auto inside = [&](int col) {
-      const double dx = grid_.cell_center(row, col).x() - x;
+      const double dx = cell_centre_x(grid_, col) - x;
       return dx * dx + dy * dy <= r2;
     };
-    while (col_lo <= col_hi && !inside(col_lo)) ++col_lo;
-    while (col_hi >= col_lo && !inside(col_hi)) --col_hi;
+    int col_lo = static_cast<int>(std::clamp(std::ceil(cx - half_chord), 0.0, static_cast<double>(w)));
+    int col_hi = static_cast<int>(std::clamp(std::floor(cx + half_chord), -1.0, static_cast<double>(w - 1)));
+    if (col_lo <= col_hi) {
+      if (!inside(col_lo)) {
+        ++col_lo;
+      } else if (col_lo > 0 && inside(col_lo - 1)) {
+        --col_lo;
+      }
+      if (col_hi >= col_lo && !inside(col_hi)) {
+        --col_hi;
+      } else if (col_hi + 1 < w && inside(col_hi + 1)) {
+        ++col_hi;
+      }
+    }
     if (col_lo > col_hi) continue;
-    const std::size_t offset = static_cast<std::size_t>(row) * (w + 1);
-    gain.entropy += row_sum(entropy_prefix_, offset, col_lo, col_hi);
-    gain.semantic += row_sum(semantic_prefix_, offset, col_lo, col_hi);
+    const PrefixPair* prefix = prefix_.data() + static_cast<std::size_t>(row) * (w + 1);
+    gain.entropy += prefix[col_hi + 1].entropy - prefix[col_lo].entropy;
+    gain.semantic += prefix[col_hi + 1].semantic - prefix[col_lo].semantic;
   }
   return gain;
 }
@@ -241,8 +279,11 @@ void InfoGainMap::query(const double* xy, std::size_t n, double radius, double* 
                                   std::to_string(xy[2 * i]) + ", " + std::to_string(xy[2 * i + 1]) + ")");
     }
   }
+  if (!(radius > 0.0) || !std::isfinite(radius)) {
+    throw std::invalid_argument("radius must be finite and > 0 m, got " + std::to_string(radius));
+  }
   for (std::size_t i = 0; i < n; ++i) {
-    const DiscGain g = query(xy[2 * i], xy[2 * i + 1], radius);
+    const DiscGain g = disc_gain(xy[2 * i], xy[2 * i + 1], radius);
     entropy_gain[i] = g.entropy;
     semantic_gain[i] = g.semantic;
   }

@@ -83,7 +83,14 @@ class InfoGainMap {
   void add_component(const GaussianAnchor& a, std::vector<double>& density) const;
   void rebuild_query_sums();
   void rebuild_best_mode();
-  static double row_sum(const std::vector<double>& prefix, std::size_t row_offset, int col_lo, int col_hi);
+  DiscGain disc_gain(double x, double y, double radius) const;  // query() without the argument checks
+
+  // Running sums along a row of (1 - M) * entropy and (1 - M) * V, interleaved so one disc row reads two
+  // cache lines, not four.
+  struct PrefixPair {
+    double entropy = 0.0;
+    double semantic = 0.0;
+  };
 
   Grid2D grid_;
   double truncation_sigmas_;
@@ -93,8 +100,9 @@ class InfoGainMap {
   std::vector<double> entropy_;
   std::vector<std::uint8_t> unexplored_;  // 1 - M_exp, copied at refresh
   std::vector<float> value_;              // V_t, copied at refresh
-  std::vector<double> entropy_prefix_;    // per row, width + 1 entries: sums of (1 - M) * entropy
-  std::vector<double> semantic_prefix_;   // per row, width + 1 entries: sums of (1 - M) * V
+  std::vector<PrefixPair> prefix_;        // per row, width + 1 entries
+  std::vector<double> scratch_a_;         // grid-sized work buffers (density, box sums), kept to avoid
+  std::vector<double> scratch_b_;         // re-allocating and page-faulting on every call
   std::optional<Eigen::Vector2d> best_mode_;
 };
 

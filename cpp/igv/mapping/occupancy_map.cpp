@@ -102,17 +102,19 @@ void OccupancyMap::reset_column_geometry() {
   const double x_max = x_min + grid_.width() * grid_.resolution();
   const double y_max = y_min + grid_.height() * grid_.resolution();
   octomap::OcTreeKey corner;
-  if (!tree_->coordToKeyChecked(x_min, y_min, 0.0, corner) || !tree_->coordToKeyChecked(x_max, y_max, 0.0, corner)) {
+  if (!tree_->coordToKeyChecked(x_min, y_min, 0.0, corner) ||
+      !tree_->coordToKeyChecked(x_max, y_max, 0.0, corner)) {
     throw std::invalid_argument("grid [" + num(x_min) + ", " + num(x_max) + "] x [" + num(y_min) + ", " +
-                                num(y_max) + "] m exceeds the octree key range at octree_resolution " + num(res));
+                                num(y_max) + "] m exceeds the octree key range at octree_resolution " +
+                                num(res));
   }
   const auto [x_lo, x_hi] = overlapping_voxels(x_min, x_max, inv_res);
   const auto [y_lo, y_hi] = overlapping_voxels(y_min, y_max, inv_res);
   const long long columns = static_cast<long long>(x_hi - x_lo + 1) * (y_hi - y_lo + 1);
   if (columns > kMaxColumns) {
-    throw std::invalid_argument("octree_resolution " + num(res) + " is too fine for the grid: " +
-                                std::to_string(columns) + " voxel columns (at most " + std::to_string(kMaxColumns) +
-                                ")");
+    throw std::invalid_argument("octree_resolution " + num(res) +
+                                " is too fine for the grid: " + std::to_string(columns) +
+                                " voxel columns (at most " + std::to_string(kMaxColumns) + ")");
   }
   column_x0_ = x_lo;
   column_y0_ = y_lo;
@@ -176,7 +178,8 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
         point = origin + d * camera.world_ray(pose, v, u);  // z-buffer depth: unit forward component
         ++((point - origin).norm() > options.max_range ? stats.truncated : stats.hits);
       }
-      cloud.push_back(static_cast<float>(point.x()), static_cast<float>(point.y()), static_cast<float>(point.z()));
+      cloud.push_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
+                      static_cast<float>(point.z()));
     }
   }
   // discretize: rays are cast once per distinct endpoint voxel (many pixels share one at
@@ -218,7 +221,8 @@ OccupancyMap::BandKeys OccupancyMap::band_keys(double z_min, double z_max) const
   }
   octomap::OcTreeKey lo, hi;
   if (!tree_->coordToKeyChecked(0.0, 0.0, z_min, lo) || !tree_->coordToKeyChecked(0.0, 0.0, z_max, hi)) {
-    throw std::invalid_argument("height band [" + num(z_min) + ", " + num(z_max) + "] exceeds the octree key range");
+    throw std::invalid_argument("height band [" + num(z_min) + ", " + num(z_max) +
+                                "] exceeds the octree key range");
   }
   const int key_offset = tree_->coordToKey(0.0);
   return BandKeys{static_cast<int>(lo[2]) - key_offset, static_cast<int>(hi[2]) - key_offset};
@@ -240,7 +244,8 @@ std::int8_t OccupancyMap::column_state(int column_x, int column_y, const BandKey
 }
 
 void OccupancyMap::full_column_states(const BandKeys& band, std::vector<std::int8_t>& states) const {
-  states.assign(static_cast<std::size_t>(columns_x_) * columns_y_, static_cast<std::int8_t>(CellState::Unknown));
+  states.assign(static_cast<std::size_t>(columns_x_) * columns_y_,
+                static_cast<std::int8_t>(CellState::Unknown));
   const int key_offset = tree_->coordToKey(0.0);
   auto key = [&](int x, int y, int z) {
     return octomap::OcTreeKey(static_cast<octomap::key_type>(x + key_offset),
@@ -256,7 +261,8 @@ void OccupancyMap::full_column_states(const BandKeys& band, std::vector<std::int
     const int span = 1 << (depth - static_cast<int>(it.getDepth()));
     const int z0 = static_cast<int>(corner[2]) - key_offset;
     if (z0 + span - 1 < band.z_lo || z0 > band.z_hi) continue;
-    const auto state = static_cast<std::int8_t>(tree_->isNodeOccupied(*it) ? CellState::Occupied : CellState::Free);
+    const auto state =
+        static_cast<std::int8_t>(tree_->isNodeOccupied(*it) ? CellState::Occupied : CellState::Free);
     const int x0 = static_cast<int>(corner[0]) - key_offset - column_x0_;
     const int y0 = static_cast<int>(corner[1]) - key_offset - column_y0_;
     for (int y = std::max(0, y0); y < std::min(columns_y_, y0 + span); ++y) {
@@ -268,15 +274,16 @@ void OccupancyMap::full_column_states(const BandKeys& band, std::vector<std::int
   }
 }
 
-void OccupancyMap::cells_from_columns(const std::vector<std::int8_t>& states, IndexRange rows, IndexRange cols,
-                                      std::vector<std::int8_t>& out) const {
+void OccupancyMap::cells_from_columns(const std::vector<std::int8_t>& states, IndexRange rows,
+                                      IndexRange cols, std::vector<std::int8_t>& out) const {
   for (int r = rows.lo; r <= rows.hi; ++r) {
     const IndexRange ys = columns_of_grid_row_[r];
     for (int c = cols.lo; c <= cols.hi; ++c) {
       const IndexRange xs = columns_of_grid_col_[c];
       auto s = static_cast<std::int8_t>(CellState::Unknown);
       for (int y = ys.lo; y <= ys.hi; ++y) {
-        for (int x = xs.lo; x <= xs.hi; ++x) s = std::max(s, states[static_cast<std::size_t>(y) * columns_x_ + x]);
+        for (int x = xs.lo; x <= xs.hi; ++x)
+          s = std::max(s, states[static_cast<std::size_t>(y) * columns_x_ + x]);
       }
       out[grid_.index(r, c)] = s;
     }
@@ -372,7 +379,8 @@ void OccupancyMap::load(const std::string& path) {
   }
 }
 
-std::vector<double> squared_distance_to_sites(const std::vector<std::uint8_t>& is_site, int height, int width) {
+std::vector<double> squared_distance_to_sites(const std::vector<std::uint8_t>& is_site, int height,
+                                              int width) {
   if (height <= 0 || width <= 0 || is_site.size() != static_cast<std::size_t>(height) * width) {
     throw std::invalid_argument("is_site must hold height*width = " + std::to_string(height) + "*" +
                                 std::to_string(width) + " cells, got " + std::to_string(is_site.size()));
@@ -418,7 +426,8 @@ std::vector<std::uint8_t> navigable_mask(const std::vector<std::int8_t>& project
   const double radius_cells = robot_radius / grid.resolution();
   std::vector<std::uint8_t> mask(projection.size());
   for (std::size_t i = 0; i < projection.size(); ++i) {
-    mask[i] = projection[i] == static_cast<std::int8_t>(CellState::Free) && d2[i] > radius_cells * radius_cells;
+    mask[i] =
+        projection[i] == static_cast<std::int8_t>(CellState::Free) && d2[i] > radius_cells * radius_cells;
   }
   return mask;
 }
@@ -434,8 +443,9 @@ std::vector<std::uint8_t> frontier_mask(const std::vector<std::int8_t>& projecti
   for (int r = 0; r < height; ++r) {
     for (int c = 0; c < width; ++c) {
       if (at(r, c) != static_cast<std::int8_t>(CellState::Free)) continue;
-      const bool touches_unknown = (r > 0 && at(r - 1, c) == unknown) || (r + 1 < height && at(r + 1, c) == unknown) ||
-                                   (c > 0 && at(r, c - 1) == unknown) || (c + 1 < width && at(r, c + 1) == unknown);
+      const bool touches_unknown =
+          (r > 0 && at(r - 1, c) == unknown) || (r + 1 < height && at(r + 1, c) == unknown) ||
+          (c > 0 && at(r, c - 1) == unknown) || (c + 1 < width && at(r, c + 1) == unknown);
       mask[static_cast<std::size_t>(r) * width + c] = touches_unknown;
     }
   }

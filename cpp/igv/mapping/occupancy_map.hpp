@@ -50,10 +50,10 @@ struct DepthInsertOptions {
 
 // What one insert_depth() call did with the pixels (for diagnostics and tests).
 struct InsertStats {
-  std::size_t hits = 0;        // returns inserted as occupied endpoints
-  std::size_t truncated = 0;   // returns beyond max_range: free ray, no hit
-  std::size_t no_return = 0;   // NaN pixels (cleared to max_range only with clear_no_return)
-  std::size_t invalid = 0;     // +-inf, <= 0 or < min_range: ignored
+  std::size_t hits = 0;       // returns inserted as occupied endpoints
+  std::size_t truncated = 0;  // returns beyond max_range: free ray, no hit
+  std::size_t no_return = 0;  // NaN pixels (cleared to max_range only with clear_no_return)
+  std::size_t invalid = 0;    // +-inf, <= 0 or < min_range: ignored
 };
 
 // Default height band over the floor (z = 0): from 0.1 m, so that floor returns at z ~ 0
@@ -152,7 +152,8 @@ class OccupancyMap {
 // Exact squared Euclidean distance transform (Felzenszwalb & Huttenlocher, 2012) of a
 // (height, width) grid: for every cell, the squared distance in cells to the nearest
 // cell where `is_site` is true; +infinity when there is no site.
-std::vector<double> squared_distance_to_sites(const std::vector<std::uint8_t>& is_site, int height, int width);
+std::vector<double> squared_distance_to_sites(const std::vector<std::uint8_t>& is_site, int height,
+                                              int width);
 
 // The navigable mask of a projected grid (see OccupancyMap::navigable).
 std::vector<std::uint8_t> navigable_mask(const std::vector<std::int8_t>& projection, const Grid2D& grid,

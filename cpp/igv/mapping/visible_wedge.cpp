@@ -74,10 +74,11 @@ void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOp
       if (!(forward > 0.0)) continue;
       const double bin = std::floor(half_width - camera_.focal() * left / forward);
       if (bin < 0.0 || bin >= camera_.width()) continue;  // outside the horizontal FOV: occludes no visible cell
-      double& range = column_range_[static_cast<std::size_t>(bin)];
-      range = std::min(range, std::sqrt(dx * dx + dy * dy));
+      double& range2 = column_range_[static_cast<std::size_t>(bin)];  // squared until the loop ends
+      range2 = std::min(range2, dx * dx + dy * dy);
     }
   }
+  for (double& r : column_range_) r = std::sqrt(r);
   for (int u = 0; u < depth.width; ++u) {
     if (!column_has_return[u]) column_range_[u] = std::min(column_range_[u], options.empty_column_range);
   }
@@ -88,6 +89,32 @@ void VisibleWedge::validate_range(double range_limit) {
   if (!(range_limit > 0.0) || !std::isfinite(range_limit)) {
     throw std::invalid_argument("range limit must be finite and > 0 m, got " + std::to_string(range_limit));
   }
+}
+
+bool VisibleWedge::row_span(const Grid2D& grid, double dy, double radius, int& col_lo, int& col_hi) const {
+  if (dy * dy > radius * radius) return false;
+  const double chord = std::sqrt(radius * radius - dy * dy);
+  double lo = -chord, hi = chord;  // dx bounds
+  // The cone |theta_rel| <= hfov/2 (< pi/2) is the intersection of two half-planes a * dx + b * dy <= 0:
+  // left - t * forward <= 0 and -left - t * forward <= 0 with t = tan(hfov/2).
+  const double t = tan_half_fov_, c = cos_yaw_, s = sin_yaw_;
+  const double half_planes[2][2] = {{-s - t * c, c - t * s}, {s - t * c, -c - t * s}};
+  for (const auto& hp : half_planes) {
+    const double a = hp[0], b = hp[1] * dy;
+    if (a > 0.0) {
+      hi = std::min(hi, -b / a);
+    } else if (a < 0.0) {
+      lo = std::max(lo, -b / a);
+    } else if (b > 0.0) {
+      return false;
+    }
+  }
+  if (lo > hi + grid.resolution()) return false;
+  const double res = grid.resolution(), x0 = pose_.x - grid.origin_x();
+  const double first = std::floor((x0 + lo) / res - 0.5) - 1.0, last = std::ceil((x0 + hi) / res - 0.5) + 1.0;
+  col_lo = std::max(col_lo, static_cast<int>(std::clamp(first, -1.0, static_cast<double>(grid.width()))));
+  col_hi = std::min(col_hi, static_cast<int>(std::clamp(last, -1.0, static_cast<double>(grid.width()))));
+  return col_lo <= col_hi;
 }
 
 CellBox VisibleWedge::bounding_box(const Grid2D& grid, double range_limit) const {

@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "igv/mapping/grid2d.hpp"
+#include "igv/mapping/grid_cells.hpp"
 #include "igv/mapping/pinhole.hpp"
 
 namespace igv::mapping {
@@ -90,6 +91,10 @@ class VisibleWedge {
  private:
   void collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options);
   static void validate_range(double range_limit);
+  // Narrows [col_lo, col_hi] to the cells of the row at offset dy (from the camera) that can lie in the sector
+  // of this radius: the circle's chord intersected with the FOV cone's two half-planes, padded by one cell (the
+  // exact per-cell test follows). Returns false when the row misses the sector.
+  bool row_span(const Grid2D& grid, double dy, double radius, int& col_lo, int& col_hi) const;
 
   PinholeCamera camera_;
   CameraPose pose_;
@@ -104,18 +109,19 @@ template <typename Visit>
 void VisibleWedge::for_each_visible_cell(const Grid2D& grid, double range_limit, Visit&& visit) const {
   validate_range(range_limit);
   const CellBox box = bounding_box(grid, range_limit);
+  const double radius = std::min(range_limit, max_obstacle_range_);
   const double limit2 = range_limit * range_limit;
   const double half_fov = 0.5 * camera_.hfov();
   for (int row = box.row_min; row <= box.row_max; ++row) {
-    const double dy = grid.cell_center(row, 0).y() - pose_.y;
-    for (int col = box.col_min; col <= box.col_max; ++col) {
-      const double dx = grid.cell_center(row, col).x() - pose_.x;
+    const double dy = cell_centre_y(grid, row) - pose_.y;
+    int col_lo = box.col_min, col_hi = box.col_max;
+    if (!row_span(grid, dy, radius, col_lo, col_hi)) continue;
+    for (int col = col_lo; col <= col_hi; ++col) {
+      const double dx = cell_centre_x(grid, col) - pose_.x;
       const double dist2 = dx * dx + dy * dy;
       if (dist2 > limit2) continue;
       const double forward = dx * cos_yaw_ + dy * sin_yaw_;
       const double left = -dx * sin_yaw_ + dy * cos_yaw_;
-      // Cheap rejection before atan2: |theta| <= hfov/2 < pi/2 needs forward >= 0 and |left| <= forward*tan.
-      if (forward < 0.0 || std::abs(left) > forward * tan_half_fov_ * (1.0 + 1e-12) + 1e-15) continue;
       const double theta_rel = std::atan2(left, forward);
       if (std::abs(theta_rel) > half_fov) continue;
       const double range = column_range_[column_of(forward, left)];

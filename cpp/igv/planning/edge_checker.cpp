@@ -42,7 +42,7 @@ bool EdgeChecker::segment_free(const Eigen::Vector2d& a, const Eigen::Vector2d& 
 
 bool EdgeChecker::edge_free(const Steering& steering, const Pose& from, const EdgeShape& edge) const {
   Pose p{from.x, from.y, edge.heading};
-  const double chord = 0.25 * grid_->resolution();
+  const double chord = 0.5 * grid_->resolution();
   for (int i = 0; i < 3; ++i) {
     if (edge.length[i] <= 0) continue;
     EdgeShape piece;  // one segment at a time, starting from the pose reached so far

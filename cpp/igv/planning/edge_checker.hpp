@@ -2,8 +2,8 @@
 // Collision checking of tree edges against the navigable (inflated) grid, at grid resolution.
 //
 // A straight piece visits every cell it passes through (Amanatides-Woo traversal), so it cannot
-// cut a blocked corner between two samples. Arcs are split into chords of at most a quarter cell
-// (sagitta < 1e-3 of a cell for turning radii >= 0.1 m at 0.05 m cells) and each chord is traversed
+// cut a blocked corner between two samples. Arcs are split into chords of at most half a cell
+// (sagitta = chord^2 / 8r: below 1% of a cell for turning radii >= 0.2 m at 0.05 m cells) and each chord is traversed
 // the same way. Cells outside the grid and non-navigable cells (obstacles, inflation, unknown) block.
 #include <Eigen/Core>
 

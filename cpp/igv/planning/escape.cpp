@@ -59,20 +59,24 @@ std::vector<Eigen::Vector2d> escape_path(const PlannerInputs& in, const Eigen::V
     const Cell c = g.world_to_cell(p.x(), p.y());
     return g.contains(c.row, c.col) && in.navigable.at(c.row, c.col) != 0;
   };
+  // Waypoints every `spacing`; the blocked cells the robot starts in are crossed, the next ones are not.
   std::vector<Eigen::Vector2d> path{start};
-  bool left_blocked_start = free_at(start);
+  bool reached_free = free_at(start);
+  std::size_t committed = 1;  // waypoints known to end in navigable space
   double since_waypoint = 0;
   for (double s = step; s <= length + 1e-12; s += step) {
     const Eigen::Vector2d p = start + s * dir;
     const bool free = free_at(p);
-    if (free) left_blocked_start = true;
-    if (!free && left_blocked_start) break;
+    if (!free && reached_free) break;
+    reached_free = reached_free || free;
     since_waypoint += step;
     if (since_waypoint >= spacing - 1e-12) {
       path.push_back(p);
       since_waypoint = 0;
+      if (reached_free) committed = path.size();
     }
   }
+  path.resize(committed);  // never end inside an obstacle (an all-blocked ray leaves only the start)
   return path;
 }
 

@@ -123,7 +123,7 @@ PlanResult IgvPlanner::plan(const PlannerInputs& in) {
     escape_sector_ = -1;
     escape(inputs, out);
   } else {
-    maintain_tree(inputs, checker);
+    maintain_tree(inputs, checker, out);
     if (stuck && escape_left_ == 0) {
       escape_left_ = config_.escape_cycles;
       escape_sector_ = -1;
@@ -151,10 +151,17 @@ PlanResult IgvPlanner::plan(const PlannerInputs& in) {
   out.tree_size = tree_.size();
   out.graph_vertices = graph_.vertex_count();
   out.cycle_ms = 1e3 * seconds_since(t0);
+  out.select_ms = std::max(0.0, out.cycle_ms - out.upkeep_ms - out.expand_ms - out.graph_ms);
   return out;
 }
 
-void IgvPlanner::maintain_tree(const PlannerInputs& in, const EdgeChecker& checker) {
+void IgvPlanner::maintain_tree(const PlannerInputs& in, const EdgeChecker& checker, PlanResult& out) {
+  auto t = std::chrono::steady_clock::now();
+  auto lap = [&t]() {
+    const double ms = 1e3 * seconds_since(t);
+    t = std::chrono::steady_clock::now();
+    return ms;
+  };
   revalidate_changed(in, checker);
   tree_.move_root(in.robot, checker);
   tree_.rewire_from_root(checker, config_.root_rewire_budget);
@@ -163,13 +170,16 @@ void IgvPlanner::maintain_tree(const PlannerInputs& in, const EdgeChecker& check
     const int target = std::max(1, static_cast<int>((1.0 - config_.prune_fraction) * config_.max_nodes));
     tree_.prune(target, protected_nodes());
   }
+  out.upkeep_ms = lap();
   sampler_.prepare(in);
   std::vector<int> new_nodes;
   for (int k = 0; k < config_.samples_per_cycle && tree_.size() < config_.max_nodes; ++k) {
     const int id = tree_.extend(sampler_.sample(), checker);
     if (id >= 0) new_nodes.push_back(id);
   }
+  out.expand_ms = lap();
   update_graph(in, new_nodes, checker);
+  out.graph_ms = lap();
 }
 
 int IgvPlanner::revalidate_changed(const PlannerInputs& in, const EdgeChecker& checker) {
@@ -179,6 +189,7 @@ int IgvPlanner::revalidate_changed(const PlannerInputs& in, const EdgeChecker& c
     previous_navigable_.assign(in.navigable.data, in.navigable.data + n);
     return 0;
   }
+  if (std::equal(previous_navigable_.begin(), previous_navigable_.end(), in.navigable.data)) return 0;
   // Only cells that went navigable -> blocked can invalidate an edge.
   const int bw = (g.width() + kDirtyBlock - 1) / kDirtyBlock, bh = (g.height() + kDirtyBlock - 1) / kDirtyBlock;
   std::vector<int> sat(static_cast<std::size_t>(bw + 1) * (bh + 1), 0);  // summed-area table of dirty blocks
@@ -244,6 +255,8 @@ bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
     if (id == tree_.root()) continue;
     const Eigen::Vector2d p = tree_.node(id).pose.xy();
     if ((p - robot).norm() < config_.min_subgoal_distance) continue;  // already there
+    // Local sub-goals live in the current region (the sampling window); beyond it the global graph guides.
+    if (config_.local_radius > 0 && (p - robot).cwiseAbs().maxCoeff() > config_.local_radius) continue;
     candidate_ids_.push_back(id);
     candidate_points_.push_back(p);
   }
@@ -314,6 +327,10 @@ IgvPlanner::RegionChoice IgvPlanner::best_region(const PlannerInputs& in, const 
 
   const Cell robot_cell = g.world_to_cell(in.robot.x, in.robot.y);
   const int robot_region = (robot_cell.row / side) * rw + robot_cell.col / side;
+  auto usable = [&](int v) {
+    return std::isfinite(dist[v]) && v != robot_vertex_ && !spent_gateways_[v] &&
+           (graph_.position(v) - in.robot.xy()).norm() >= config_.min_subgoal_distance;
+  };
   RegionChoice best;
   double best_score = 0;
   for (int k = 0; k < static_cast<int>(regions.size()); ++k) {
@@ -321,14 +338,20 @@ IgvPlanner::RegionChoice IgvPlanner::best_region(const PlannerInputs& in, const 
     const double value = a * s.mass + b * s.value;
     if (k == robot_region || value <= 0) continue;
     const Eigen::Vector2d centroid = (a * s.mass_xy + b * s.value_xy) / value;
+    // Gateway: the reachable vertex closest to the region's evidence; among those within one graph
+    // spacing of the closest, the cheapest to reach. (Dijkstra cost plus the straight gap would favour
+    // near vertices whose gap runs through walls.)
+    double closest = std::numeric_limits<double>::infinity();
+    for (int v = 0; v < graph_.vertex_count(); ++v) {
+      if (usable(v)) closest = std::min(closest, (graph_.position(v) - centroid).norm());
+    }
     int gateway = -1;
     double cost = std::numeric_limits<double>::infinity();
     for (int v = 0; v < graph_.vertex_count(); ++v) {
-      if (!std::isfinite(dist[v]) || v == robot_vertex_ || spent_gateways_[v]) continue;
-      if ((graph_.position(v) - in.robot.xy()).norm() < config_.min_subgoal_distance) continue;
-      const double c = dist[v] + (graph_.position(v) - centroid).norm();
-      if (c < cost) {
-        cost = c;
+      if (!usable(v)) continue;
+      const double gap = (graph_.position(v) - centroid).norm();
+      if (gap <= closest + config_.graph_spacing && dist[v] + gap < cost) {
+        cost = dist[v] + gap;
         gateway = v;
       }
     }

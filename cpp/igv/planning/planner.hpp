@@ -50,7 +50,7 @@ class IgvPlanner {
   };
 
   void check_inputs(const PlannerInputs& in) const;
-  void maintain_tree(const PlannerInputs& in, const EdgeChecker& checker);
+  void maintain_tree(const PlannerInputs& in, const EdgeChecker& checker, PlanResult& out);
   int revalidate_changed(const PlannerInputs& in, const EdgeChecker& checker);
   void update_graph(const PlannerInputs& in, const std::vector<int>& new_nodes, const EdgeChecker& checker);
   std::vector<char> protected_nodes() const;

@@ -23,6 +23,7 @@ void PlannerConfig::validate() const {
   require(samples_per_cycle >= 0, "samples_per_cycle", ">= 0", samples_per_cycle);
   require(finite(step_size) && step_size > 0, "step_size", "> 0", step_size);
   require(finite(rewire_radius) && rewire_radius >= step_size, "rewire_radius", ">= step_size", rewire_radius);
+  require(max_neighbors >= 1, "max_neighbors", ">= 1", max_neighbors);
   require(finite(turning_radius) && turning_radius >= 0, "turning_radius", ">= 0", turning_radius);
   require(finite(local_radius) && local_radius >= 0, "local_radius", ">= 0", local_radius);
   require(repair_budget >= 0, "repair_budget", ">= 0", repair_budget);

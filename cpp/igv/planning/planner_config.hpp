@@ -10,6 +10,7 @@ struct PlannerConfig {
   int samples_per_cycle = 100;   // expansion attempts per plan() call (a count, so runs are reproducible)
   double step_size = 0.5;        // longest new edge
   double rewire_radius = 1.0;    // RRT* neighbourhood; also the spatial-hash bucket size
+  int max_neighbors = 20;        // at most this many nearest nodes in the neighbourhood are considered
   double turning_radius = 0.2;   // Dubins minimum turning radius; 0 = straight edges, turn in place
   double local_radius = 5.0;     // half-size of the square sampling window around the robot; 0 = whole map
   int repair_budget = 400;       // reconnection attempts per cycle for cut branches

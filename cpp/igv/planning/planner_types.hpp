@@ -91,6 +91,13 @@ struct PlanResult {
   int escape_sector = -1;               // eq. 13 ρ* index (0 = +x, CCW by 45°), -1 unless escaping
   std::array<int, 8> sector_counts{};   // N_obs(ρ_i) when escaping
   double cycle_ms = 0.0;
+  // Where the cycle's time went: tree upkeep (cut/repair, root move, root rewiring, pruning),
+  // expansion (sampling tables + RRT* insertions), global graph update, selection (eq. 10 scoring,
+  // sub-goal, fallback, escape, path extraction).
+  double upkeep_ms = 0.0;
+  double expand_ms = 0.0;
+  double graph_ms = 0.0;
+  double select_ms = 0.0;
 };
 
 }  // namespace igv::planning

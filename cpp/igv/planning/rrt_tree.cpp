@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace igv::planning {
@@ -11,12 +12,20 @@ constexpr double kCostEps = 1e-9;  // a rewire must strictly improve, so ancesto
 
 double distance(const Pose& a, const Pose& b) { return std::hypot(a.x - b.x, a.y - b.y); }
 
+struct ByCost {
+  template <typename C>
+  bool operator()(const C& a, const C& b) const {
+    return a.cost < b.cost || (a.cost == b.cost && a.id < b.id);
+  }
+} constexpr by_cost;
+
 }  // namespace
 
 RrtTree::RrtTree(const PlannerConfig& config)
     : max_nodes_(config.max_nodes),
       step_(config.step_size),
       radius_(config.rewire_radius),
+      max_neighbors_(config.max_neighbors),
       repair_budget_(config.repair_budget),
       steering_(config.turning_radius) {
   config.validate();
@@ -136,6 +145,17 @@ void RrtTree::remove_subtree(int id) {
   }
 }
 
+void RrtTree::gather_near(const Pose& pose, std::vector<int>& out) {
+  near_d2_.clear();
+  hash_.for_each_within(pose.x, pose.y, radius_, [&](int id, double d2) { near_d2_.push_back({d2, id}); });
+  if (static_cast<int>(near_d2_.size()) > max_neighbors_) {
+    std::nth_element(near_d2_.begin(), near_d2_.begin() + max_neighbors_, near_d2_.end());
+    near_d2_.resize(max_neighbors_);
+  }
+  out.clear();
+  for (const auto& [d2, id] : near_d2_) out.push_back(id);
+}
+
 int RrtTree::extend(const Eigen::Vector2d& sample, const EdgeChecker& checker) {
   if (root_ < 0 || size_ >= max_nodes_) return -1;
   const int nearest = hash_.nearest(sample.x(), sample.y(), [](int) { return true; });
@@ -145,27 +165,32 @@ int RrtTree::extend(const Eigen::Vector2d& sample, const EdgeChecker& checker) {
   const Pose pose = steering_.end_pose(nodes_[nearest].pose, step_edge);
   if (!checker.point_free(pose.x, pose.y)) return -1;
 
-  // Choose the parent: cheapest arrival cost first, collision checks only until one passes (lazy).
-  near_.clear();
-  hash_.for_each_within(pose.x, pose.y, radius_, [&](int id, double) { near_.push_back(id); });
+  // Choose the parent among the k nearest within the radius. Branch and bound: the Euclidean distance
+  // is a lower bound of any edge length, so candidates are visited by cost(u) + |u - x| and the Dubins
+  // connection and collision check run only while they can still beat the best valid parent.
+  gather_near(pose, near_);
   candidates_.clear();
   for (int u : near_) {
-    const EdgeShape e = u == nearest ? step_edge : steering_.connect(nodes_[u].pose, pose);
-    candidates_.push_back({nodes_[u].cost + e.total(), u, e});
+    candidates_.push_back({nodes_[u].cost + distance(nodes_[u].pose, pose), u, EdgeShape{}});
   }
-  std::sort(candidates_.begin(), candidates_.end(),
-            [](const Candidate& a, const Candidate& b) { return a.cost < b.cost || (a.cost == b.cost && a.id < b.id); });
+  std::sort(candidates_.begin(), candidates_.end(), by_cost);
   int parent = -1;
   EdgeShape parent_edge;
+  double parent_cost = std::numeric_limits<double>::infinity();
+  // The new node's heading is free: each candidate parent connects with the arrival heading of its own
+  // bearing (a straight run-in), and the node takes the heading of the chosen edge.
   for (const Candidate& c : candidates_) {
-    if (checker.edge_free(steering_, nodes_[c.id].pose, c.edge)) {
+    if (c.cost >= parent_cost) break;
+    const EdgeShape e = steering_.toward(nodes_[c.id].pose, pose.xy(), std::numeric_limits<double>::infinity());
+    const double cost = nodes_[c.id].cost + e.total();
+    if (cost < parent_cost && checker.edge_free(steering_, nodes_[c.id].pose, e)) {
       parent = c.id;
-      parent_edge = c.edge;
-      break;
+      parent_edge = e;
+      parent_cost = cost;
     }
   }
   if (parent < 0) return -1;
-  const int id = allocate(pose);
+  const int id = allocate(steering_.end_pose(nodes_[parent].pose, parent_edge));
   link(id, parent, parent_edge);
 
   // Rewire: neighbours that get cheaper through the new node take it as their parent.
@@ -177,6 +202,8 @@ int RrtTree::extend(const Eigen::Vector2d& sample, const EdgeChecker& checker) {
 
 bool RrtTree::try_rewire(int from, int to, const EdgeChecker& checker) {
   if (to == root_ || to == from) return false;
+  // Lower bound first: most neighbours cannot improve, and then no Dubins word is computed.
+  if (nodes_[from].cost + distance(nodes_[from].pose, nodes_[to].pose) + kCostEps >= nodes_[to].cost) return false;
   const EdgeShape e = steering_.connect(nodes_[from].pose, nodes_[to].pose);
   const double cost = nodes_[from].cost + e.total();
   // Strict improvement: an ancestor of `from` has a lower cost, so no cycle can form.
@@ -221,8 +248,7 @@ void RrtTree::rewire_from_root(const EdgeChecker& checker, int budget) {
     const int x = root_queue_.front();
     root_queue_.pop_front();
     if (!alive(x) || nodes_[x].detached) continue;
-    near_.clear();
-    hash_.for_each_within(nodes_[x].pose.x, nodes_[x].pose.y, radius_, [&](int id, double) { near_.push_back(id); });
+    gather_near(nodes_[x].pose, near_);
     for (int w : near_) {
       if (w == x) continue;
       ++evaluations;
@@ -250,18 +276,19 @@ void RrtTree::repair(std::deque<int> cut, const EdgeChecker& checker) {
     EdgeShape best_edge;
     if (checker.point_free(nodes_[v].pose.x, nodes_[v].pose.y)) {
       candidates_.clear();
-      hash_.for_each_within(nodes_[v].pose.x, nodes_[v].pose.y, radius_, [&](int u, double) {
-        if (u == v || nodes_[u].detached) return;
-        const EdgeShape e = steering_.connect(nodes_[u].pose, nodes_[v].pose);
-        candidates_.push_back({nodes_[u].cost + e.total(), u, e});
+      hash_.for_each_within(nodes_[v].pose.x, nodes_[v].pose.y, radius_, [&](int u, double d2) {
+        if (u != v && !nodes_[u].detached) candidates_.push_back({nodes_[u].cost + std::sqrt(d2), u, EdgeShape{}});
       });
-      std::sort(candidates_.begin(), candidates_.end(),
-                [](const Candidate& a, const Candidate& b) { return a.cost < b.cost || (a.cost == b.cost && a.id < b.id); });
+      std::sort(candidates_.begin(), candidates_.end(), by_cost);
+      double best_cost = std::numeric_limits<double>::infinity();
       for (const Candidate& c : candidates_) {
-        if (checker.edge_free(steering_, nodes_[c.id].pose, c.edge)) {
+        if (c.cost >= best_cost) break;  // the same branch and bound as in extend()
+        const EdgeShape e = steering_.connect(nodes_[c.id].pose, nodes_[v].pose);
+        const double cost = nodes_[c.id].cost + e.total();
+        if (cost < best_cost && checker.edge_free(steering_, nodes_[c.id].pose, e)) {
           best = c.id;
-          best_edge = c.edge;
-          break;
+          best_edge = e;
+          best_cost = cost;
         }
       }
     }

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <deque>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "igv/planning/edge_checker.hpp"
@@ -94,6 +95,8 @@ class RrtTree {
   void propagate_cost(int id);
   void set_detached(int id, bool detached);
   void remove_subtree(int id);
+  // The max_neighbors nearest ids within the rewiring radius (RRT* neighbourhood).
+  void gather_near(const Pose& pose, std::vector<int>& out);
   bool try_rewire(int from, int to, const EdgeChecker& checker);
   // Reconnect each cut node to its cheapest attached neighbour, or drop it and retry its children.
   void repair(std::deque<int> cut, const EdgeChecker& checker);
@@ -101,6 +104,7 @@ class RrtTree {
   int max_nodes_;
   double step_;
   double radius_;
+  int max_neighbors_;
   int repair_budget_;
   Steering steering_;
   Grid2D grid_{0, 0, 1, 1, 1};
@@ -119,6 +123,7 @@ class RrtTree {
     EdgeShape edge;
   };
   std::vector<int> near_;            // scratch
+  std::vector<std::pair<double, int>> near_d2_;  // scratch
   std::vector<Candidate> candidates_;  // scratch
 };
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "igv/mapping/info_gain_map.hpp"
 
@@ -22,7 +23,28 @@ void score_candidates(const PlannerConfig& cfg, const PlannerInputs& in, const s
   // eqs. (11)-(12): one batched IGM query for all candidates.
   std::vector<double> entropy(n, 0.0), semantic(n, 0.0);
   if (in.igm != nullptr && (cfg.use_entropy || cfg.use_semantic)) {
-    in.igm->query(points.front().data(), n, cfg.gain_radius, entropy.data(), semantic.data());
+    // Query in row-major cell order: consecutive discs then read neighbouring rows of the IGM's prefix
+    // sums (a few MB for a 20 m map), which keeps the batch cache-friendly.
+    // Gated nodes are skipped: their gain terms are suppressed, so E and S would not change U.
+    std::vector<std::pair<std::size_t, std::size_t>> order;
+    order.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (out[i].gated) continue;
+      const Cell c = g.world_to_cell(points[i].x(), points[i].y());
+      order.push_back({static_cast<std::size_t>(std::max(0, c.row)) * g.width() + std::max(0, c.col), i});
+    }
+    std::sort(order.begin(), order.end());
+    const std::size_t m = order.size();
+    std::vector<double> xy(2 * m), e_sorted(m), s_sorted(m);
+    for (std::size_t k = 0; k < m; ++k) {
+      xy[2 * k] = points[order[k].second].x();
+      xy[2 * k + 1] = points[order[k].second].y();
+    }
+    if (m > 0) in.igm->query(xy.data(), m, cfg.gain_radius, e_sorted.data(), s_sorted.data());
+    for (std::size_t k = 0; k < m; ++k) {
+      entropy[order[k].second] = e_sorted[k];
+      semantic[order[k].second] = s_sorted[k];
+    }
   }
   double max_e = 0, max_s = 0;
   for (std::size_t i = 0; i < n; ++i) {

@@ -6,7 +6,8 @@
 // on), so they lie in [0, 1] and a candidate without gain stays at 0. D(v) is the distance to the
 // IGM's best unexplored mode divided by the largest such distance among the candidates (D = 1 when
 // there is no mode, which switches the term off). Switches: use_distance, use_entropy, use_semantic,
-// use_gating (false = the indicator is always 1, the "w/o M_exp" ablation).
+// use_gating (false = the indicator is always 1, the "w/o M_exp" ablation). Gated candidates are not
+// queried (their gains cannot change U): their raw_entropy / raw_semantic are reported as 0.
 #include <Eigen/Core>
 #include <vector>
 

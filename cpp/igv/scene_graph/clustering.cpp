@@ -9,10 +9,10 @@
 
 #include <algorithm>
 #include <atomic>
-#include <exception>
-#include <functional>
 #include <cmath>
 #include <cstdint>
+#include <exception>
+#include <functional>
 #include <limits>
 #include <map>
 #include <stdexcept>
@@ -43,7 +43,8 @@ void validate_inputs(const Eigen::Ref<const PointsF>& points, const Eigen::Ref<c
   }
   for (Eigen::Index i = 0; i < n; ++i) {
     if (!points.row(i).allFinite()) {
-      throw std::invalid_argument("points must be finite, got a non-finite value at row " + std::to_string(i));
+      throw std::invalid_argument("points must be finite, got a non-finite value at row " +
+                                  std::to_string(i));
     }
     const float s = scores[i];
     if (!(s >= 0.0f && s <= 1.0f)) {  // also rejects NaN
@@ -182,7 +183,8 @@ void cluster_category(const Cloud::Ptr& voxels, std::int32_t category, const Clu
   ece.setInputCloud(voxels);
   std::vector<pcl::PointIndices> clusters;
   ece.extract(clusters);  // sorted by decreasing size
-  for (const auto& c : clusters) out.push_back(make_instance(*voxels, c.indices, category, params.oriented_boxes));
+  for (const auto& c : clusters)
+    out.push_back(make_instance(*voxels, c.indices, category, params.oriented_boxes));
 }
 
 std::size_t resolve_threads(int requested) {
@@ -225,10 +227,12 @@ void validate(const ClusterParams& p) {
   }
   if (p.min_cluster_size < 1 || p.max_cluster_size < p.min_cluster_size) {
     throw std::invalid_argument("need 1 <= min_cluster_size <= max_cluster_size, got " +
-                                std::to_string(p.min_cluster_size) + " and " + std::to_string(p.max_cluster_size));
+                                std::to_string(p.min_cluster_size) + " and " +
+                                std::to_string(p.max_cluster_size));
   }
   if (p.num_threads < 0) {
-    throw std::invalid_argument("num_threads must be >= 0 (0 = all cores), got " + std::to_string(p.num_threads));
+    throw std::invalid_argument("num_threads must be >= 0 (0 = all cores), got " +
+                                std::to_string(p.num_threads));
   }
 }
 
@@ -271,7 +275,8 @@ std::vector<Instance> cluster_frame(const Eigen::Ref<const PointsF>& points,
   for (const auto& [category, rows] : rows_by_category) work.emplace_back(category, &rows);
   std::vector<std::vector<Instance>> per_category(work.size());
   run_parallel(work.size(), resolve_threads(params.num_threads), [&](std::size_t k) {
-    const auto voxels = downsample(make_cloud(points, scores, *work[k].second), params.voxel_size, work[k].first);
+    const auto voxels =
+        downsample(make_cloud(points, scores, *work[k].second), params.voxel_size, work[k].first);
     cluster_category(voxels, work[k].first, params, per_category[k]);
   });
   std::vector<Instance> instances;

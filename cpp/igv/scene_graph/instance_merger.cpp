@@ -29,10 +29,12 @@ void validate(const MergeParams& p) {
                                 std::to_string(p.centroid_distance));
   }
   if (!(p.min_box_overlap > 0.0 && p.min_box_overlap <= 1.0)) {
-    throw std::invalid_argument("min_box_overlap must lie in (0, 1], got " + std::to_string(p.min_box_overlap));
+    throw std::invalid_argument("min_box_overlap must lie in (0, 1], got " +
+                                std::to_string(p.min_box_overlap));
   }
   if (!(p.box_padding >= 0.0) || !std::isfinite(p.box_padding)) {
-    throw std::invalid_argument("box_padding must be a finite value >= 0, got " + std::to_string(p.box_padding));
+    throw std::invalid_argument("box_padding must be a finite value >= 0, got " +
+                                std::to_string(p.box_padding));
   }
   if (!(p.n0 > 0.0) || !std::isfinite(p.n0)) {
     throw std::invalid_argument("n0 must be a finite value > 0, got " + std::to_string(p.n0));

@@ -66,7 +66,9 @@ class InstanceMerger {
                              const Eigen::Ref<const ScoresF>& scores);
 
   const std::vector<Anchor>& anchors() const { return anchors_; }
-  double confidence(const Anchor& a) const { return observation_confidence(a.mean_score(), a.n_obs, merge_.n0); }
+  double confidence(const Anchor& a) const {
+    return observation_confidence(a.mean_score(), a.n_obs, merge_.n0);
+  }
   int num_frames() const { return frames_; }
   const MergeParams& merge_params() const { return merge_; }
   const ClusterParams& cluster_params() const { return cluster_; }

@@ -62,7 +62,8 @@ void BoxCamera::render(const BoxWorld& world, const mapping::CameraPose& pose, c
       for (int v = 0; v < h; ++v) {
         const Eigen::Vector3d r = pinhole_.camera_ray(v, u);
         const double dir_z = r.x() * axes.right.z() + r.y() * axes.down.z() + r.z() * axes.forward.z();
-        write(static_cast<std::size_t>(v) * w + u, world.raycast_spans(spans, origin.z(), dir_z, range_.max_depth));
+        write(static_cast<std::size_t>(v) * w + u,
+              world.raycast_spans(spans, origin.z(), dir_z, range_.max_depth));
       }
     }
     return;

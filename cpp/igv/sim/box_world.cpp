@@ -62,7 +62,8 @@ BoxWorld::BoxWorld(const std::vector<BoxSpec>& boxes, std::vector<int> instance_
                                 "), got " + std::to_string(category_ids_.size()));
   }
   if (!std::isfinite(cell_size)) {
-    throw std::invalid_argument("cell_size must be finite (<= 0 = automatic), got " + std::to_string(cell_size));
+    throw std::invalid_argument("cell_size must be finite (<= 0 = automatic), got " +
+                                std::to_string(cell_size));
   }
   validate_and_prepare(boxes);
   build_grid(cell_size);
@@ -75,12 +76,14 @@ void BoxWorld::validate_and_prepare(const std::vector<BoxSpec>& boxes) {
     const BoxSpec& b = boxes[i];
     for (int k = 0; k < 7; ++k) {
       if (!std::isfinite(b[k])) {
-        throw std::invalid_argument("boxes must be finite, got " + box_field(i, k) + " = " + std::to_string(b[k]));
+        throw std::invalid_argument("boxes must be finite, got " + box_field(i, k) + " = " +
+                                    std::to_string(b[k]));
       }
     }
     for (int k = 3; k < 6; ++k) {
       if (!(b[k] > 0.0)) {
-        throw std::invalid_argument("box sizes must be > 0, got " + box_field(i, k) + " = " + std::to_string(b[k]));
+        throw std::invalid_argument("box sizes must be > 0, got " + box_field(i, k) + " = " +
+                                    std::to_string(b[k]));
       }
     }
     const double c = std::cos(b[6]), s = std::sin(b[6]);
@@ -94,8 +97,12 @@ void BoxWorld::validate_and_prepare(const std::vector<BoxSpec>& boxes) {
 
 BoxWorld::GridRange BoxWorld::footprint_cells(std::size_t i) const {
   const auto& f = footprints_[i];
-  auto col = [&](double x) { return std::clamp(static_cast<int>(std::floor((x - grid_x0_) / cell_size_)), 0, grid_w_ - 1); };
-  auto row = [&](double y) { return std::clamp(static_cast<int>(std::floor((y - grid_y0_) / cell_size_)), 0, grid_h_ - 1); };
+  auto col = [&](double x) {
+    return std::clamp(static_cast<int>(std::floor((x - grid_x0_) / cell_size_)), 0, grid_w_ - 1);
+  };
+  auto row = [&](double y) {
+    return std::clamp(static_cast<int>(std::floor((y - grid_y0_) / cell_size_)), 0, grid_h_ - 1);
+  };
   return {col(f[0]), col(f[2]), row(f[1]), row(f[3])};
 }
 
@@ -153,7 +160,8 @@ void BoxWorld::build_grid(double cell_size) {
 }
 
 template <typename Visit>
-void BoxWorld::walk_cells(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_max, Visit&& visit) const {
+void BoxWorld::walk_cells(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_max,
+                          Visit&& visit) const {
   // Clip the ray to the grid rectangle; outside it there are no (non-global) boxes.
   double t0 = 0.0, t1 = t_max;
   const double gx1 = grid_x0_ + grid_w_ * cell_size_, gy1 = grid_y0_ + grid_h_ * cell_size_;
@@ -182,9 +190,11 @@ void BoxWorld::walk_cells(const Eigen::Vector3d& o, const Eigen::Vector3d& d, do
   double t_next_r = next_boundary(o.y(), d.y(), grid_y0_, row);
   const double dt_c = d.x() == 0.0 ? kInf : cell_size_ / std::abs(d.x());
   const double dt_r = d.y() == 0.0 ? kInf : cell_size_ / std::abs(d.y());
+  double t_enter = t0;
   while (true) {
     const double t_exit = std::min(t_next_c, t_next_r);
-    if (!visit(static_cast<std::size_t>(row) * grid_w_ + col, t_exit)) return;
+    if (!visit(static_cast<std::size_t>(row) * grid_w_ + col, t_enter, t_exit)) return;
+    t_enter = t_exit;
     if (t_exit >= t1) return;
     if (t_next_c < t_next_r) {
       col += step_c;
@@ -218,9 +228,9 @@ RayHit BoxWorld::raycast(const Eigen::Vector3d& origin, const Eigen::Vector3d& d
     }
   } else {
     test_boxes(global_boxes_.data(), global_boxes_.data() + global_boxes_.size(), origin, dir, best);
-    walk_cells(origin, dir, best.t, [&](std::size_t cell, double t_exit) {
-      test_boxes(cell_boxes_.data() + cell_start_[cell], cell_boxes_.data() + cell_start_[cell + 1], origin, dir,
-                 best);
+    walk_cells(origin, dir, best.t, [&](std::size_t cell, double, double t_exit) {
+      test_boxes(cell_boxes_.data() + cell_start_[cell], cell_boxes_.data() + cell_start_[cell + 1], origin,
+                 dir, best);
       return best.t > t_exit;  // a nearer hit than the cell exit cannot be beaten by later cells
     });
   }
@@ -238,13 +248,15 @@ void BoxWorld::footprint_spans(const Eigen::Vector3d& origin, const Eigen::Vecto
     const OrientedBox& b = boxes_[i];
     const double px = origin.x() - b.cx, py = origin.y() - b.cy;
     double t0 = -kInf, t1 = kInf;
-    if (!clip_slab(b.cos_yaw * px + b.sin_yaw * py, b.cos_yaw * dir.x() + b.sin_yaw * dir.y(), b.hx, t0, t1)) return;
-    if (!clip_slab(-b.sin_yaw * px + b.cos_yaw * py, -b.sin_yaw * dir.x() + b.cos_yaw * dir.y(), b.hy, t0, t1))
+    if (!clip_slab(b.cos_yaw * px + b.sin_yaw * py, b.cos_yaw * dir.x() + b.sin_yaw * dir.y(), b.hx, t0, t1))
+      return;
+    if (!clip_slab(-b.sin_yaw * px + b.cos_yaw * py, -b.sin_yaw * dir.x() + b.cos_yaw * dir.y(), b.hy, t0,
+                   t1))
       return;
     if (t1 >= 0.0 && t0 < t_max) spans.push_back({t0, t1, i});
   };
   for (std::int32_t i : global_boxes_) add(i);
-  walk_cells(origin, dir, t_max, [&](std::size_t cell, double) {
+  walk_cells(origin, dir, t_max, [&](std::size_t cell, double, double) {
     for (std::int32_t k = cell_start_[cell]; k < cell_start_[cell + 1]; ++k) add(cell_boxes_[k]);
     return true;  // the rows of a column end at different boxes: collect the whole range
   });
@@ -283,8 +295,9 @@ bool BoxWorld::line_of_sight(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
   };
   if (std::any_of(global_boxes_.begin(), global_boxes_.end(), blocks)) return false;
   bool clear = true;
-  walk_cells(a, d, 1.0, [&](std::size_t cell, double) {
-    clear = std::none_of(cell_boxes_.data() + cell_start_[cell], cell_boxes_.data() + cell_start_[cell + 1], blocks);
+  walk_cells(a, d, 1.0, [&](std::size_t cell, double, double) {
+    clear = std::none_of(cell_boxes_.data() + cell_start_[cell], cell_boxes_.data() + cell_start_[cell + 1],
+                         blocks);
     return clear;
   });
   return clear;

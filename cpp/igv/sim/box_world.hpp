@@ -37,7 +37,7 @@ bool ray_box_interval(const OrientedBox& box, const Eigen::Vector3d& origin, con
 
 struct RayHit {
   double t = std::numeric_limits<double>::infinity();  // ray parameter of the first surface point
-  int box = -1;                                       // index into the world's boxes, -1 = none
+  int box = -1;                                        // index into the world's boxes, -1 = none
 };
 
 // A box whose footprint a horizontal ray crosses, with the ray parameter interval of that crossing.
@@ -91,9 +91,10 @@ class BoxWorld {
   void test_boxes(const std::int32_t* first, const std::int32_t* last, const Eigen::Vector3d& origin,
                   const Eigen::Vector3d& dir, RayHit& best) const;
   // Visits the grid cells crossed by the ray's horizontal projection in order, calling
-  // visit(cell_index, t_exit) until it returns false or the ray leaves [t0, t1].
+  // visit(cell_index, t_enter, t_exit) until it returns false or the ray leaves [0, t_max].
   template <typename Visit>
-  void walk_cells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max, Visit&& visit) const;
+  void walk_cells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max,
+                  Visit&& visit) const;
 
   std::vector<BoxSpec> specs_;
   std::vector<OrientedBox> boxes_;
@@ -105,8 +106,8 @@ class BoxWorld {
   double cell_size_ = 1.0;
   double grid_x0_ = 0.0, grid_y0_ = 0.0;
   int grid_w_ = 0, grid_h_ = 0;
-  std::vector<std::int32_t> cell_start_;  // CSR offsets, grid_w_ * grid_h_ + 1 entries
-  std::vector<std::int32_t> cell_boxes_;  // box indices per cell
+  std::vector<std::int32_t> cell_start_;    // CSR offsets, grid_w_ * grid_h_ + 1 entries
+  std::vector<std::int32_t> cell_boxes_;    // box indices per cell
   std::vector<std::int32_t> global_boxes_;  // boxes tested by every ray (floors, ceilings)
 };
 

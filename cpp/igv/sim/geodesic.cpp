@@ -16,8 +16,8 @@ namespace {
 
 struct Move {
   int dr, dc;
-  double length;                                // in cells
-  std::vector<std::pair<int, int>> swept;       // cells (offsets) the segment touches, excluding the origin
+  double length;                           // in cells
+  std::vector<std::pair<int, int>> swept;  // cells (offsets) the segment touches, excluding the origin
 };
 
 // Does the segment (0,0)-(r1,c1) touch the closed square of side 1 centred on (r, c)? (Liang-Barsky.)
@@ -98,8 +98,9 @@ std::vector<double> dijkstra(const NavGrid& grid, const std::vector<mapping::Cel
       const long k2 = static_cast<long>(r2) * grid.width + c2;
       const double nd = d + m.length;
       if (nd >= dist[k2]) continue;
-      const bool clear = std::all_of(m.swept.begin(), m.swept.end(),
-                                     [&](const auto& o) { return grid.is_free(row + o.first, col + o.second); });
+      const bool clear = std::all_of(m.swept.begin(), m.swept.end(), [&](const auto& o) {
+        return grid.is_free(row + o.first, col + o.second);
+      });
       if (!clear) continue;
       dist[k2] = nd;
       if (parent) (*parent)[k2] = k;
@@ -123,7 +124,8 @@ void NavGrid::validate() const {
 
 std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapping::Cell>& sources) {
   grid.validate();
-  for (std::size_t i = 0; i < sources.size(); ++i) check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
+  for (std::size_t i = 0; i < sources.size(); ++i)
+    check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
   const std::vector<double> cells = dijkstra(grid, sources, -1, nullptr);
   std::vector<float> metres(cells.size());
   std::transform(cells.begin(), cells.end(), metres.begin(),

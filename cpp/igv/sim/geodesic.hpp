@@ -29,7 +29,8 @@ struct NavGrid {
   // Throws std::invalid_argument for an empty grid or resolution that is not finite and > 0.
   void validate() const;
   bool is_free(int row, int col) const {
-    return row >= 0 && col >= 0 && row < height && col < width && free[static_cast<std::size_t>(row) * width + col];
+    return row >= 0 && col >= 0 && row < height && col < width &&
+           free[static_cast<std::size_t>(row) * width + col];
   }
 };
 

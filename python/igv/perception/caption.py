@@ -23,7 +23,7 @@ from igv.knowledge.embeddings import TextEmbedder
 from igv.knowledge.prompts import join_together, with_article
 from igv.perception.base import VlmScorer, check_observation, check_prompts
 from igv.perception.confusion import confusable_with
-from igv.perception.frames import frame_rng, room_type_at_camera, visible_instances
+from igv.perception.frames import content_rng, room_type_at_camera, visible_instances
 from igv.sim.observation import Observation
 from igv.sim.world import World
 
@@ -56,6 +56,8 @@ class CaptionNoise:
                 raise ValueError(f"{name} must be in [0, 1], got {value}")
 
 
+MATCH_MODES = ("best_view", "caption")
+
 NOISELESS = CaptionNoise(omission_prob=0.0, confusion_prob=0.0, room_prob=1.0)
 
 
@@ -71,23 +73,56 @@ def describe(room: str | None, objects: list[str]) -> str:
 
 
 class CaptionEmbeddingScorer(VlmScorer):
-    """sim(I_t, Q_k) as cosine(embed(caption(I_t)), embed(Q_k)); needs Observations of ``world``.
+    """sim(I_t, Q_k) from cosines between the frame's caption views and the prompt; needs Observations.
 
     world: supplies category names (index = category id) and room polygons / types; embedder: any
-    TextEmbedder (the bundled MiniLM by default in the simulator); noise: the captioner's error model.
+    TextEmbedder (the bundled MiniLM by default in the simulator); noise: the captioner's error model;
+    match: "best_view" (default) takes the best cosine over :meth:`views`, as ITC takes the best query
+    token; "caption" compares the whole caption only.
     """
 
-    def __init__(self, world: World, embedder: TextEmbedder, noise: CaptionNoise | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        embedder: TextEmbedder,
+        noise: CaptionNoise | None = None,
+        match: str = "best_view",
+    ) -> None:
+        if match not in MATCH_MODES:
+            raise ValueError(f"match must be one of {MATCH_MODES}, got {match!r}")
+        self.match = match
         self.world = world
         self.embedder = embedder
         self.noise = noise or CaptionNoise()
         self._prompt_rows: dict[tuple[str, ...], np.ndarray] = {}
 
     def caption(self, obs: Observation) -> str:
-        """The (noisy, seeded by frame) caption of an observation."""
+        """The (noisy, seeded) caption of an observation, e.g. "a photo of a kitchen with a mug and a pan"."""
+        room, named = self.describe_parts(obs)
+        return describe(room, named)
+
+    def views(self, obs: Observation) -> list[str]:
+        """The texts a frame is matched through: the caption, one per named object, and the room alone.
+
+        BLIP-2's ITC score is the best match over its 32 query tokens, each attending to a part of the
+        image; the per-object and room-only views play that role, so a small vase in a cluttered frame
+        still matches "a photo of a vase" instead of being diluted by a long caption.
+        """
+        room, named = self.describe_parts(obs)
+        texts = [describe(room, named)] + [describe(None, [n]) for n in named]
+        if room is not None and named:
+            texts.append(describe(room, []))
+        return list(dict.fromkeys(texts))
+
+    def describe_parts(self, obs: Observation) -> tuple[str | None, list[str]]:
+        """(room type or None, named object categories) of the frame's caption, noise applied.
+
+        The noise is keyed by the seed and by *what is visible* (room, nameable categories in area order),
+        not by time: like a real captioner, the same view gets the same description, so captions along a
+        trajectory repeat and their embeddings come from the cache.
+        """
         h, w = check_observation(obs)
         noise = self.noise
-        rng = frame_rng(noise.seed, "caption", obs)
         pixels: dict[str, int] = {}
         for v in visible_instances(obs, self.world):
             name = normalise_category(v.category)
@@ -95,6 +130,8 @@ class CaptionEmbeddingScorer(VlmScorer):
         min_pixels = noise.min_pixel_fraction * h * w
         # Largest first, ties by name, so the caption does not depend on instance ids.
         nameable = [n for n, p in sorted(pixels.items(), key=lambda kv: (-kv[1], kv[0])) if p >= min_pixels]
+        room = room_type_at_camera(obs, self.world)
+        rng = content_rng(noise.seed, "caption", [room or "", *nameable])
         # Draw every random number for every candidate so one choice does not shift the others' draws.
         omit = rng.random(len(nameable)) < noise.omission_prob
         confuse = rng.random(len(nameable)) < noise.confusion_prob
@@ -107,8 +144,8 @@ class CaptionEmbeddingScorer(VlmScorer):
             name = others[int(pick * len(others))] if confused and others else name
             if name not in named:
                 named.append(name)
-        room = room_type_at_camera(obs, self.world) if rng.random() < noise.room_prob else None
-        return describe(room, named)
+        mention_room = rng.random() < noise.room_prob
+        return (room if mention_room else None), named
 
     def prompt_embeddings(self, prompts: list[str]) -> np.ndarray:
         """(K, d) unit rows for a prompt list, computed once per distinct list."""
@@ -120,12 +157,13 @@ class CaptionEmbeddingScorer(VlmScorer):
         return rows
 
     def scores(self, obs_or_image: Observation | np.ndarray, prompts: list[str]) -> np.ndarray:
-        """float32 (K,) cosines between the frame's caption and each prompt, in [-1, 1]."""
+        """float32 (K,) cosines between the frame's caption (best view) and each prompt, in [-1, 1]."""
         if not isinstance(obs_or_image, Observation):
             raise TypeError(
                 "CaptionEmbeddingScorer needs an Observation (it captions from the instance and category "
                 f"layers), got {type(obs_or_image).__name__}"
             )
         rows = self.prompt_embeddings(prompts)
-        caption_row = self.embedder.embed([self.caption(obs_or_image)])[0]
-        return np.clip(rows @ caption_row, -1.0, 1.0).astype(np.float32)
+        texts = self.views(obs_or_image) if self.match == "best_view" else [self.caption(obs_or_image)]
+        sims = rows @ self.embedder.embed(texts).T  # (K, V)
+        return np.clip(sims.max(axis=1), -1.0, 1.0).astype(np.float32)

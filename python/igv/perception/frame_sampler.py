@@ -52,3 +52,4 @@ def random_walk_frames(
                 yaw += TURN_RAD * rng.choice([-1.0, 1.0])
         else:
             yaw += TURN_RAD * rng.choice([-1.0, 1.0])
+        yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi

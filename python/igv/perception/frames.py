@@ -1,9 +1,11 @@
 """What a simulated frame shows, and the seeded noise of the simulated perception backends.
 
 The simulator's scorers and detector read the ground-truth instance / category layers of an
-:class:`~igv.sim.observation.Observation` and the world's room polygons. Their noise is drawn from a
-generator keyed by (seed, salt, step, camera pose): scoring the same frame twice gives the same answer
-(so a single-prompt and a multi-prompt query see the same caption), while frames differ from each other.
+:class:`~igv.sim.observation.Observation` and the world's room polygons. Their noise is drawn from
+generators keyed by the seed and the frame, either its pose and step (:func:`frame_rng`: the detector and
+oracle, whose draws differ from frame to frame) or its visible content (:func:`content_rng`: the captioner,
+which describes the same view the same way). Either way, scoring the same frame twice gives the same answer
+(so a single-prompt and a multi-prompt query see the same caption).
 """
 
 from __future__ import annotations
@@ -24,6 +26,14 @@ def frame_rng(seed: int, salt: str, obs: Observation) -> np.random.Generator:
     digest.update(salt.encode())
     digest.update(np.int64(obs.step).tobytes())
     digest.update(np.ascontiguousarray(obs.camera, dtype=np.float64).round(6).tobytes())
+    return np.random.default_rng([int(seed) & 0xFFFFFFFF, int.from_bytes(digest.digest(), "little")])
+
+
+def content_rng(seed: int, salt: str, content: list[str]) -> np.random.Generator:
+    """Generator determined by the seed, a salt and a description of the frame's content."""
+    digest = hashlib.blake2b(digest_size=8)
+    digest.update(salt.encode())
+    digest.update("\x1f".join(content).encode())
     return np.random.default_rng([int(seed) & 0xFFFFFFFF, int.from_bytes(digest.digest(), "little")])
 
 

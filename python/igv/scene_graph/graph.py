@@ -80,7 +80,9 @@ class Room:
         a = self.polygon
         b = np.roll(a, -1, axis=0)
         ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1)
+        t = np.clip(
+            np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1
+        )
         return float(np.min(np.linalg.norm(a + t[:, None] * ab - xy, axis=1)))
 
 
@@ -102,8 +104,11 @@ class Anchor:
         self.centroid = np.asarray(self.centroid, dtype=np.float64).reshape(3)
         self.box_min = np.asarray(self.box_min, dtype=np.float64).reshape(3)
         self.box_max = np.asarray(self.box_max, dtype=np.float64).reshape(3)
-        if not (np.isfinite(self.centroid).all() and np.isfinite(self.box_min).all()
-                and np.isfinite(self.box_max).all()):
+        if not (
+            np.isfinite(self.centroid).all()
+            and np.isfinite(self.box_min).all()
+            and np.isfinite(self.box_max).all()
+        ):
             raise ValueError(f"anchor {self.id} centroid and box must be finite")
         if np.any(self.box_min > self.box_max):
             raise ValueError(f"anchor {self.id} box_min {self.box_min} exceeds box_max {self.box_max}")
@@ -183,7 +188,8 @@ class SceneGraph:
         return {
             "format_version": FORMAT_VERSION,
             "rooms": [
-                {"id": r.id, "type": r.type, "source": r.source, "polygon": r.polygon.tolist()} for r in self.rooms
+                {"id": r.id, "type": r.type, "source": r.source, "polygon": r.polygon.tolist()}
+                for r in self.rooms
             ],
             "anchors": [
                 {
@@ -264,8 +270,9 @@ def _footprint_overlap_fraction(upper: Anchor, lower: Anchor) -> float:
     return float(np.prod(side)) / area
 
 
-def support_edges(anchors: Sequence[Anchor], support_gap: float = 0.08,
-                  min_overlap: float = 0.3) -> list[Edge]:
+def support_edges(
+    anchors: Sequence[Anchor], support_gap: float = 0.08, min_overlap: float = 0.3
+) -> list[Edge]:
     """``on`` edges: at most one support per anchor, the lower anchor whose top is closest to
     the upper's bottom (then the largest footprint overlap)."""
     edges = []
@@ -296,14 +303,18 @@ def near_edges(anchors: Sequence[Anchor], near_distance: float = 1.0) -> list[Ed
     ids = np.array([a.id for a in anchors])
     d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
     i, j = np.nonzero(np.triu(d < near_distance, k=1))
-    return [Edge("near", int(min(ids[a], ids[b])), int(max(ids[a], ids[b]))) for a, b in zip(i, j)]
+    return [
+        Edge("near", int(min(ids[a], ids[b])), int(max(ids[a], ids[b]))) for a, b in zip(i, j, strict=True)
+    ]
 
 
-def compute_edges(anchors: Sequence[Anchor], rooms: Sequence[Room], params: EdgeParams | None = None) -> list[Edge]:
+def compute_edges(
+    anchors: Sequence[Anchor], rooms: Sequence[Room], params: EdgeParams | None = None
+) -> list[Edge]:
     """All edges; also sets each anchor's ``room_id``."""
     p = params or EdgeParams()
     edges: list[Edge] = []
-    for a, room_id in zip(anchors, assign_rooms(anchors, rooms, p.room_margin)):
+    for a, room_id in zip(anchors, assign_rooms(anchors, rooms, p.room_margin), strict=True):
         a.room_id = room_id
         if room_id is not None:
             edges.append(Edge("in_room", a.id, room_id))
@@ -312,8 +323,12 @@ def compute_edges(anchors: Sequence[Anchor], rooms: Sequence[Room], params: Edge
     return edges
 
 
-def build_scene_graph(anchors: Iterable[Anchor], rooms: Iterable[Room], params: EdgeParams | None = None,
-                      metadata: Mapping[str, Any] | None = None) -> SceneGraph:
+def build_scene_graph(
+    anchors: Iterable[Anchor],
+    rooms: Iterable[Room],
+    params: EdgeParams | None = None,
+    metadata: Mapping[str, Any] | None = None,
+) -> SceneGraph:
     """A SceneGraph with rooms assigned and all edges computed."""
     anchors, rooms = list(anchors), list(rooms)
     edges = compute_edges(anchors, rooms, params)
@@ -322,8 +337,9 @@ def build_scene_graph(anchors: Iterable[Anchor], rooms: Iterable[Room], params: 
     return SceneGraph(rooms=rooms, anchors=anchors, edges=edges, metadata=meta)
 
 
-def anchors_from_merger(anchor_arrays: Mapping[str, np.ndarray],
-                        category_names: Sequence[str] | Mapping[int, str]) -> list[Anchor]:
+def anchors_from_merger(
+    anchor_arrays: Mapping[str, np.ndarray], category_names: Sequence[str] | Mapping[int, str]
+) -> list[Anchor]:
     """Anchors from ``InstanceMerger.anchors()`` arrays; category ids name into ``category_names``."""
     out = []
     for k in range(len(anchor_arrays["id"])):
@@ -331,18 +347,22 @@ def anchors_from_merger(anchor_arrays: Mapping[str, np.ndarray],
         try:
             name = category_names[cat]
         except (IndexError, KeyError):
-            raise KeyError(f"anchor {int(anchor_arrays['id'][k])}: category id {cat} has no name "
-                           f"(category_names has {len(category_names)} entries)") from None
-        out.append(Anchor(
-            id=int(anchor_arrays["id"][k]),
-            category=str(name),
-            confidence=float(anchor_arrays["confidence"][k]),
-            centroid=anchor_arrays["centroid"][k],
-            box_min=anchor_arrays["box_min"][k],
-            box_max=anchor_arrays["box_max"][k],
-            num_points=int(anchor_arrays["num_points"][k]),
-            n_obs=int(anchor_arrays["n_obs"][k]),
-        ))
+            raise KeyError(
+                f"anchor {int(anchor_arrays['id'][k])}: category id {cat} has no name "
+                f"(category_names has {len(category_names)} entries)"
+            ) from None
+        out.append(
+            Anchor(
+                id=int(anchor_arrays["id"][k]),
+                category=str(name),
+                confidence=float(anchor_arrays["confidence"][k]),
+                centroid=anchor_arrays["centroid"][k],
+                box_min=anchor_arrays["box_min"][k],
+                box_max=anchor_arrays["box_max"][k],
+                num_points=int(anchor_arrays["num_points"][k]),
+                n_obs=int(anchor_arrays["n_obs"][k]),
+            )
+        )
     return out
 
 
@@ -384,10 +404,15 @@ class _GraphReader:
             raise SceneGraphFormatError(f"{self.source}: expected a JSON object, got {type(data).__name__}")
         version = self.get(data, "format_version", "", int)
         if version not in SUPPORTED_VERSIONS:
-            raise self.fail("format_version", f"version {version} is not supported (this igv reads "
-                            f"{', '.join(map(str, SUPPORTED_VERSIONS))})")
+            raise self.fail(
+                "format_version",
+                f"version {version} is not supported (this igv reads "
+                f"{', '.join(map(str, SUPPORTED_VERSIONS))})",
+            )
         rooms = [self.room(r, f"rooms[{i}].") for i, r in enumerate(self.get(data, "rooms", "", list))]
-        anchors = [self.anchor(a, f"anchors[{i}].") for i, a in enumerate(self.get(data, "anchors", "", list))]
+        anchors = [
+            self.anchor(a, f"anchors[{i}].") for i, a in enumerate(self.get(data, "anchors", "", list))
+        ]
         self.unique_ids(rooms, "rooms")
         self.unique_ids(anchors, "anchors")
         room_ids = {r.id for r in rooms}
@@ -395,8 +420,10 @@ class _GraphReader:
             if a.room_id is not None and a.room_id not in room_ids:
                 raise self.fail(f"anchors[{i}].room_id", f"room {a.room_id} does not exist")
         anchor_ids = {a.id for a in anchors}
-        edges = [self.edge(e, f"edges[{i}].", anchor_ids, room_ids)
-                 for i, e in enumerate(self.get(data, "edges", "", list))]
+        edges = [
+            self.edge(e, f"edges[{i}].", anchor_ids, room_ids)
+            for i, e in enumerate(self.get(data, "edges", "", list))
+        ]
         metadata = data.get("metadata", {})
         if not isinstance(metadata, dict):
             raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
@@ -434,7 +461,9 @@ class _GraphReader:
             raise self.fail(f"{where}confidence", f"expected a value in [0, 1], got {conf}")
         box_min, box_max = self.vector(obj, "box_min", where, 3), self.vector(obj, "box_max", where, 3)
         if np.any(box_min > box_max):
-            raise self.fail(f"{where}box_max", f"box_min {box_min.tolist()} exceeds box_max {box_max.tolist()}")
+            raise self.fail(
+                f"{where}box_max", f"box_min {box_min.tolist()} exceeds box_max {box_max.tolist()}"
+            )
         num_points = self.get(obj, "num_points", where, int)
         n_obs = self.get(obj, "n_obs", where, int)
         if num_points < 0 or n_obs < 0:
@@ -464,7 +493,9 @@ class _GraphReader:
         if src not in anchor_ids:
             raise self.fail(f"{where}source", f"anchor {src} does not exist")
         if dst not in (room_ids if kind == "in_room" else anchor_ids):
-            raise self.fail(f"{where}target", f"{'room' if kind == 'in_room' else 'anchor'} {dst} does not exist")
+            raise self.fail(
+                f"{where}target", f"{'room' if kind == 'in_room' else 'anchor'} {dst} does not exist"
+            )
         return Edge(kind, src, dst)  # type: ignore[arg-type]
 
 

@@ -23,7 +23,6 @@ Cells are (row, col) with row = y index, as everywhere in igv (``cpp/igv/mapping
 
 from __future__ import annotations
 
-import contourpy
 import numpy as np
 from scipy import ndimage
 
@@ -102,41 +101,78 @@ def _renumber(labels: np.ndarray) -> np.ndarray:
     return lut[labels]
 
 
-def _simplify(poly: np.ndarray, tolerance: float) -> np.ndarray:
-    """Ramer-Douglas-Peucker on an open polyline (the closing vertex is handled by the caller)."""
-    if len(poly) < 3:
-        return poly
-    a, b = poly[0], poly[-1]
-    ab = b - a
-    norm = np.hypot(*ab)
-    rel = poly - a
-    if norm > 0:
-        dist = np.abs(ab[0] * rel[:, 1] - ab[1] * rel[:, 0]) / norm
-    else:
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-    k = int(np.argmax(dist))
-    if dist[k] <= tolerance:
-        return np.stack([a, b])
-    return np.vstack([_simplify(poly[: k + 1], tolerance)[:-1], _simplify(poly[k:], tolerance)])
+def _boundary_edges(region: np.ndarray) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Directed cell-side edges between region and non-region cells, oriented so that the region
+    lies on the left (counter-clockwise outer boundary). Vertices are cell corners (row, col)."""
+    r = np.pad(region, 1)
+    inside = r[1:-1, 1:-1]
+    edges = []
+    # (neighbour offset (drow, dcol), start corner, end corner) relative to cell (row, col).
+    sides = (
+        ((-1, 0), (0, 0), (0, 1)),
+        ((0, 1), (0, 1), (1, 1)),
+        ((1, 0), (1, 1), (1, 0)),
+        ((0, -1), (1, 0), (0, 0)),
+    )
+    for (dr, dc), (sr, sc), (er, ec) in sides:
+        neighbour = r[1 + dr : r.shape[0] - 1 + dr, 1 + dc : r.shape[1] - 1 + dc]
+        rows, cols = np.nonzero(inside & ~neighbour)
+        edges += [
+            ((int(i) + sr, int(j) + sc), (int(i) + er, int(j) + ec)) for i, j in zip(rows, cols, strict=True)
+        ]
+    return edges
+
+
+def _trace_loops(edges: list[tuple[tuple[int, int], tuple[int, int]]]) -> list[list[tuple[int, int]]]:
+    """Chains directed edges into closed loops (each edge used once). At a corner shared by two
+    diagonal cells the left-most turn is taken, so touching regions stay separate loops."""
+    outgoing: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for a, b in edges:
+        outgoing.setdefault(a, []).append(b)
+    loops = []
+    for start in list(outgoing):
+        while outgoing.get(start):
+            loop, cur = [start], outgoing[start].pop()
+            while cur != start:
+                options = outgoing[cur]
+                if len(options) > 1:
+                    # Incoming direction (drow, dcol); with x = col, y = row its left turn is (dcol, -drow).
+                    drow, dcol = cur[0] - loop[-1][0], cur[1] - loop[-1][1]
+                    left = (cur[0] + dcol, cur[1] - drow)
+                    nxt = left if left in options else options[0]
+                    options.remove(nxt)
+                else:
+                    nxt = options.pop()
+                loop.append(cur)
+                cur = nxt
+            loops.append(loop)
+    return loops
+
+
+def _signed_area(loop: np.ndarray) -> float:
+    x, y = loop[:, 1], loop[:, 0]  # (row, col) -> (x = col, y = row)
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def _drop_collinear(loop: np.ndarray) -> np.ndarray:
+    prev, nxt = np.roll(loop, 1, axis=0), np.roll(loop, -1, axis=0)
+    d1, d2 = loop - prev, nxt - loop
+    turn = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    return loop[turn != 0]
 
 
 def room_polygon(region: np.ndarray, origin_x: float, origin_y: float, resolution: float) -> np.ndarray:
-    """Outer boundary (M, 2) in world (x, y) of the largest connected part of a cell mask,
-    traced at the cell edges (iso-line 0.5 between cell centres) and simplified to 1 cell."""
-    padded = np.pad(region.astype(np.float64), 1)
-    lines = contourpy.contour_generator(z=padded).lines(0.5)
-    if not lines:
+    """Outer boundary (M, 2) in world (x, y) of a cell mask, traced exactly along cell edges (so
+    its area equals the cells' area for a region without holes) with collinear vertices removed.
+    For a region in several parts, the part with the largest outer boundary area."""
+    loops = [
+        np.asarray(loop, dtype=np.float64) for loop in _trace_loops(_boundary_edges(np.asarray(region, bool)))
+    ]
+    if not loops:
         raise ValueError("room region is empty")
-    ring = max(lines, key=len)  # the outer boundary encloses the most cells, so it is the longest
-    ring = ring[:-1] if np.allclose(ring[0], ring[-1]) else ring
-    # Split the closed ring at its farthest vertex from the start so RDP keeps both halves.
-    far = int(np.argmax(np.hypot(*(ring - ring[0]).T)))
-    closed = np.vstack([ring, ring[:1]])
-    simple = np.vstack([_simplify(closed[: far + 1], 1.0)[:-1], _simplify(closed[far:], 1.0)[:-1]])
-    # contour coordinates are (col, row) in the padded array; cell centre = origin + (idx + 0.5) * res.
-    x = origin_x + (simple[:, 0] - 1 + 0.5) * resolution
-    y = origin_y + (simple[:, 1] - 1 + 0.5) * resolution
-    return np.column_stack([x, y])
+    outer = _drop_collinear(max(loops, key=_signed_area))  # holes are clockwise (negative area)
+    # Corner (row, col) of the grid lies at world (origin_x + col * res, origin_y + row * res).
+    return np.column_stack([origin_x + outer[:, 1] * resolution, origin_y + outer[:, 0] * resolution])
 
 
 def rooms_from_labels(

@@ -96,7 +96,12 @@ def render_rgb(
     top = int(category[valid].max()) if valid.any() else -1
     if top >= len(palette):
         raise ValueError(f"palette has {len(palette)} colours but category ids go up to {top}")
-    shade = 1.0 - 0.6 * np.clip(np.nan_to_num(depth, nan=max_depth) / max_depth, 0.0, 1.0)
-    colours = palette[np.where(valid, category, 0)].astype(np.float32) * shade[..., None]
-    rgb = np.where(valid[..., None], colours, np.asarray(BACKGROUND_RGB, dtype=np.float32))
-    return rgb.round().astype(np.uint8)
+    # One gather from a palette with the background appended as its last row, one multiply:
+    # this runs every simulator step, so it avoids per-channel np.where passes.
+    table = np.vstack([palette, np.asarray(BACKGROUND_RGB)[None, :]]).astype(np.float32)
+    index = np.where(valid, category, len(palette))
+    shade = np.where(valid, 1.0 - (0.6 / max_depth) * np.clip(depth, 0.0, max_depth), 1.0).astype(np.float32)
+    rgb = table[index]
+    rgb *= shade[..., None]
+    rgb += 0.5
+    return rgb.astype(np.uint8)

@@ -36,8 +36,12 @@ import numpy as np
 from igv.sim.geometry import box_footprint, footprints_overlap, make_box, points_in_polygon
 from igv.sim.world import Instance, World
 
-ROOM_PLACEMENT_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
-                      "Bathroom": "inBathrooms"}
+ROOM_PLACEMENT_KEY = {
+    "Kitchen": "inKitchens",
+    "LivingRoom": "inLivingRooms",
+    "Bedroom": "inBedrooms",
+    "Bathroom": "inBathrooms",
+}
 PLACEMENT_TRIES = 30  # random spots tried on one receptacle before trying the next
 RELOCATION_LEVELS = (0.0, 0.5, 1.0)
 
@@ -70,7 +74,9 @@ class PlacementRules:
             return cls(_load_json(base / "receptacles.json.gz"), _load_json(base / "placement.json.gz"))
         folder = Path(folder)
         placement = _load_json(folder / "placement-annotations.json")
-        return cls(_load_json(folder / "receptacles.json"), {k: placement[k] for k in ROOM_PLACEMENT_KEY.values()})
+        return cls(
+            _load_json(folder / "receptacles.json"), {k: placement[k] for k in ROOM_PLACEMENT_KEY.values()}
+        )
 
     def receptacle_weight(self, receptacle: str, obj: str) -> float:
         entry = self.receptacles.get(receptacle, {}).get(obj)
@@ -139,18 +145,24 @@ class _Placer:
         self.boxes = {inst.id: inst.boxes[0].copy() for inst in world.instances if not inst.is_structure}
         self.parent = {inst.id: inst.parent for inst in world.instances}
         self.room = {inst.id: inst.room for inst in world.instances}
-        self.receptacles = [inst for inst in world.instances
-                            if not inst.is_structure and inst.parent is None and inst.category in rules.receptacles]
+        self.receptacles = [
+            inst
+            for inst in world.instances
+            if not inst.is_structure and inst.parent is None and inst.category in rules.receptacles
+        ]
 
-    def candidates(self, inst: Instance, rooms: set[str | None] | None, exclude: int | None) -> list[Instance]:
+    def candidates(
+        self, inst: Instance, rooms: set[str | None] | None, exclude: int | None
+    ) -> list[Instance]:
         out = []
         for rec in self.receptacles:
             if rec.id == exclude or (rooms is not None and rec.room not in rooms):
                 continue
             if self.rules.receptacle_weight(rec.category, inst.category) <= 0:
                 continue
-            if rec.room is not None and not self.rules.room_allows(self.world.room(rec.room).room_type,
-                                                                   inst.category):
+            if rec.room is not None and not self.rules.room_allows(
+                self.world.room(rec.room).room_type, inst.category
+            ):
                 continue
             out.append(rec)
         return out
@@ -180,8 +192,15 @@ class _Placer:
             yaw = rbox[6] + 0.5 * math.pi * int(self.rng.integers(4))
             local = self.rng.uniform(-half, half)
             centre = rbox[:2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-            box = make_box(centre[0], centre[1], top + 0.5 * size[2], size[0], size[1], size[2],
-                           math.atan2(math.sin(yaw), math.cos(yaw)))
+            box = make_box(
+                centre[0],
+                centre[1],
+                top + 0.5 * size[2],
+                size[0],
+                size[1],
+                size[2],
+                math.atan2(math.sin(yaw), math.cos(yaw)),
+            )
             # The whole footprint on the receptacle, touching no other object resting there.
             if not points_in_polygon(box_footprint(rbox), box_footprint(box)).all():
                 continue
@@ -215,33 +234,49 @@ def relocate(
     placer = _Placer(world, rules, rng)
     movable = movable_instances(world, target_category)
     count = relocation_count(level, len(movable))
-    chosen = [movable[i] for i in sorted(rng.choice(len(movable), size=count, replace=False))] if count else []
+    chosen = (
+        [movable[i] for i in sorted(rng.choice(len(movable), size=count, replace=False))] if count else []
+    )
     moves: list[Relocation] = []
     all_rooms = {room.id for room in world.rooms}
     for inst in chosen:
         other = rng.random() < model.p_other_room
         same, others = {inst.room}, all_rooms - {inst.room}
         first, second = (others, same) if other else (same, others)
-        placed = placer.place(inst, placer.candidates(inst, first, exclude=inst.parent)) or \
-            placer.place(inst, placer.candidates(inst, second, exclude=inst.parent))
+        placed = placer.place(inst, placer.candidates(inst, first, exclude=inst.parent)) or placer.place(
+            inst, placer.candidates(inst, second, exclude=inst.parent)
+        )
         if placed is not None:
             moves.append(_move(placer, inst, *placed, distractor=False))
     if model.distractors:
         moves.extend(_move_distractors(world, placer, target_category, rng))
     moved = {m.instance_id: m for m in moves}
-    updated = [world.instance(i).moved_to(np.array(m.to_box), m.to_parent, m.to_room) for i, m in moved.items()]
+    updated = [
+        world.instance(i).moved_to(np.array(m.to_box), m.to_parent, m.to_room) for i, m in moved.items()
+    ]
     return world.with_instances(updated, name=world.name), moves
 
 
 def _move(placer: _Placer, inst: Instance, rec: Instance, box: np.ndarray, distractor: bool) -> Relocation:
-    rel = Relocation(inst.id, inst.category, inst.name, placer.parent[inst.id], rec.id, placer.room[inst.id],
-                     rec.room, [float(v) for v in placer.boxes[inst.id]], [float(v) for v in box], distractor)
+    rel = Relocation(
+        inst.id,
+        inst.category,
+        inst.name,
+        placer.parent[inst.id],
+        rec.id,
+        placer.room[inst.id],
+        rec.room,
+        [float(v) for v in placer.boxes[inst.id]],
+        [float(v) for v in box],
+        distractor,
+    )
     placer.commit(inst, rec, box)
     return rel
 
 
-def _move_distractors(world: World, placer: _Placer, target_category: str,
-                      rng: np.random.Generator) -> list[Relocation]:
+def _move_distractors(
+    world: World, placer: _Placer, target_category: str, rng: np.random.Generator
+) -> list[Relocation]:
     calibration = load_calibration()
     hist = np.array(calibration["moved_per_episode_histogram"], dtype=np.float64)
     rates = calibration["category_move_rate"]
@@ -249,8 +284,11 @@ def _move_distractors(world: World, placer: _Placer, target_category: str,
     change_receptacle = calibration["changes_receptacle_fraction"]
     moves = []
     for room in world.rooms:
-        pool = [inst for inst in world.instances
-                if inst.parent is not None and inst.room == room.id and inst.category != target_category]
+        pool = [
+            inst
+            for inst in world.instances
+            if inst.parent is not None and inst.room == room.id and inst.category != target_category
+        ]
         k = min(len(pool), int(rng.choice(len(hist), p=hist / hist.sum())))
         if k == 0:
             continue

@@ -7,18 +7,24 @@ from pathlib import Path
 
 import typer
 
-app = typer.Typer(help="Benchmark worlds: ProcTHOR/Gibson houses, temporal change, episodes.", no_args_is_help=True)
+app = typer.Typer(
+    help="Benchmark worlds: ProcTHOR/Gibson houses, temporal change, episodes.", no_args_is_help=True
+)
 
 
 def _houses_option() -> Path | None:
-    return typer.Option(None, "--houses", help="ProcTHOR JSONL(.gz) houses file (default: the bundled sample).")
+    return typer.Option(
+        None, "--houses", help="ProcTHOR JSONL(.gz) houses file (default: the bundled sample)."
+    )
 
 
 @app.command()
 def episodes(
     houses: Path | None = _houses_option(),
     count: int = typer.Option(10, "--count", min=0, help="Number of episodes."),
-    relocation: float = typer.Option(0.0, "--relocation", min=0.0, max=1.0, help="Fraction of targets moved."),
+    relocation: float = typer.Option(
+        0.0, "--relocation", min=0.0, max=1.0, help="Fraction of targets moved."
+    ),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     index: list[int] | None = typer.Option(None, "--index", help="House indices to use (default: all)."),
     no_distractors: bool = typer.Option(False, "--no-distractors", help="Move target objects only."),
@@ -29,13 +35,23 @@ def episodes(
 
     from igv.sim.change import ChangeModel
     from igv.sim.episodes import generate_episodes, save_episodes
-    from igv.sim.procthor import bundled_houses_path, count_houses, default_assets_path, load_assets, load_procthor
+    from igv.sim.procthor import (
+        bundled_houses_path,
+        count_houses,
+        default_assets_path,
+        load_assets,
+        load_procthor,
+    )
 
     path = houses or bundled_houses_path()
     assets = load_assets(default_assets_path(path))
     indices = index or list(range(count_houses(path)))
-    worlds = [load_procthor(path, i, assets=assets) for i in tqdm(indices, desc="houses", disable=len(indices) < 5)]
-    result = generate_episodes(worlds, count, relocation, seed, model=ChangeModel(distractors=not no_distractors))
+    worlds = [
+        load_procthor(path, i, assets=assets) for i in tqdm(indices, desc="houses", disable=len(indices) < 5)
+    ]
+    result = generate_episodes(
+        worlds, count, relocation, seed, model=ChangeModel(distractors=not no_distractors)
+    )
     save_episodes(result, out, houses=str(path))
     typer.echo(f"wrote {len(result)} episodes to {out}")
 
@@ -44,7 +60,9 @@ def episodes(
 def render(
     houses: Path | None = _houses_option(),
     index: int = typer.Option(0, "--index", min=0, help="House index in the file."),
-    episode: Path | None = typer.Option(None, "--episode", help="Episodes JSON; the first one for the house."),
+    episode: Path | None = typer.Option(
+        None, "--episode", help="Episodes JSON; the first one for the house."
+    ),
     out: Path = typer.Option(..., "--out", help="PNG to write."),
 ) -> None:
     """Top-down map of a house (and an episode) with camera frames from the start pose."""
@@ -57,7 +75,8 @@ def render(
     if episode is not None:
         matching = [e for e in load_episodes(episode) if e.house == world.name]
         if not matching:
-            raise typer.BadParameter(f"{episode} has no episode for house {world.name!r}", param_hint="--episode")
+            typer.echo(f"error: {episode} has no episode for house {world.name!r}", err=True)
+            raise typer.Exit(1)
         chosen = matching[0]
     world_t = apply_relocations(world, chosen.relocations) if chosen else None
     typer.echo(f"wrote {render_topdown(world, out, chosen, world_t)}")

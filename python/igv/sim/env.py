@@ -62,8 +62,14 @@ STOP = Action(stop=True)
 class ObjectNavEnv:
     """One episode of object search; build with ``make_env``."""
 
-    def __init__(self, world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None,
-                 max_steps: int = MAX_STEPS) -> None:
+    def __init__(
+        self,
+        world_T: World,
+        world_t: World,
+        episode: Episode,
+        camera: CameraConfig | None = None,
+        max_steps: int = MAX_STEPS,
+    ) -> None:
         self.world_T = world_T
         self.world_t = world_t
         self.episode = episode
@@ -72,7 +78,9 @@ class ObjectNavEnv:
         self.shortest_path = validate_episode(world_T, world_t, episode, self.camera_config)
         self.camera = Camera(world_t.box_world, self.camera_config)
         self.palette = default_palette(len(world_t.categories))
-        self._goal_field = goal_distance_field(world_t, episode.object_category, self.camera_config.mount_height)
+        self._goal_field = goal_distance_field(
+            world_t, episode.object_category, self.camera_config.mount_height
+        )
         self._targets = world_t.instances_of(episode.object_category)
         self._sub_step = 0.5 * world_t.grid.resolution
         self.pose = np.zeros(3)
@@ -91,7 +99,9 @@ class ObjectNavEnv:
         self.positions = [self.pose[:2].copy()]
         return self.observe()
 
-    def step(self, action: Action | str | tuple | list | np.ndarray) -> tuple[Observation, bool, dict[str, Any]]:
+    def step(
+        self, action: Action | str | tuple | list | np.ndarray
+    ) -> tuple[Observation, bool, dict[str, Any]]:
         if self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
         act = Action.parse(action)
@@ -144,12 +154,20 @@ class ObjectNavEnv:
         cam = self.camera_pose()
         frame = self.camera.render(cam)
         rgb = self.camera.render_rgb(frame["category"], frame["depth"], self.palette)
-        return Observation(rgb=rgb, depth=frame["depth"], instance=frame["instance"], category=frame["category"],
-                           pose=self.pose.copy(), camera=cam, step=self.steps)
+        return Observation(
+            rgb=rgb,
+            depth=frame["depth"],
+            instance=frame["instance"],
+            category=frame["category"],
+            pose=self.pose.copy(),
+            camera=cam,
+            step=self.steps,
+        )
 
     def is_success_pose(self) -> bool:
-        return bool(success_mask(self.world_t, self._targets, self.pose[None, :2],
-                                 self.camera_config.mount_height)[0])
+        return bool(
+            success_mask(self.world_t, self._targets, self.pose[None, :2], self.camera_config.mount_height)[0]
+        )
 
     def distance_to_goal(self) -> float:
         row, col = self.world_t.world_to_cells(self.pose[:2])[0]
@@ -170,7 +188,12 @@ class ObjectNavEnv:
         )
 
 
-def make_env(world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None,
-             max_steps: int = MAX_STEPS) -> ObjectNavEnv:
+def make_env(
+    world_T: World,
+    world_t: World,
+    episode: Episode,
+    camera: CameraConfig | None = None,
+    max_steps: int = MAX_STEPS,
+) -> ObjectNavEnv:
     """An environment for one episode (raises EpisodeError when the episode cannot run in world_t)."""
     return ObjectNavEnv(world_T, world_t, episode, camera, max_steps)

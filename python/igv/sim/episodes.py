@@ -26,8 +26,20 @@ from igv.sim.world import FLOOR, World
 # Small objects the benchmark searches for: the paper's ObjectNav-style targets that ProcTHOR places on
 # receptacles (statues, vases, plants, laptops, books, clocks, toys, and a few other common ones). An
 # episode only uses those present in its house.
-TARGET_CATEGORIES = ("AlarmClock", "Book", "Bowl", "Candle", "CellPhone", "HousePlant", "Laptop", "Mug",
-                     "RemoteControl", "Statue", "TeddyBear", "Vase")
+TARGET_CATEGORIES = (
+    "AlarmClock",
+    "Book",
+    "Bowl",
+    "Candle",
+    "CellPhone",
+    "HousePlant",
+    "Laptop",
+    "Mug",
+    "RemoteControl",
+    "Statue",
+    "TeddyBear",
+    "Vase",
+)
 MIN_GEODESIC = 1.0  # metres from the start to the goal region
 EPISODES_FORMAT = "igv-objectnav-episodes"
 EPISODES_VERSION = 1
@@ -81,32 +93,44 @@ def apply_relocations(world_T: World, relocations: Sequence[dict[str, Any]]) -> 
         except KeyError as exc:
             raise EpisodeError(f"relocations[{k}]: {exc.args[0]}") from None
         if inst.category != rel.category:
-            raise EpisodeError(f"relocations[{k}]: instance {rel.instance_id} is a {inst.category}, "
-                               f"the episode says {rel.category} (episode made for another house?)")
+            raise EpisodeError(
+                f"relocations[{k}]: instance {rel.instance_id} is a {inst.category}, "
+                f"the episode says {rel.category} (episode made for another house?)"
+            )
         moved.append(inst.moved_to(np.array(rel.to_box), rel.to_parent, rel.to_room))
     return world_T.with_instances(moved)
 
 
-def validate_episode(world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None) -> float:
+def validate_episode(
+    world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None
+) -> float:
     """Check an episode can be run; returns the geodesic distance start -> goal region at t.
 
     Raises EpisodeError when the target category has no instance, the start is not on a navigable cell
     (naming the nearest obstacle), or the goal region is unreachable from the start.
     """
     camera = camera or CameraConfig()
-    if world_T.find_category_id(episode.object_category) is None or not world_t.instances_of(episode.object_category):
-        raise EpisodeError(f"episode {episode.episode_id}: target category {episode.object_category!r} has no "
-                           f"instance in house {world_t.name!r}")
+    if world_T.find_category_id(episode.object_category) is None or not world_t.instances_of(
+        episode.object_category
+    ):
+        raise EpisodeError(
+            f"episode {episode.episode_id}: target category {episode.object_category!r} has no "
+            f"instance in house {world_t.name!r}"
+        )
     xy = np.asarray(episode.start_position[:2], dtype=np.float64)
     if not world_t.is_navigable(xy):
-        raise EpisodeError(f"episode {episode.episode_id}: start ({xy[0]:.2f}, {xy[1]:.2f}) is not navigable "
-                           f"({_obstacle_near(world_t, xy)})")
+        raise EpisodeError(
+            f"episode {episode.episode_id}: start ({xy[0]:.2f}, {xy[1]:.2f}) is not navigable "
+            f"({_obstacle_near(world_t, xy)})"
+        )
     field_t = goal_distance_field(world_t, episode.object_category, camera.mount_height)
     row, col = world_t.world_to_cells(xy)[0]
     distance = float(field_t[row, col])
     if not math.isfinite(distance):
-        raise EpisodeError(f"episode {episode.episode_id}: no {episode.object_category} can be reached and seen "
-                           f"from the start ({xy[0]:.2f}, {xy[1]:.2f})")
+        raise EpisodeError(
+            f"episode {episode.episode_id}: no {episode.object_category} can be reached and seen "
+            f"from the start ({xy[0]:.2f}, {xy[1]:.2f})"
+        )
     return distance
 
 
@@ -120,8 +144,10 @@ def _obstacle_near(world: World, xy: np.ndarray) -> str:
             if d < best_d and box[2] - 0.5 * box[5] < world.navigation.robot_height:
                 best, best_d = inst, d
     if best is not None and best_d < world.navigation.robot_radius:
-        return f"{best_d:.2f} m from {best.category} instance {best.id} ({best.name}), robot radius " \
-               f"{world.navigation.robot_radius} m"
+        return (
+            f"{best_d:.2f} m from {best.category} instance {best.id} ({best.name}), robot radius "
+            f"{world.navigation.robot_radius} m"
+        )
     if world.room_at(xy) is None:
         return "outside every room"
     return "off the floor"
@@ -164,36 +190,45 @@ def generate_episodes(
             xy = world_t.grid.cell_to_world(np.array([[row, col]], dtype=np.int32))[0]
             yaw = float(rng.uniform(-math.pi, math.pi))
             targets = world_t.instances_of(category)
-            episodes.append(Episode(
-                episode_id=f"{world.name}-{seed}-{k}",
-                house=world.name,
-                start_position=[float(xy[0]), float(xy[1]), 0.0],
-                start_rotation=yaw_quaternion(yaw),
-                object_category=category,
-                relocation_level=float(relocation),
-                seed=change_seed,
-                relocations=[m.to_dict() for m in moves],
-                info={
-                    "geodesic_distance": float(field_t[row, col]),
-                    "euclidean_distance": float(min(distance_to_footprint(t.boxes[0], xy[None, :])[0]
-                                                    for t in targets)),
-                    "start_room": world_t.room_at(xy),
-                    "target_instances": [t.id for t in targets],
-                    "relocated_targets": sum(1 for m in moves if not m.distractor),
-                    "distractor_moves": sum(1 for m in moves if m.distractor),
-                },
-            ))
+            episodes.append(
+                Episode(
+                    episode_id=f"{world.name}-{seed}-{k}",
+                    house=world.name,
+                    start_position=[float(xy[0]), float(xy[1]), 0.0],
+                    start_rotation=yaw_quaternion(yaw),
+                    object_category=category,
+                    relocation_level=float(relocation),
+                    seed=change_seed,
+                    relocations=[m.to_dict() for m in moves],
+                    info={
+                        "geodesic_distance": float(field_t[row, col]),
+                        "euclidean_distance": float(
+                            min(distance_to_footprint(t.boxes[0], xy[None, :])[0] for t in targets)
+                        ),
+                        "start_room": world_t.room_at(xy),
+                        "target_instances": [t.id for t in targets],
+                        "relocated_targets": sum(1 for m in moves if not m.distractor),
+                        "distractor_moves": sum(1 for m in moves if m.distractor),
+                    },
+                )
+            )
             break
         else:
-            raise EpisodeError(f"house {world.name!r}: no start with a reachable target after {max_tries} tries")
+            raise EpisodeError(
+                f"house {world.name!r}: no start with a reachable target after {max_tries} tries"
+            )
     return episodes
 
 
 def save_episodes(episodes: Sequence[Episode], path: str | Path, houses: str = "") -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"format": EPISODES_FORMAT, "version": EPISODES_VERSION, "houses": houses,
-            "episodes": [e.to_dict() for e in episodes]}
+    data = {
+        "format": EPISODES_FORMAT,
+        "version": EPISODES_VERSION,
+        "houses": houses,
+        "episodes": [e.to_dict() for e in episodes],
+    }
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
     return path
 
@@ -208,4 +243,6 @@ def load_episodes(path: str | Path) -> list[Episode]:
         raise EpisodeError(f"{path}: not an {EPISODES_FORMAT} file (field 'format')")
     if data.get("version") != EPISODES_VERSION:
         raise EpisodeError(f"{path}: version {data.get('version')!r}, this code reads {EPISODES_VERSION}")
-    return [Episode.from_dict(e, where=f"{path}: episodes[{i}]") for i, e in enumerate(data.get("episodes", []))]
+    return [
+        Episode.from_dict(e, where=f"{path}: episodes[{i}]") for i, e in enumerate(data.get("episodes", []))
+    ]

@@ -15,7 +15,9 @@ from matplotlib.path import Path as MplPath
 BOX_FIELDS = 7
 
 
-def make_box(cx: float, cy: float, cz: float, sx: float, sy: float, sz: float, yaw: float = 0.0) -> np.ndarray:
+def make_box(
+    cx: float, cy: float, cz: float, sx: float, sy: float, sz: float, yaw: float = 0.0
+) -> np.ndarray:
     """One box as a (7,) float64 array."""
     return np.array([cx, cy, cz, sx, sy, sz, yaw], dtype=np.float64)
 
@@ -64,7 +66,9 @@ def footprints_overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 def points_in_polygon(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Boolean mask of (N, 2) points strictly inside a (K, 2) polygon."""
-    return MplPath(np.asarray(polygon, dtype=np.float64)).contains_points(np.asarray(points, dtype=np.float64))
+    return MplPath(np.asarray(polygon, dtype=np.float64)).contains_points(
+        np.asarray(points, dtype=np.float64)
+    )
 
 
 def polygon_area(polygon: np.ndarray) -> float:
@@ -81,8 +85,13 @@ def rectilinear_rectangles(polygon: np.ndarray) -> list[tuple[float, float, floa
     """
     xs = np.unique(np.round(polygon[:, 0], 6))
     ys = np.unique(np.round(polygon[:, 1], 6))
-    centres = np.array([[(xs[i] + xs[i + 1]) / 2, (ys[j] + ys[j + 1]) / 2]
-                        for j in range(len(ys) - 1) for i in range(len(xs) - 1)])
+    centres = np.array(
+        [
+            [(xs[i] + xs[i + 1]) / 2, (ys[j] + ys[j + 1]) / 2]
+            for j in range(len(ys) - 1)
+            for i in range(len(xs) - 1)
+        ]
+    )
     if len(centres) == 0:
         return []
     inside = points_in_polygon(polygon, centres).reshape(len(ys) - 1, len(xs) - 1)

@@ -32,16 +32,42 @@ FLOOR_THICKNESS = 0.05
 DEFAULT_SURFACE = 0.75  # metres: a small object with no furniture under it sits at table height
 
 # Channel order of the maps (channel 0 = navigable floor).
-CATEGORIES = ("chair", "couch", "potted plant", "bed", "toilet", "tv", "dining-table", "oven", "sink",
-              "refrigerator", "book", "clock", "vase", "cup", "bottle")
+CATEGORIES = (
+    "chair",
+    "couch",
+    "potted plant",
+    "bed",
+    "toilet",
+    "tv",
+    "dining-table",
+    "oven",
+    "sink",
+    "refrigerator",
+    "book",
+    "clock",
+    "vase",
+    "cup",
+    "bottle",
+)
 # Typical (bottom, top) heights in metres. Furniture stands on the floor (seat/back of a chair 0.9 m,
 # sofa back 0.85 m, bed 0.6 m, table 0.76 m, counter-height oven and sink 0.9 m, fridge 1.8 m); small
 # objects give their own height (bottom 0) and are stacked onto what is under them.
 CATEGORY_HEIGHTS = {
-    "chair": (0.0, 0.9), "couch": (0.0, 0.85), "potted plant": (0.0, 0.8), "bed": (0.0, 0.6),
-    "toilet": (0.0, 0.75), "dining-table": (0.0, 0.76), "oven": (0.0, 0.9), "sink": (0.0, 0.9),
-    "refrigerator": (0.0, 1.8), "tv": (0.0, 0.6), "book": (0.0, 0.25), "clock": (0.0, 0.3),
-    "vase": (0.0, 0.35), "cup": (0.0, 0.12), "bottle": (0.0, 0.3),
+    "chair": (0.0, 0.9),
+    "couch": (0.0, 0.85),
+    "potted plant": (0.0, 0.8),
+    "bed": (0.0, 0.6),
+    "toilet": (0.0, 0.75),
+    "dining-table": (0.0, 0.76),
+    "oven": (0.0, 0.9),
+    "sink": (0.0, 0.9),
+    "refrigerator": (0.0, 1.8),
+    "tv": (0.0, 0.6),
+    "book": (0.0, 0.25),
+    "clock": (0.0, 0.3),
+    "vase": (0.0, 0.35),
+    "cup": (0.0, 0.12),
+    "bottle": (0.0, 0.3),
 }
 SMALL = ("tv", "book", "clock", "vase", "cup", "bottle")
 
@@ -79,7 +105,9 @@ def rectangles(mask: np.ndarray) -> list[tuple[int, int, int, int]]:
     return [tuple(x) for x in rects]  # type: ignore[misc]
 
 
-def load_gibson(npz_path: str | Path, scene: str, floor: int = 0, navigation: NavigationConfig | None = None) -> World:
+def load_gibson(
+    npz_path: str | Path, scene: str, floor: int = 0, navigation: NavigationConfig | None = None
+) -> World:
     """One Gibson floor as a World (see the module docstring for the conversion)."""
     npz_path = Path(npz_path)
     key = f"{scene}__floor{floor}__"
@@ -101,9 +129,15 @@ def load_gibson(npz_path: str | Path, scene: str, floor: int = 0, navigation: Na
         return make_box(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1), x1 - x0, y1 - y0, z1 - z0)
 
     instances = [
-        Instance(0, FLOOR, np.array([cell_box(*r, -FLOOR_THICKNESS, 0.0) for r in rectangles(ground)]),
-                 name="floor"),
-        Instance(1, WALL, np.array([cell_box(*r, 0.0, WALL_HEIGHT) for r in rectangles(shell)]), name="walls"),
+        Instance(
+            0,
+            FLOOR,
+            np.array([cell_box(*r, -FLOOR_THICKNESS, 0.0) for r in rectangles(ground)]),
+            name="floor",
+        ),
+        Instance(
+            1, WALL, np.array([cell_box(*r, 0.0, WALL_HEIGHT) for r in rectangles(shell)]), name="walls"
+        ),
     ]
     furniture: list[tuple[np.ndarray, slice, slice, int]] = []
     small: list[tuple[str, int, tuple[slice, slice], np.ndarray]] = []
@@ -121,11 +155,20 @@ def load_gibson(npz_path: str | Path, scene: str, floor: int = 0, navigation: Na
             furniture.append((box, sl[0], sl[1], len(instances) - 1))
     for category, k, sl, _ in small:
         r_mid, c_mid = 0.5 * (sl[0].start + sl[0].stop), 0.5 * (sl[1].start + sl[1].stop)
-        under = [(b[2] + 0.5 * b[5], i) for b, rs, cs, i in furniture
-                 if rs.start <= r_mid < rs.stop and cs.start <= c_mid < cs.stop]
+        under = [
+            (b[2] + 0.5 * b[5], i)
+            for b, rs, cs, i in furniture
+            if rs.start <= r_mid < rs.stop and cs.start <= c_mid < cs.stop
+        ]
         surface, parent = max(under) if under else (DEFAULT_SURFACE, None)
         z0, z1 = CATEGORY_HEIGHTS[category]
         box = cell_box(sl[0].start, sl[1].start, sl[0].stop, sl[1].stop, surface + z0, surface + z1)
         instances.append(Instance(len(instances), category, box[None], parent=parent, name=f"{category}#{k}"))
-    return World(f"gibson-{scene}-floor{floor}", default_categories(CATEGORIES), instances, [],
-                 navigation or NavigationConfig(), source=str(npz_path))
+    return World(
+        f"gibson-{scene}-floor{floor}",
+        default_categories(CATEGORIES),
+        instances,
+        [],
+        navigation or NavigationConfig(),
+        source=str(npz_path),
+    )

@@ -32,8 +32,13 @@ def target_instances(world: World, category: str) -> list[Instance]:
     return world.instances_of(category)
 
 
-def success_mask(world: World, targets: list[Instance], points: np.ndarray, eye_height: float,
-                 radius: float = SUCCESS_RADIUS) -> np.ndarray:
+def success_mask(
+    world: World,
+    targets: list[Instance],
+    points: np.ndarray,
+    eye_height: float,
+    radius: float = SUCCESS_RADIUS,
+) -> np.ndarray:
     """(N,) bool: a robot at (N, 2) points may STOP successfully (near a target and seeing it)."""
     points = np.atleast_2d(np.asarray(points, dtype=np.float64))
     ok = np.zeros(len(points), dtype=bool)
@@ -44,8 +49,11 @@ def success_mask(world: World, targets: list[Instance], points: np.ndarray, eye_
             continue
         eyes = np.column_stack([points[idx], np.full(len(idx), eye_height)])
         centre = np.broadcast_to(target.boxes[0, :3], eyes.shape)
-        visible = world.box_world.line_of_sight_many(np.ascontiguousarray(eyes), np.ascontiguousarray(centre),
-                                                     np.full(len(idx), target.id, dtype=np.int32))
+        visible = world.box_world.line_of_sight_many(
+            np.ascontiguousarray(eyes),
+            np.ascontiguousarray(centre),
+            np.full(len(idx), target.id, dtype=np.int32),
+        )
         ok[idx[np.asarray(visible, dtype=bool)]] = True
     return ok
 
@@ -61,8 +69,9 @@ def goal_cells(world: World, category: str, eye_height: float, radius: float = S
     return np.column_stack([rows[ok], cols[ok]]).astype(np.int32)
 
 
-def goal_distance_field(world: World, category: str, eye_height: float,
-                        radius: float = SUCCESS_RADIUS) -> np.ndarray:
+def goal_distance_field(
+    world: World, category: str, eye_height: float, radius: float = SUCCESS_RADIUS
+) -> np.ndarray:
     """(H, W) float32 geodesic distance to the goal region; all inf when the region is empty."""
     cells = goal_cells(world, category, eye_height, radius)
     if len(cells) == 0:

@@ -34,7 +34,13 @@ from typing import Any
 
 import numpy as np
 
-from igv.sim.geometry import box_footprint, make_box, points_in_polygon, rectilinear_rectangles, wall_panel_boxes
+from igv.sim.geometry import (
+    box_footprint,
+    make_box,
+    points_in_polygon,
+    rectilinear_rectangles,
+    wall_panel_boxes,
+)
 from igv.sim.world import FLOOR, WALL, Instance, NavigationConfig, Room, World, default_categories
 
 WALL_THICKNESS = 0.10  # metres; ProcTHOR walls are planes, a box needs some thickness
@@ -67,7 +73,8 @@ class AssetDatabase:
             return self.assets[asset_id]
         except KeyError:
             raise ProcthorFormatError(
-                f"{where}: unknown assetId {asset_id!r} (not in the asset database {self.source})") from None
+                f"{where}: unknown assetId {asset_id!r} (not in the asset database {self.source})"
+            ) from None
 
 
 def bundled_data_dir() -> Path:
@@ -92,7 +99,9 @@ def load_assets(path: str | Path) -> AssetDatabase:
         except json.JSONDecodeError as exc:
             raise ProcthorFormatError(f"{path}: not valid JSON ({exc})") from exc
     if not isinstance(raw, dict):
-        raise ProcthorFormatError(f"{path}: expected an object objectType -> [assets], got {type(raw).__name__}")
+        raise ProcthorFormatError(
+            f"{path}: expected an object objectType -> [assets], got {type(raw).__name__}"
+        )
     assets: dict[str, Asset] = {}
     for object_type, entries in raw.items():
         for i, entry in enumerate(entries):
@@ -121,10 +130,13 @@ def iter_house_lines(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
             try:
                 house = json.loads(line)
             except json.JSONDecodeError as exc:
-                raise ProcthorFormatError(f"{path}:{line_no}: not valid JSON ({exc.msg} at column {exc.colno})") \
-                    from exc
+                raise ProcthorFormatError(
+                    f"{path}:{line_no}: not valid JSON ({exc.msg} at column {exc.colno})"
+                ) from exc
             if not isinstance(house, dict):
-                raise ProcthorFormatError(f"{path}:{line_no}: expected a house object, got {type(house).__name__}")
+                raise ProcthorFormatError(
+                    f"{path}:{line_no}: expected a house object, got {type(house).__name__}"
+                )
             yield line_no, house
 
 
@@ -149,7 +161,9 @@ def load_procthor(
     path = Path(path) if path is not None else bundled_houses_path()
     if index is not None and house_id is not None:
         raise ValueError("load_procthor: give index or house_id, not both")
-    database = assets if isinstance(assets, AssetDatabase) else load_assets(assets or default_assets_path(path))
+    database = (
+        assets if isinstance(assets, AssetDatabase) else load_assets(assets or default_assets_path(path))
+    )
     wanted = 0 if index is None and house_id is None else index
     if wanted is not None and wanted < 0:
         raise ValueError(f"load_procthor: index must be >= 0, got {wanted}")
@@ -157,15 +171,21 @@ def load_procthor(
     for line_no, house in iter_house_lines(path):
         hid = house.get("id", f"{path.name.split('.')[0]}-{count}")
         if (house_id is not None and hid == house_id) or (wanted is not None and count == wanted):
-            return house_to_world(house, database, name=str(hid), where=f"{path}:{line_no}",
-                                  navigation=navigation)
+            return house_to_world(
+                house, database, name=str(hid), where=f"{path}:{line_no}", navigation=navigation
+            )
         count += 1
     key = f"house_id {house_id!r}" if house_id is not None else f"index {wanted}"
     raise IndexError(f"{path}: no house with {key} ({count} houses)")
 
 
-def house_to_world(house: dict[str, Any], database: AssetDatabase, name: str = "house", where: str = "house",
-                   navigation: NavigationConfig | None = None) -> World:
+def house_to_world(
+    house: dict[str, Any],
+    database: AssetDatabase,
+    name: str = "house",
+    where: str = "house",
+    navigation: NavigationConfig | None = None,
+) -> World:
     """Convert one parsed ProcTHOR house dict into a World (``where``, e.g. "file:line", starts errors)."""
     rooms = _parse_rooms(house, where)
     instances: list[Instance] = []
@@ -182,7 +202,9 @@ def house_to_world(house: dict[str, Any], database: AssetDatabase, name: str = "
 
 def _field(obj: Any, key: str, where: str) -> Any:
     if not isinstance(obj, dict):
-        raise ProcthorFormatError(f"{where}: expected an object holding field {key!r}, got {type(obj).__name__}")
+        raise ProcthorFormatError(
+            f"{where}: expected an object holding field {key!r}, got {type(obj).__name__}"
+        )
     if key not in obj:
         raise ProcthorFormatError(f"{where}: missing field {key!r}")
     return obj[key]
@@ -198,22 +220,30 @@ def _number(obj: Any, key: str, where: str) -> float:
 def _xz_points(points: Any, where: str) -> np.ndarray:
     if not isinstance(points, list) or len(points) < 3:
         raise ProcthorFormatError(f"{where}: expected a list of >= 3 points, got {points!r:.80}")
-    return np.array([[_number(p, "x", f"{where}[{i}]"), _number(p, "z", f"{where}[{i}]")]
-                     for i, p in enumerate(points)])
+    return np.array(
+        [[_number(p, "x", f"{where}[{i}]"), _number(p, "z", f"{where}[{i}]")] for i, p in enumerate(points)]
+    )
 
 
 def _parse_rooms(house: dict[str, Any], where: str) -> list[Room]:
     rooms = []
     for i, room in enumerate(_field(house, "rooms", where)):
         at = f"{where} rooms[{i}]"
-        rooms.append(Room(str(_field(room, "id", at)), str(_field(room, "roomType", at)),
-                          _xz_points(_field(room, "floorPolygon", at), at + ".floorPolygon")))
+        rooms.append(
+            Room(
+                str(_field(room, "id", at)),
+                str(_field(room, "roomType", at)),
+                _xz_points(_field(room, "floorPolygon", at), at + ".floorPolygon"),
+            )
+        )
     return rooms
 
 
 def _floor_instance(instance_id: int, room: Room) -> Instance:
-    boxes = [make_box(0.5 * (x0 + x1), 0.5 * (y0 + y1), -0.5 * FLOOR_THICKNESS, x1 - x0, y1 - y0, FLOOR_THICKNESS)
-             for x0, y0, x1, y1 in rectilinear_rectangles(room.polygon)]
+    boxes = [
+        make_box(0.5 * (x0 + x1), 0.5 * (y0 + y1), -0.5 * FLOOR_THICKNESS, x1 - x0, y1 - y0, FLOOR_THICKNESS)
+        for x0, y0, x1, y1 in rectilinear_rectangles(room.polygon)
+    ]
     return Instance(instance_id, FLOOR, np.array(boxes), room.id, None, f"floor|{room.id}")
 
 
@@ -222,8 +252,16 @@ def _wall_geometry(wall: dict[str, Any], where: str) -> tuple[np.ndarray, np.nda
     poly = _field(wall, "polygon", where)
     if not isinstance(poly, list) or len(poly) < 2:
         raise ProcthorFormatError(f"{where}.polygon: expected >= 2 points")
-    pts = np.array([[_number(p, "x", f"{where}.polygon[{i}]"), _number(p, "y", f"{where}.polygon[{i}]"),
-                     _number(p, "z", f"{where}.polygon[{i}]")] for i, p in enumerate(poly)])
+    pts = np.array(
+        [
+            [
+                _number(p, "x", f"{where}.polygon[{i}]"),
+                _number(p, "y", f"{where}.polygon[{i}]"),
+                _number(p, "z", f"{where}.polygon[{i}]"),
+            ]
+            for i, p in enumerate(poly)
+        ]
+    )
     bottom = pts[np.abs(pts[:, 1] - pts[:, 1].min()) < 1e-6]
     p0 = bottom[0, [0, 2]]
     far = np.argmax(np.linalg.norm(bottom[:, [0, 2]] - p0, axis=1))
@@ -247,13 +285,19 @@ def _wall_boxes(house: dict[str, Any], where: str) -> list[tuple[str, str | None
     result = []
     for wall_id, room_id in unique.values():
         p0, p1, height = geometry[wall_id]
-        result.append((wall_id, room_id,
-                       wall_panel_boxes(p0, p1, height, WALL_THICKNESS, _holes_on_wall(p0, p1, holes))))
+        result.append(
+            (
+                wall_id,
+                room_id,
+                wall_panel_boxes(p0, p1, height, WALL_THICKNESS, _holes_on_wall(p0, p1, holes)),
+            )
+        )
     return result
 
 
-def _hole_segments(house: dict[str, Any], geometry: dict[str, tuple[np.ndarray, np.ndarray, float]],
-                   where: str) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+def _hole_segments(
+    house: dict[str, Any], geometry: dict[str, tuple[np.ndarray, np.ndarray, float]], where: str
+) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """World-space (a, b, z0, z1) of every door and window hole."""
     holes = []
     for kind in ("doors", "windows"):
@@ -273,8 +317,12 @@ def _hole_segments(house: dict[str, Any], geometry: dict[str, tuple[np.ndarray, 
     return holes
 
 
-def _holes_on_wall(p0: np.ndarray, p1: np.ndarray, holes: list[tuple[np.ndarray, np.ndarray, float, float]],
-                   tolerance: float = 0.02) -> list[tuple[float, float, float, float]]:
+def _holes_on_wall(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    holes: list[tuple[np.ndarray, np.ndarray, float, float]],
+    tolerance: float = 0.02,
+) -> list[tuple[float, float, float, float]]:
     """Holes lying on the wall's line, as (s0, s1, z0, z1) with s measured from p0."""
     length = float(np.linalg.norm(p1 - p0))
     direction = (p1 - p0) / max(length, 1e-9)
@@ -298,16 +346,29 @@ def _object_box(obj: dict[str, Any], asset: Asset, at: str) -> np.ndarray:
     return make_box(x, z, y, sx, sz, sy, math.atan2(math.sin(yaw), math.cos(yaw)))
 
 
-def _add_object(obj: dict[str, Any], path: str, parent: Instance | None, rooms: list[Room],
-                database: AssetDatabase, instances: list[Instance], where: str) -> None:
+def _add_object(
+    obj: dict[str, Any],
+    path: str,
+    parent: Instance | None,
+    rooms: list[Room],
+    database: AssetDatabase,
+    instances: list[Instance],
+    where: str,
+) -> None:
     at = f"{where} {path}"
     asset = database.get(str(_field(obj, "assetId", at)), where=f"{at}.assetId")
     box = _object_box(obj, asset, at)
     if parent is not None:
         box = _rest_on(box, parent.box)
     room_id = _room_of(box, rooms)
-    inst = Instance(len(instances), asset.object_type, box.reshape(1, 7), room_id,
-                    None if parent is None else parent.id, str(obj.get("id", path)))
+    inst = Instance(
+        len(instances),
+        asset.object_type,
+        box.reshape(1, 7),
+        room_id,
+        None if parent is None else parent.id,
+        str(obj.get("id", path)),
+    )
     instances.append(inst)
     for j, child in enumerate(obj.get("children", []) or []):
         _add_object(child, f"{path}.children[{j}]", inst, rooms, database, instances, where)

@@ -14,8 +14,13 @@ from igv.sim.world import FLOOR, WALL, World
 ROOM_COLOURS = {"Kitchen": "#f3e3c3", "LivingRoom": "#d9ead3", "Bedroom": "#d0e0f0", "Bathroom": "#ead1dc"}
 
 
-def render_topdown(world_T: World, out: str | Path, episode: Episode | None = None, world_t: World | None = None,
-                   camera: CameraConfig | None = None) -> Path:
+def render_topdown(
+    world_T: World,
+    out: str | Path,
+    episode: Episode | None = None,
+    world_t: World | None = None,
+    camera: CameraConfig | None = None,
+) -> Path:
     """Write a PNG: rooms (labelled), walls, furniture, small objects, the navigable area; with an episode
     also the start pose, the target instances before (hollow) and after (filled) relocation, and a strip
     of RGB / depth / semantic frames rendered from the start pose in world_t."""
@@ -33,13 +38,33 @@ def render_topdown(world_T: World, out: str | Path, episode: Episode | None = No
     grid = fig.add_gridspec(2, 3, height_ratios=[3.2, 1.0])
     ax = fig.add_subplot(grid[0, :])
     g = world_T.grid
-    extent = (g.origin_x, g.origin_x + g.width * g.resolution, g.origin_y, g.origin_y + g.height * g.resolution)
+    extent = (
+        g.origin_x,
+        g.origin_x + g.width * g.resolution,
+        g.origin_y,
+        g.origin_y + g.height * g.resolution,
+    )
     for room in world_T.rooms:
-        ax.add_patch(Polygon(room.polygon, closed=True, facecolor=ROOM_COLOURS.get(room.room_type, "#eeeeee"),
-                             edgecolor="none", zorder=0))
+        ax.add_patch(
+            Polygon(
+                room.polygon,
+                closed=True,
+                facecolor=ROOM_COLOURS.get(room.room_type, "#eeeeee"),
+                edgecolor="none",
+                zorder=0,
+            )
+        )
         c = room.polygon.mean(axis=0)
-        ax.text(c[0], c[1], f"{room.room_type}\n{room.id}", ha="center", va="center", fontsize=9,
-                color="#555555", zorder=1)
+        ax.text(
+            c[0],
+            c[1],
+            f"{room.room_type}\n{room.id}",
+            ha="center",
+            va="center",
+            fontsize=9,
+            color="#555555",
+            zorder=1,
+        )
     nav = np.ma.masked_where(~world_t.navigable, np.ones(world_t.grid.shape))
     ax.imshow(nav, origin="lower", extent=extent, cmap="Greens", vmin=0, vmax=3, alpha=0.35, zorder=1)
     targets_t = {i.id for i in world_t.instances_of(episode.object_category)} if episode else set()
@@ -52,8 +77,11 @@ def render_topdown(world_T: World, out: str | Path, episode: Episode | None = No
                 # Lintels above doors and panels above/below windows do not block: drawn light, so the
                 # doorways show as gaps.
                 blocking = box[2] - 0.5 * box[5] < world_T.navigation.robot_height
-                style = dict(facecolor="#333333" if blocking else "#bbbbbb", edgecolor="none",
-                             zorder=3 if blocking else 2)
+                style = dict(
+                    facecolor="#333333" if blocking else "#bbbbbb",
+                    edgecolor="none",
+                    zorder=3 if blocking else 2,
+                )
             elif small:
                 style = dict(facecolor="#e69138", edgecolor="#7f4f1e", linewidth=0.5, zorder=5)
             else:
@@ -62,25 +90,48 @@ def render_topdown(world_T: World, out: str | Path, episode: Episode | None = No
                 style = dict(facecolor="none", edgecolor="#cc0000", linewidth=1.5, linestyle="--", zorder=6)
             ax.add_patch(Polygon(box_footprint(box), closed=True, **style))
         if not small and inst.category not in (WALL, "Painting"):
-            ax.text(inst.boxes[0, 0], inst.boxes[0, 1], inst.category, fontsize=6, ha="center", va="center",
-                    zorder=4)
+            ax.text(
+                inst.boxes[0, 0],
+                inst.boxes[0, 1],
+                inst.category,
+                fontsize=6,
+                ha="center",
+                va="center",
+                zorder=4,
+            )
     if episode is not None:
         for inst in world_t.instances_of(episode.object_category):
-            ax.add_patch(Polygon(box_footprint(inst.boxes[0]), closed=True, facecolor="#cc0000",
-                                 edgecolor="#660000", zorder=7))
+            ax.add_patch(
+                Polygon(
+                    box_footprint(inst.boxes[0]),
+                    closed=True,
+                    facecolor="#cc0000",
+                    edgecolor="#660000",
+                    zorder=7,
+                )
+            )
         for rel in episode.relocations:
             if rel["distractor"]:
                 continue
             a, b = np.array(rel["from_box"][:2]), np.array(rel["to_box"][:2])
-            ax.annotate("", xy=b, xytext=a, arrowprops=dict(arrowstyle="->", color="#cc0000", lw=1.2), zorder=7)
+            ax.annotate(
+                "", xy=b, xytext=a, arrowprops=dict(arrowstyle="->", color="#cc0000", lw=1.2), zorder=7
+            )
         x, y = episode.start_position[:2]
         yaw = episode.start_yaw
         ax.plot([x], [y], marker="o", color="#1155cc", markersize=9, zorder=8)
-        ax.annotate("", xy=(x + 0.6 * np.cos(yaw), y + 0.6 * np.sin(yaw)), xytext=(x, y),
-                    arrowprops=dict(arrowstyle="->", color="#1155cc", lw=2), zorder=8)
-        ax.set_title(f"{world_T.name}: find {episode.object_category} (dashed: at T, filled: at t, "
-                     f"relocation {episode.relocation_level}); start geodesic "
-                     f"{episode.info.get('geodesic_distance', float('nan')):.2f} m")
+        ax.annotate(
+            "",
+            xy=(x + 0.6 * np.cos(yaw), y + 0.6 * np.sin(yaw)),
+            xytext=(x, y),
+            arrowprops=dict(arrowstyle="->", color="#1155cc", lw=2),
+            zorder=8,
+        )
+        ax.set_title(
+            f"{world_T.name}: find {episode.object_category} (dashed: at T, filled: at t, "
+            f"relocation {episode.relocation_level}); start geodesic "
+            f"{episode.info.get('geodesic_distance', float('nan')):.2f} m"
+        )
     else:
         ax.set_title(world_T.name)
     ax.set_xlim(extent[0], extent[1])
@@ -97,8 +148,9 @@ def render_topdown(world_T: World, out: str | Path, episode: Episode | None = No
     return out
 
 
-def _camera_strip(fig, grid, world: World, episode: Episode | None, config: CameraConfig, camera_cls,
-                  palette_fn) -> None:
+def _camera_strip(
+    fig, grid, world: World, episode: Episode | None, config: CameraConfig, camera_cls, palette_fn
+) -> None:
     """RGB, depth and semantic frames from the episode start (or the first navigable cell)."""
     if episode is not None:
         x, y = episode.start_position[:2]
@@ -113,10 +165,19 @@ def _camera_strip(fig, grid, world: World, episode: Episode | None, config: Came
     frame = cam.render(cam.pose_from_robot(float(x), float(y), float(yaw)))
     palette = palette_fn(len(world.categories))
     rgb = cam.render_rgb(frame["category"], frame["depth"], palette)
-    panels = [("RGB (by category, shaded)", rgb, {}),
-              ("depth (m)", frame["depth"], {"cmap": "viridis", "vmin": config.min_depth, "vmax": config.max_depth}),
-              ("semantics (category id)", np.ma.masked_less(frame["category"], 0),
-               {"cmap": "tab20", "interpolation": "nearest"})]
+    panels = [
+        ("RGB (by category, shaded)", rgb, {}),
+        (
+            "depth (m)",
+            frame["depth"],
+            {"cmap": "viridis", "vmin": config.min_depth, "vmax": config.max_depth},
+        ),
+        (
+            "semantics (category id)",
+            np.ma.masked_less(frame["category"], 0),
+            {"cmap": "tab20", "interpolation": "nearest"},
+        ),
+    ]
     for k, (title, image, kw) in enumerate(panels):
         ax = fig.add_subplot(grid[1, k])
         ax.imshow(image, **kw)

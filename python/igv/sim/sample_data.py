@@ -41,8 +41,9 @@ def write_sample(houses: Path, out_dir: Path, count: int = 10, assets: Path | No
     database = json.loads((assets or source / "asset-database.json").read_text())
     types = {a["assetId"]: t for t, entries in database.items() for a in entries}
     lines = [(i, h) for i, (_, h) in enumerate(iter_house_lines(houses))]
-    ranked = sorted(lines, key=lambda ih: (_house_score(ih[1], types, set(TARGET_CATEGORIES)), -ih[0]),
-                    reverse=True)[:count]
+    ranked = sorted(
+        lines, key=lambda ih: (_house_score(ih[1], types, set(TARGET_CATEGORIES)), -ih[0]), reverse=True
+    )[:count]
     ranked.sort(key=lambda ih: ih[0])
     stem = houses.name.split(".")[0].replace("houses_", "")
     used: set[str] = set()
@@ -57,8 +58,10 @@ def write_sample(houses: Path, out_dir: Path, count: int = 10, assets: Path | No
         text.append(json.dumps(house, separators=(",", ":")) + "\n")
     with gzip.GzipFile(out_dir / "houses.jsonl.gz", "wb", mtime=0) as f:
         f.write("".join(text).encode("utf-8"))
-    subset = {t: [{k: a[k] for k in ASSET_FIELDS if k in a} for a in entries if a["assetId"] in used]
-              for t, entries in database.items()}
+    subset = {
+        t: [{k: a[k] for k in ASSET_FIELDS if k in a} for a in entries if a["assetId"] in used]
+        for t, entries in database.items()
+    }
     _write_gz_json(out_dir / "asset-database.json.gz", subset)
     _write_gz_json(out_dir / "receptacles.json.gz", json.loads((source / "receptacles.json").read_text()))
     placement = json.loads((source / "placement-annotations.json").read_text())

@@ -72,8 +72,9 @@ class Instance:
         return self.category in STRUCTURE_CATEGORIES
 
     def moved_to(self, box: np.ndarray, parent: int | None, room: str | None) -> Instance:
-        return dataclasses.replace(self, boxes=np.asarray(box, dtype=np.float64).reshape(1, BOX_FIELDS),
-                                   parent=parent, room=room)
+        return dataclasses.replace(
+            self, boxes=np.asarray(box, dtype=np.float64).reshape(1, BOX_FIELDS), parent=parent, room=room
+        )
 
 
 @dataclass(eq=False)
@@ -100,7 +101,9 @@ class World:
         self._category_index = {name: i for i, name in enumerate(self.categories)}
         for inst in self.instances:
             if inst.category not in self._category_index:
-                raise ValueError(f"world {self.name!r}: instance {inst.id} has unknown category {inst.category!r}")
+                raise ValueError(
+                    f"world {self.name!r}: instance {inst.id} has unknown category {inst.category!r}"
+                )
             if inst.boxes.ndim != 2 or inst.boxes.shape[1] != BOX_FIELDS or len(inst.boxes) == 0:
                 raise ValueError(f"instance {inst.id}: boxes must be (K>=1, 7), got {inst.boxes.shape}")
 
@@ -151,16 +154,28 @@ class World:
         if unknown:
             raise KeyError(f"with_instances: ids {sorted(unknown)} are not in world {self.name!r}")
         instances = [replacement.get(inst.id, inst) for inst in self.instances]
-        return World(name or self.name, list(self.categories), instances, list(self.rooms), self.navigation,
-                     self.source)
+        return World(
+            name or self.name,
+            list(self.categories),
+            instances,
+            list(self.rooms),
+            self.navigation,
+            self.source,
+        )
 
     # --- geometry ---------------------------------------------------------------------------------------
     def box_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(N, 7) float64 boxes, (N,) int32 instance ids, (N,) int32 category ids, as BoxWorld takes them."""
         boxes = np.concatenate([inst.boxes for inst in self.instances], axis=0)
-        instance_ids = np.concatenate([np.full(len(inst.boxes), inst.id, np.int32) for inst in self.instances])
+        instance_ids = np.concatenate(
+            [np.full(len(inst.boxes), inst.id, np.int32) for inst in self.instances]
+        )
         category_ids = np.concatenate(
-            [np.full(len(inst.boxes), self._category_index[inst.category], np.int32) for inst in self.instances])
+            [
+                np.full(len(inst.boxes), self._category_index[inst.category], np.int32)
+                for inst in self.instances
+            ]
+        )
         return boxes, instance_ids, category_ids
 
     @cached_property
@@ -174,8 +189,12 @@ class World:
         """(x_min, y_min, x_max, y_max) of the floor boxes (of every box when there is no floor)."""
         floors = [inst for inst in self.instances if inst.category == FLOOR] or self.instances
         corners = np.concatenate([_footprint_extent(b) for inst in floors for b in inst.boxes], axis=0)
-        return (float(corners[:, 0].min()), float(corners[:, 1].min()),
-                float(corners[:, 0].max()), float(corners[:, 1].max()))
+        return (
+            float(corners[:, 0].min()),
+            float(corners[:, 1].min()),
+            float(corners[:, 0].max()),
+            float(corners[:, 1].max()),
+        )
 
     @cached_property
     def grid(self):  # -> igv._core.mapping.Grid2D
@@ -184,8 +203,9 @@ class World:
 
         x0, y0, x1, y1 = self.bounds()
         m = self.navigation.margin
-        return native_core().mapping.Grid2D.covering(x0 - m, y0 - m, x1 - x0 + 2 * m, y1 - y0 + 2 * m,
-                                                     self.navigation.resolution)
+        return native_core().mapping.Grid2D.covering(
+            x0 - m, y0 - m, x1 - x0 + 2 * m, y1 - y0 + 2 * m, self.navigation.resolution
+        )
 
     def cell_centres(self) -> np.ndarray:
         """(H, W, 2) world (x, y) of every grid cell centre."""
@@ -259,8 +279,11 @@ class World:
 
     def line_of_sight(self, a: Sequence[float], b: Sequence[float], ignore_instance: int = -1) -> bool:
         """Whether the 3D segment a-b crosses no box interior (boxes of ``ignore_instance`` excepted)."""
-        return bool(self.box_world.line_of_sight(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64),
-                                                 ignore_instance))
+        return bool(
+            self.box_world.line_of_sight(
+                np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64), ignore_instance
+            )
+        )
 
 
 def _footprint_extent(box: np.ndarray) -> np.ndarray:

@@ -1,0 +1,138 @@
+"""Environment speed: a 500-step episode with a trivial policy (render + step) should take <= 1 s wall.
+
+The policy drives forward and turns 30 deg after a collision, so every step renders a frame (depth,
+instance, category and the RGB picture) and moves the robot with collision checks. The reference in the
+same run renders the same 500 poses with the camera only (no RGB, no motion), so the printed ratio is
+the environment's overhead over bare rendering. Worlds: the bundled ProcTHOR house with the most boxes
+(3 rooms; the ProcTHOR houses have 2-3) and a 6-room world made of two bundled houses side by side.
+
+    .venv/bin/python benchmarks/bench_env.py --json outputs/bench/bench_env.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from igv.sim.env import MAX_FORWARD, make_env
+from igv.sim.episodes import generate_episodes
+from igv.sim.procthor import bundled_houses_path, count_houses, load_procthor
+from igv.sim.world import World
+
+STEPS = 500
+
+
+def side_by_side(a: World, b: World, gap: float = 1.0) -> World:
+    """One world holding house a and house b shifted along +x (ids, room ids and parents renumbered)."""
+    ax0, _, ax1, _ = a.bounds()
+    bx0, _, _, _ = b.bounds()
+    shift = ax1 + gap - bx0
+    offset = len(a.instances)
+    moved = []
+    for inst in b.instances:
+        boxes = inst.boxes.copy()
+        boxes[:, 0] += shift
+        moved.append(
+            dataclasses.replace(
+                inst,
+                id=inst.id + offset,
+                boxes=boxes,
+                room=None if inst.room is None else f"b:{inst.room}",
+                parent=None if inst.parent is None else inst.parent + offset,
+            )
+        )
+    rooms = [
+        dataclasses.replace(r, id=f"b:{r.id}", polygon=r.polygon + np.array([shift, 0.0])) for r in b.rooms
+    ]
+    return World(
+        f"{a.name}+{b.name}", list(a.categories), [*a.instances, *moved], [*a.rooms, *rooms], a.navigation
+    )
+
+
+def run_episode(world: World, seed: int) -> dict:
+    episode = generate_episodes([world], 1, relocation=1.0, seed=seed)[0]
+    from igv.sim.episodes import apply_relocations
+
+    world_t = apply_relocations(world, episode.relocations)
+    env = make_env(world, world_t, episode)
+    _ = world_t.box_world, world_t.navigable  # built once per episode, outside the timed loop
+    t0 = time.perf_counter()
+    env.reset()
+    poses = []
+    collided = False
+    for _ in range(STEPS):
+        poses.append(env.camera_pose())
+        _, done, info = env.step((MAX_FORWARD, math.radians(30.0) if collided else 0.0))
+        collided = info["collided"]
+        if done:
+            break
+    episode_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for pose in poses:
+        env.camera.render(pose)
+    render_s = time.perf_counter() - t0
+    frame = env.camera.render(poses[0])
+    t0 = time.perf_counter()
+    for _ in poses:
+        env.camera.render_rgb(frame["category"], frame["depth"], env.palette)
+    rgb_s = time.perf_counter() - t0
+    return {
+        "steps": len(poses),
+        "episode_s": episode_s,
+        "render_only_s": render_s,
+        "rgb_s": rgb_s,
+        "ratio_vs_render_only": episode_s / render_s,
+        "path_length": env.path_length,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="write the results here")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    houses = [load_procthor(index=i) for i in range(count_houses(bundled_houses_path()))]
+    largest = sorted(houses, key=lambda w: sum(len(i.boxes) for i in w.instances))
+    worlds = {
+        f"{largest[-1].name} ({len(largest[-1].rooms)} rooms)": largest[-1],
+        f"two houses side by side ({len(largest[-1].rooms) + len(largest[-2].rooms)} rooms)": side_by_side(
+            largest[-1], largest[-2]
+        ),
+    }
+    results = {}
+    for name, world in worlds.items():
+        runs = [run_episode(world, seed) for seed in range(args.repeats)]
+        best = min(runs, key=lambda r: r["episode_s"])
+        results[name] = {
+            **best,
+            "boxes": int(sum(len(i.boxes) for i in world.instances)),
+            "goal_s": 1.0,
+            "meets_goal": best["episode_s"] <= 1.0,
+        }
+        print(
+            f"{name}: {best['steps']} steps in {best['episode_s']:.3f} s (goal <= 1 s); render only "
+            f"{best['render_only_s']:.3f} s -> ratio {best['ratio_vs_render_only']:.2f}; RGB "
+            f"{best['rgb_s']:.3f} s; {results[name]['boxes']} boxes"
+        )
+    out = {
+        "benchmark": "bench_env",
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "results": results,
+    }
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+// Bindings of the IGV-RRT planner (cpp/igv/planning/): convert numpy layers to views and forward.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <string>
+
+#include "igv/mapping/info_gain_map.hpp"
+#include "igv/planning/planner.hpp"
+#include "numpy_checks.hpp"
+
+namespace py = pybind11;
+using igv::bindings::CArray;
+using igv::bindings::require_shape;
+namespace ip = igv::planning;
+
+namespace {
+
+template <typename T>
+ip::GridView<T> view_of(const CArray<T>& a, const char* name) {
+  require_shape(a, name, {-1, -1}, "a (H, W) array on the planner grid");
+  return {a.data(), static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1))};
+}
+
+py::array_t<double> points_array(const std::vector<Eigen::Vector2d>& pts) {
+  py::array_t<double> out({static_cast<py::ssize_t>(pts.size()), py::ssize_t{2}});
+  auto o = out.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    o(i, 0) = pts[i].x();
+    o(i, 1) = pts[i].y();
+  }
+  return out;
+}
+
+#define IGV_CONFIG_FIELD(name) .def_readwrite(#name, &ip::PlannerConfig::name)
+
+void bind_config(py::module_& m) {
+  py::class_<ip::PlannerConfig>(m, "PlannerConfig", "IGV-RRT parameters (see cpp/igv/planning/planner_config.hpp).")
+      .def(py::init<>())
+      // clang-format off
+      IGV_CONFIG_FIELD(max_nodes) IGV_CONFIG_FIELD(samples_per_cycle) IGV_CONFIG_FIELD(step_size)
+      IGV_CONFIG_FIELD(rewire_radius) IGV_CONFIG_FIELD(turning_radius) IGV_CONFIG_FIELD(local_radius)
+      IGV_CONFIG_FIELD(repair_budget) IGV_CONFIG_FIELD(root_rewire_budget) IGV_CONFIG_FIELD(prune_fraction)
+      IGV_CONFIG_FIELD(w_igm) IGV_CONFIG_FIELD(w_vlm) IGV_CONFIG_FIELD(w_frontier) IGV_CONFIG_FIELD(w_uniform)
+      IGV_CONFIG_FIELD(seed) IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s)
+      IGV_CONFIG_FIELD(use_distance) IGV_CONFIG_FIELD(use_entropy) IGV_CONFIG_FIELD(use_semantic)
+      IGV_CONFIG_FIELD(use_gating) IGV_CONFIG_FIELD(gain_radius) IGV_CONFIG_FIELD(hysteresis_margin)
+      IGV_CONFIG_FIELD(min_subgoal_distance) IGV_CONFIG_FIELD(prefix_length) IGV_CONFIG_FIELD(waypoint_spacing)
+      IGV_CONFIG_FIELD(min_valid_subgoals) IGV_CONFIG_FIELD(min_subgoal_gain) IGV_CONFIG_FIELD(graph_spacing)
+      IGV_CONFIG_FIELD(region_size) IGV_CONFIG_FIELD(stuck_window) IGV_CONFIG_FIELD(stuck_displacement)
+      IGV_CONFIG_FIELD(escape_radius) IGV_CONFIG_FIELD(escape_distance) IGV_CONFIG_FIELD(escape_cycles)
+      // clang-format on
+      .def("validate", &ip::PlannerConfig::validate, "Raises ValueError naming the first bad field.");
+}
+
+void bind_result(py::module_& m) {
+  py::enum_<ip::PlanMode>(m, "PlanMode")
+      .value("IDLE", ip::PlanMode::kIdle)
+      .value("LOCAL", ip::PlanMode::kLocal)
+      .value("GLOBAL_FALLBACK", ip::PlanMode::kGlobalFallback)
+      .value("ESCAPE", ip::PlanMode::kEscape);
+
+  py::class_<ip::UtilityTerms>(m, "UtilityTerms", "eq. (10) terms of the chosen node.")
+      .def_readonly("utility", &ip::UtilityTerms::utility)
+      .def_readonly("distance", &ip::UtilityTerms::distance)
+      .def_readonly("entropy", &ip::UtilityTerms::entropy)
+      .def_readonly("semantic", &ip::UtilityTerms::semantic)
+      .def_readonly("raw_entropy", &ip::UtilityTerms::raw_entropy)
+      .def_readonly("raw_semantic", &ip::UtilityTerms::raw_semantic)
+      .def_readonly("explored", &ip::UtilityTerms::explored)
+      .def_readonly("gated", &ip::UtilityTerms::gated);
+
+  py::class_<ip::PlanResult>(m, "PlanResult", "One planning cycle's decision.")
+      .def_readonly("mode", &ip::PlanResult::mode)
+      .def_property_readonly("sub_goal",
+                             [](const ip::PlanResult& r) { return py::make_tuple(r.sub_goal.x, r.sub_goal.y, r.sub_goal.yaw); })
+      .def_property_readonly("path", [](const ip::PlanResult& r) { return points_array(r.path); },
+                             "(M, 2) robot -> sub-goal")
+      .def_property_readonly("prefix", [](const ip::PlanResult& r) { return points_array(r.prefix); },
+                             "(K, 2) the first prefix_length metres of path")
+      .def_readonly("terms", &ip::PlanResult::terms)
+      .def_readonly("tree_size", &ip::PlanResult::tree_size)
+      .def_readonly("graph_vertices", &ip::PlanResult::graph_vertices)
+      .def_readonly("valid_subgoals", &ip::PlanResult::valid_subgoals)
+      .def_readonly("escape_sector", &ip::PlanResult::escape_sector)
+      .def_property_readonly("sector_counts",
+                             [](const ip::PlanResult& r) {
+                               py::array_t<int> a(8);
+                               std::copy(r.sector_counts.begin(), r.sector_counts.end(), a.mutable_data());
+                               return a;
+                             })
+      .def_readonly("cycle_ms", &ip::PlanResult::cycle_ms);
+}
+
+ip::PlanResult plan(ip::IgvPlanner& self, const igv::mapping::Grid2D& grid, const CArray<std::uint8_t>& navigable,
+                    const CArray<double>& robot, const std::optional<CArray<std::uint8_t>>& explored,
+                    const std::optional<CArray<std::int8_t>>& occupancy, const std::optional<CArray<float>>& vlm_value,
+                    const igv::mapping::InfoGainMap* igm, const std::optional<CArray<int>>& frontiers) {
+  require_shape(robot, "robot", {3}, "(3,) float64 (x, y, yaw)");
+  ip::PlannerInputs in;
+  in.grid = &grid;
+  in.navigable = view_of(navigable, "navigable");
+  if (explored) in.explored = view_of(*explored, "explored");
+  if (occupancy) in.occupancy = view_of(*occupancy, "occupancy");
+  if (vlm_value) in.vlm_value = view_of(*vlm_value, "vlm_value");
+  in.igm = igm;
+  if (frontiers) {
+    require_shape(*frontiers, "frontiers", {-1, 2}, "(N, 2) int (row, col)");
+    auto f = frontiers->unchecked<2>();
+    in.frontiers.resize(f.shape(0));
+    for (py::ssize_t i = 0; i < f.shape(0); ++i) in.frontiers[i] = {f(i, 0), f(i, 1)};
+  }
+  in.robot = {robot.at(0), robot.at(1), robot.at(2)};
+  // The arrays stay referenced by this frame while the GIL is released.
+  py::gil_scoped_release release;
+  return self.plan(in);
+}
+
+py::dict tree_arrays(const ip::IgvPlanner& self) {
+  const ip::RrtTree& t = self.tree();
+  const std::vector<int> ids = t.alive_ids();
+  std::vector<int> compact(t.capacity(), -1);
+  for (std::size_t i = 0; i < ids.size(); ++i) compact[ids[i]] = static_cast<int>(i);
+  const auto n = static_cast<py::ssize_t>(ids.size());
+  py::array_t<double> pose({n, py::ssize_t{3}});
+  py::array_t<int> parent(n);
+  py::array_t<double> cost(n), edge_cost(n), utility(n);
+  auto p = pose.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const ip::TreeNode& node = t.node(ids[i]);
+    p(i, 0) = node.pose.x;
+    p(i, 1) = node.pose.y;
+    p(i, 2) = node.pose.yaw;
+    parent.mutable_at(i) = node.parent >= 0 ? compact[node.parent] : -1;
+    cost.mutable_at(i) = node.cost;
+    edge_cost.mutable_at(i) = node.edge_cost;
+    utility.mutable_at(i) = node.utility;
+  }
+  py::dict d;
+  d["pose"] = pose;
+  d["parent"] = parent;
+  d["cost"] = cost;
+  d["edge_cost"] = edge_cost;
+  d["utility"] = utility;
+  d["root"] = t.empty() ? -1 : compact[t.root()];
+  return d;
+}
+
+py::dict graph_arrays(const ip::IgvPlanner& self) {
+  const ip::GlobalGraph& g = self.graph();
+  std::vector<Eigen::Vector2d> vertices;
+  std::vector<std::array<int, 2>> edges;
+  for (int v = 0; v < g.vertex_count(); ++v) {
+    vertices.push_back(g.position(v));
+    for (const auto& e : g.edges(v)) {
+      if (e.to > v) edges.push_back({v, e.to});
+    }
+  }
+  py::array_t<int> e({static_cast<py::ssize_t>(edges.size()), py::ssize_t{2}});
+  auto ea = e.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    ea(i, 0) = edges[i][0];
+    ea(i, 1) = edges[i][1];
+  }
+  py::dict d;
+  d["vertices"] = points_array(vertices);
+  d["edges"] = e;
+  return d;
+}
+
+}  // namespace
+
+void init_planning(py::module_& m) {
+  bind_config(m);
+  bind_result(m);
+  py::class_<ip::IgvPlanner>(m, "IgvPlanner", "IGV-RRT: one plan() call per decision step (paper Sec. II-C).")
+      .def(py::init<const ip::PlannerConfig&>(), py::arg("config") = ip::PlannerConfig{})
+      .def("plan", &plan, py::arg("grid"), py::arg("navigable"), py::arg("robot"), py::kw_only(),
+           py::arg("explored") = py::none(), py::arg("occupancy") = py::none(), py::arg("vlm_value") = py::none(),
+           py::arg("igm") = py::none(), py::arg("frontiers") = py::none(),
+           "One cycle. Layers are (H, W) arrays on `grid` (navigable uint8, explored uint8, occupancy int8, "
+           "vlm_value float32); igm an InfoGainMap refreshed with the same M_exp and V_t; robot (x, y, yaw). "
+           "Releases the GIL.")
+      .def("reset", &ip::IgvPlanner::reset)
+      .def_property_readonly("config", &ip::IgvPlanner::config)
+      .def_property_readonly("cycles", &ip::IgvPlanner::cycles)
+      .def_property_readonly("tree_size", [](const ip::IgvPlanner& p) { return p.tree().size(); })
+      .def("tree", &tree_arrays,
+           "dict of arrays: pose (N, 3), parent (N,) (-1 for the root), cost, edge_cost, utility (N,), root index")
+      .def("graph", &graph_arrays, "dict of arrays: vertices (V, 2), edges (E, 2) vertex indices")
+      .def("check_invariants", [](const ip::IgvPlanner& p) { return p.tree().check_invariants(nullptr); },
+           "'' when the tree's structural invariants hold, else the first violation");
+  m.def("mode_name", [](ip::PlanMode mode) { return std::string(ip::to_string(mode)); }, py::arg("mode"));
+}

@@ -1,0 +1,150 @@
+"""``igv prior ...``: prior knowledge at time T (scene graph; IGM commands join here later).
+
+Only typer is imported at module level so that ``igv --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+prior_app = typer.Typer(help="Prior knowledge at time T: scene graph and IGM.", no_args_is_help=True)
+
+
+@prior_app.command("show")
+def show(
+    graph: Path = typer.Argument(..., help="Scene graph JSON (written by SceneGraph.save)."),
+    out: Path = typer.Option(..., "--out", help="Output PNG."),
+) -> None:
+    """Draw a scene graph top-down: rooms by type, anchor boxes by category, support edges."""
+    from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
+    from igv.scene_graph.plot import plot_scene_graph
+
+    try:
+        sg = SceneGraph.load(graph)
+    except SceneGraphFormatError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    figure = plot_scene_graph(sg, out)
+    typer.echo(f"wrote {figure} ({len(sg.rooms)} rooms, {len(sg.anchors)} anchors)")
+
+
+@prior_app.command("build")
+def build(
+    houses: Path = typer.Option(None, "--houses", help="ProcTHOR houses JSONL(.gz); default: the bundled sample."),
+    index: int = typer.Option(0, "--index", help="0-based house index in the file."),
+    out: Path = typer.Option(..., "--out", help="Output scene graph JSON."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the tour's start pose and of the label noise."),
+    rooms: str = typer.Option("dataset", "--rooms", help="dataset (privileged polygons) or segmented."),
+    fusion: str = typer.Option("map", "--fusion", help="map (fused voxels) or merger (frame-to-frame)."),
+    label_dropout: float = typer.Option(0.0, "--label-dropout", help="P(a visible instance is unlabelled)."),
+    label_noise: float = typer.Option(0.0, "--label-noise", help="P(a label names a look-alike category)."),
+    score_jitter: float = typer.Option(0.0, "--score-jitter", help="Score = 1 - jitter * U(0, 1)."),
+    visibility_model: bool = typer.Option(False, "--visibility-model", help="SimDetector's area/distance recall."),
+    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored fraction of the navigable area."),
+    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget of the tour."),
+    explore_range: float = typer.Option(1.5, "--explore-range", help="M_exp range (m) the tour covers with."),
+    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera mount height (m); robot: 0.88."),
+    label_range: float = typer.Option(4.0, "--label-range", help="Pixels farther than this (m) get no label."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+) -> None:
+    """Tour a house at time T, label and cluster its frames, and write the scene graph JSON."""
+    from igv.scene_graph.prior import LabelNoise, PriorBuildConfig, TourConfig, build_prior
+    from igv.sim.observation import CameraConfig
+    from igv.sim.procthor import bundled_houses_path, load_procthor
+
+    path = houses or bundled_houses_path()
+    try:
+        config = PriorBuildConfig(
+            tour=TourConfig(coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed),
+            noise=LabelNoise(dropout=label_dropout, confusion=label_noise, score_jitter=score_jitter,
+                             visibility_model=visibility_model, seed=seed),
+            rooms=rooms, fusion=fusion, label_range=label_range, camera=CameraConfig(mount_height=camera_height))
+        world = load_procthor(path, index=index)
+    except (ValueError, IndexError, OSError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    embedder = None
+    if rooms == "segmented":
+        from igv.knowledge.embeddings import MiniLMEmbedder
+
+        embedder = MiniLMEmbedder()
+    graph, tour = build_prior(world, config, progress=progress, embedder=embedder,
+                              house_source=f"{path}#{index}")
+    graph.metadata["house_index"] = index
+    graph.save(out)
+    status = "" if tour.reached_target else f" (coverage target {coverage} NOT reached)"
+    typer.echo(f"wrote {out}: {world.name}, {len(graph.anchors)} anchors, {len(graph.rooms)} rooms, "
+               f"coverage {tour.coverage:.3f} after {tour.steps} steps{status}")
+
+
+@prior_app.command("eval")
+def evaluate(
+    graphs: list[Path] = typer.Argument(..., help="Scene graph JSON file(s) written by 'igv prior build'."),
+    houses: Path = typer.Option(None, "--houses", help="The houses file the graphs were built from."),
+    index: int = typer.Option(None, "--index", help="House index (one graph; default: the graph's metadata)."),
+    igm: bool = typer.Option(False, "--igm/--no-igm", help="Also evaluate the IGM (P@1m, mode rank)."),
+    json_out: Path = typer.Option(None, "--json", help="Write the full report as JSON."),
+) -> None:
+    """Instance precision / recall per group and centroid error against the world at T (and the IGM)."""
+    import json
+
+    from igv.scene_graph.evaluate import GroupScore, evaluate_igm, evaluate_instances, small_object_targets, \
+        summarise_igm
+    from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
+    from igv.sim.procthor import bundled_houses_path, load_procthor
+
+    if index is not None and len(graphs) != 1:
+        typer.echo("error: --index applies to a single graph", err=True)
+        raise typer.Exit(2)
+    path = houses or bundled_houses_path()
+    embedder = None
+    totals = {"furniture": GroupScore(), "small": GroupScore()}
+    reports, igm_scores = [], []
+    for graph_path in graphs:
+        try:
+            graph = SceneGraph.load(graph_path)
+            house_index = index if index is not None else graph.metadata.get("house_index")
+            if house_index is None:
+                raise SceneGraphFormatError(f"{graph_path}: metadata has no house_index; pass --index")
+            world = load_procthor(path, index=int(house_index))
+        except (SceneGraphFormatError, ValueError, IndexError, OSError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from exc
+        if graph.metadata.get("house") not in (None, world.name):
+            typer.echo(f"error: {graph_path} was built for {graph.metadata['house']}, index {house_index} of "
+                       f"{path} is {world.name}", err=True)
+            raise typer.Exit(2)
+        report = evaluate_instances(graph, world)
+        for g, score in report.groups.items():
+            totals[g].merge(score)
+        reports.append(report.to_dict())
+        typer.echo(_instance_line(world.name, report.groups))
+        if igm:
+            if embedder is None:
+                from igv.knowledge.embeddings import MiniLMEmbedder
+
+                embedder = MiniLMEmbedder()
+            for target in small_object_targets(world):
+                igm_scores.append(evaluate_igm(graph, world, target, embedder))
+    if len(graphs) > 1:
+        typer.echo(_instance_line("ALL", totals))
+    summary = {"instances": {g: s.to_dict() for g, s in totals.items()}, "houses": reports}
+    if igm:
+        summary["igm"] = summarise_igm(igm_scores)
+        summary["igm_pairs"] = [s.to_dict() for s in igm_scores]
+        typer.echo("IGM: " + json.dumps(summary["igm"]))
+    if json_out is not None:
+        json_out.parent.mkdir(parents=True, exist_ok=True)
+        json_out.write_text(json.dumps(summary, indent=1))
+        typer.echo(f"wrote {json_out}")
+
+
+def _instance_line(name: str, groups) -> str:
+    parts = [name]
+    for g, s in groups.items():
+        d = s.to_dict()
+        parts.append(f"{g}: P={d['precision']} R={d['recall']} (seen R={d['seen_recall']}, "
+                     f"{s.matched}/{s.instances}) err2d={d['centroid_error_2d']}")
+    return " | ".join(parts)

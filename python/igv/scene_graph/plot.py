@@ -1,0 +1,112 @@
+"""Top-down figure of a scene graph (``igv prior show``): room polygons labelled by type,
+anchor boxes coloured by category with labels, support (``on``) edges as arrows."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from igv.scene_graph.graph import SceneGraph
+
+
+def category_colours(categories: list[str]) -> dict[str, tuple[float, float, float, float]]:
+    """A stable colour per category (sorted names over tab20, cycling)."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab20"]
+    return {c: cmap(i % 20) for i, c in enumerate(sorted(set(categories)))}
+
+
+def plot_scene_graph(graph: SceneGraph, out: str | Path, title: str | None = None, dpi: int = 150) -> Path:
+    """Write the figure as PNG; returns its path. Works for a graph with no rooms or no anchors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import FancyArrowPatch, Polygon, Rectangle
+
+    fig, ax = plt.subplots(figsize=(9, 9))
+    room_cmap = matplotlib.colormaps["Pastel2"]
+    for k, room in enumerate(graph.rooms):
+        ax.add_patch(
+            Polygon(
+                room.polygon,
+                closed=True,
+                facecolor=room_cmap(k % 8),
+                edgecolor="0.3",
+                alpha=0.5,
+                lw=1.2,
+                linestyle="-" if room.privileged else "--",
+            )
+        )
+        cx, cy = room.polygon.mean(axis=0)
+        ax.text(
+            cx,
+            cy,
+            f"{room.type} #{room.id}",
+            ha="center",
+            va="center",
+            fontsize=9,
+            color="0.25",
+            weight="bold",
+        )
+    colours = category_colours([a.category for a in graph.anchors])
+    for a in graph.anchors:
+        (x0, y0), (x1, y1) = a.footprint
+        ax.add_patch(
+            Rectangle(
+                (x0, y0),
+                max(x1 - x0, 0.02),
+                max(y1 - y0, 0.02),
+                facecolor=colours[a.category],
+                edgecolor="k",
+                lw=0.6,
+                alpha=0.35 + 0.6 * a.confidence,
+            )
+        )
+        ax.text(*_label_point(a), a.category, fontsize=6, ha="left", va="top")
+    # Support edges: from the supported object's centre to its support's label, so that an arrow
+    # is visible even when a cup sits at the middle of its table.
+    for e in graph.edges_of("on"):
+        up, low = graph.anchor(e.source), graph.anchor(e.target)
+        ax.add_patch(
+            FancyArrowPatch(
+                tuple(up.centroid[:2]),
+                tuple(_label_point(low)),
+                arrowstyle="-|>",
+                mutation_scale=8,
+                color="crimson",
+                lw=0.8,
+            )
+        )
+    _set_limits(ax, graph)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    n_on = len(graph.edges_of("on"))
+    ax.set_title(
+        title or f"scene graph: {len(graph.rooms)} rooms, {len(graph.anchors)} anchors, {n_on} support edges"
+    )
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def _label_point(a) -> np.ndarray:
+    """Top-left corner of the anchor's footprint: labels of nested boxes do not collide."""
+    return np.array([a.box_min[0], a.box_max[1]])
+
+
+def _set_limits(ax, graph: SceneGraph) -> None:
+    pts = [r.polygon for r in graph.rooms] + [np.stack([a.box_min[:2], a.box_max[:2]]) for a in graph.anchors]
+    if not pts:
+        ax.set_xlim(-1, 1)
+        ax.set_ylim(-1, 1)
+        return
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0) - 0.5, allp.max(axis=0) + 0.5
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
