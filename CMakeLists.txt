@@ -24,6 +24,7 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common search kdtree filters segmentat
 include(cmake/IgvWarnings.cmake)
 
 add_subdirectory(cpp/igv/mapping)
+add_subdirectory(cpp/igv/planning)
 add_subdirectory(cpp/igv/sim)
 add_subdirectory(cpp/igv/scene_graph)
 

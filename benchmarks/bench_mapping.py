@@ -68,14 +68,20 @@ def random_anchors(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.nda
 
 
 def time_per_call(fn: Callable[[int], object], calls: int, repeats: int = 5) -> dict[str, float]:
-    """Per-call milliseconds: min and median over repeats of `calls` calls (fn gets the call index)."""
-    per_call = []
+    """Per-call milliseconds over `repeats` batches of `calls` calls (fn gets the call index).
+
+    ``cpu_ms`` is this thread's CPU time (the native calls run on the calling thread), the figure the targets
+    are checked against: on a shared machine wall time also counts the time other processes hold the core.
+    ``wall_ms`` is reported next to it. Both are the minimum over batches; ``wall_median_ms`` shows the spread.
+    """
+    cpu, wall = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        c0, w0 = time.thread_time(), time.perf_counter()
         for i in range(calls):
             fn(i)
-        per_call.append((time.perf_counter() - start) / calls * 1e3)
-    return {"min_ms": float(min(per_call)), "median_ms": float(np.median(per_call))}
+        cpu.append((time.thread_time() - c0) / calls * 1e3)
+        wall.append((time.perf_counter() - w0) / calls * 1e3)
+    return {"cpu_ms": float(min(cpu)), "wall_ms": float(min(wall)), "wall_median_ms": float(np.median(wall))}
 
 
 def main() -> None:
@@ -119,39 +125,38 @@ def main() -> None:
     mu, sigma, phi = random_anchors(rng, 200)
     igm = mapping.InfoGainMap(grid)
     results["igm_build_200"] = time_per_call(lambda i: igm.set_anchors(mu, sigma, phi), 5)
-    t0 = time.perf_counter()
-    ref.igm_mass(grid, mu, sigma, phi)
-    results["igm_build_200_numpy_full_map"] = {"min_ms": (time.perf_counter() - t0) * 1e3}
+    results["igm_build_200_numpy_full_map"] = time_per_call(lambda i: ref.igm_mass(grid, mu, sigma, phi), 1, 1)
     results["igm_refresh"] = time_per_call(lambda i: igm.refresh(explored, vlm), 10)
 
     points = np.column_stack([rng.uniform(-6.0, 6.0, 2000), rng.uniform(-5.0, 5.0, 2000)])
     results["gain_query_2000"] = time_per_call(lambda i: igm.query(points, QUERY_RADIUS), 20)
+    # The direct numpy disc sums are O(map) per point: time 50 points and scale to 2,000.
     sub = points[:50]
-    t0 = time.perf_counter()
-    ref.gain_queries(grid, igm.entropy(), explored.mask(), vlm.value(), sub, QUERY_RADIUS)
-    results["gain_query_2000_numpy_disc_sums"] = {"min_ms": (time.perf_counter() - t0) * 1e3 * 2000 / len(sub)}
+    sums = time_per_call(
+        lambda i: ref.gain_queries(grid, igm.entropy(), explored.mask(), vlm.value(), sub, QUERY_RADIUS), 1, 1
+    )
+    results["gain_query_2000_numpy_disc_sums"] = {k: v * len(points) / len(sub) for k, v in sums.items()}
+
+    def ratio(reference: str, native: str) -> float:
+        return results[reference]["cpu_ms"] / results[native]["cpu_ms"]
 
     ratios = {
-        "vlm_speedup_vs_full_map": results["vlm_update_numpy_full_map"]["min_ms"] / results["vlm_update"]["min_ms"],
-        "explored_speedup_vs_full_map": results["explored_update_numpy_full_map"]["min_ms"]
-        / results["explored_update"]["min_ms"],
-        "igm_build_speedup_vs_numpy": results["igm_build_200_numpy_full_map"]["min_ms"]
-        / results["igm_build_200"]["min_ms"],
-        "query_speedup_vs_numpy": results["gain_query_2000_numpy_disc_sums"]["min_ms"]
-        / results["gain_query_2000"]["min_ms"],
+        "vlm_speedup_vs_full_map": ratio("vlm_update_numpy_full_map", "vlm_update"),
+        "explored_speedup_vs_full_map": ratio("explored_update_numpy_full_map", "explored_update"),
+        "igm_build_speedup_vs_numpy": ratio("igm_build_200_numpy_full_map", "igm_build_200"),
+        "query_speedup_vs_numpy": ratio("gain_query_2000_numpy_disc_sums", "gain_query_2000"),
     }
     targets = {
-        "vlm_update <= 1 ms": results["vlm_update"]["min_ms"] <= 1.0,
+        "vlm_update <= 1 ms": results["vlm_update"]["cpu_ms"] <= 1.0,
         "vlm >= 20x full-map numpy": ratios["vlm_speedup_vs_full_map"] >= 20.0,
-        "explored_update <= 1 ms": results["explored_update"]["min_ms"] <= 1.0,
-        "igm_build_200 <= 10 ms": results["igm_build_200"]["min_ms"] <= 10.0,
-        "gain_query_2000 <= 1 ms": results["gain_query_2000"]["min_ms"] <= 1.0,
+        "explored_update <= 1 ms": results["explored_update"]["cpu_ms"] <= 1.0,
+        "igm_build_200 <= 10 ms": results["igm_build_200"]["cpu_ms"] <= 10.0,
+        "gain_query_2000 <= 1 ms": results["gain_query_2000"]["cpu_ms"] <= 1.0,
     }
 
-    print(f"{'measurement':34s} {'min ms':>10s} {'median ms':>10s}")
-    for key, value_ms in results.items():
-        median = value_ms.get("median_ms", float("nan"))
-        print(f"{key:34s} {value_ms['min_ms']:10.3f} {median:10.3f}")
+    print(f"{'measurement':34s} {'cpu ms':>10s} {'wall ms':>10s} {'wall med':>10s}")
+    for key, t in results.items():
+        print(f"{key:34s} {t['cpu_ms']:10.3f} {t['wall_ms']:10.3f} {t['wall_median_ms']:10.3f}")
     for key, ratio in ratios.items():
         print(f"{key:34s} {ratio:10.1f}x")
     for key, ok in targets.items():
@@ -169,11 +174,16 @@ def main() -> None:
                 "query_radius_m": QUERY_RADIUS,
                 "anchors": 200,
                 "seed": args.seed,
+                "timing": "per call, min over batches; targets use this thread's CPU time",
             },
             "results_ms": results,
             "ratios": ratios,
             "targets": targets,
-            "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+            "machine": {
+                "platform": platform.platform(),
+                "cpus": os.cpu_count(),
+                "load_average": os.getloadavg(),
+            },
         }
         args.json.write_text(json.dumps(payload, indent=2))
         print(f"wrote {args.json}")

@@ -7,9 +7,9 @@ not timed). Two timings over the same frames and the same 4-prompt set:
 * cached: ``CaptionEmbeddingScorer.scores`` as the simulator calls it (caption + cached embeddings), once
   as an episode meets the frames (amortised: includes the model forward of every new caption) and once
   more with every caption cached (the scorer's own cost per frame);
-* reference: the same caption, but its embedding computed by the model every frame (what the scorer would
-  cost without the string cache), i.e. ``caption`` + a MiniLM forward + the dot products, over the first
-  ``--reference-frames`` frames of each walk.
+* reference: the same caption views, but their embeddings computed by the model every frame (what the
+  scorer would cost without the string cache), i.e. ``views`` + a MiniLM forward + the dot products,
+  over the first ``--reference-frames`` frames of each walk.
 
 The amortised figure is hit cost + miss rate x model forward, so on a machine whose cores are shared with
 other jobs the forward (and the figure) grows; the JSON records the load average.
@@ -53,7 +53,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=500, help="frames per house (one episode's worth)")
     parser.add_argument("--target", default="Vase")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reference-frames", type=int, default=100, help="frames per house for the reference")
+    parser.add_argument(
+        "--reference-frames", type=int, default=100, help="frames per house for the reference"
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads for the text embedder")
     args = parser.parse_args()
     import torch
@@ -67,7 +69,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     path = houses_path()
     embedder = MiniLMEmbedder()
-    prompt_set = build_prompt_set(args.target, derive_offline_knowledge(args.target, embedder), "offline:minilm")
+    prompt_set = build_prompt_set(
+        args.target, derive_offline_knowledge(args.target, embedder), "offline:minilm"
+    )
     prompts = list(prompt_set.prompts)
     cold_s = warm_s = reference_s = 0.0
     frames_total = reference_frames = 0
@@ -89,8 +93,9 @@ def main() -> None:
         t0 = time.perf_counter()
         reference = []
         for f in subset:
-            vec = embedder._embed_uncached([scorer.caption(f)])[0]  # the model forward the cache saves
-            reference.append(rows @ (vec / np.linalg.norm(vec)))
+            vecs = np.asarray(embedder._embed_uncached(scorer.views(f)))  # the model forward the cache saves
+            vecs /= np.linalg.norm(vecs, axis=1, keepdims=True)
+            reference.append((rows @ vecs.T).max(axis=1))
         reference_s += time.perf_counter() - t0
         np.testing.assert_allclose(np.stack(reference), cold[: len(subset)], atol=1e-5)  # same numbers
         frames_total += len(frames)

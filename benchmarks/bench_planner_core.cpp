@@ -44,7 +44,8 @@ struct Map {
   void block(double x0, double y0, double x1, double y1) {
     const auto lo = grid.world_to_cell(x0, y0), hi = grid.world_to_cell(x1, y1);
     for (int r = std::max(0, lo.row); r <= std::min(grid.height() - 1, hi.row); ++r) {
-      for (int c = std::max(0, lo.col); c <= std::min(grid.width() - 1, hi.col); ++c) nav[grid.index(r, c)] = 0;
+      for (int c = std::max(0, lo.col); c <= std::min(grid.width() - 1, hi.col); ++c)
+        nav[grid.index(r, c)] = 0;
     }
   }
   bool free_at(double x, double y) const {
@@ -162,7 +163,8 @@ CycleStats run_cycles(Map map, int warmup, int cycles, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> pos(1.0, kSize - 1.0), yaw(-M_PI, M_PI);
   std::vector<im::GaussianAnchor> anchors;
-  for (int k = 0; k < 40; ++k) anchors.push_back({{pos(rng), pos(rng)}, Eigen::Matrix2d::Identity() * 0.4, 0.2 + pos(rng)});
+  for (int k = 0; k < 40; ++k)
+    anchors.push_back({{pos(rng), pos(rng)}, Eigen::Matrix2d::Identity() * 0.4, 0.2 + pos(rng)});
   igm.set_anchors(anchors);
   std::vector<float> depth(60 * 80, std::numeric_limits<float>::quiet_NaN());
   const im::DepthView dv{depth.data(), 60, 80};
@@ -240,7 +242,8 @@ int main(int argc, char** argv) {
     if (flag == "--repeats") repeats = std::atoi(argv[i + 1]);
   }
   const Map map = make_map(42);
-  std::printf("{\n  \"map\": {\"size_m\": %.1f, \"resolution\": %.2f, \"navigable_fraction\": %.3f},\n", kSize, kRes,
+  std::printf("{\n  \"map\": {\"size_m\": %.1f, \"resolution\": %.2f, \"navigable_fraction\": %.3f},\n",
+              kSize, kRes,
               std::count(map.nav.begin(), map.nav.end(), 1) / static_cast<double>(map.nav.size()));
   std::printf("  \"throughput\": [\n");
   for (int rep = 0; rep < repeats; ++rep) {
@@ -252,13 +255,14 @@ int main(int argc, char** argv) {
         "\"ours_r2_s\": %.4f, \"ours_r2_vertices\": %d, \"ours_r2_vertices_per_s\": %.1f, "
         "\"ours_dubins_s\": %.4f, \"ours_dubins_vertices\": %d, \"ours_dubins_vertices_per_s\": %.1f}%s\n",
         o.vertices, o.seconds, o.vertices / o.seconds, straight.seconds, straight.vertices,
-        straight.vertices / straight.seconds, dubins.seconds, dubins.vertices, dubins.vertices / dubins.seconds,
-        rep + 1 < repeats ? "," : "");
+        straight.vertices / straight.seconds, dubins.seconds, dubins.vertices,
+        dubins.vertices / dubins.seconds, rep + 1 < repeats ? "," : "");
   }
   std::printf("  ],\n");
   const CycleStats c = run_cycles(map, 30, cycles, 7);
   std::printf(
-      "  \"cycle\": {\"cycles\": %d, \"median_ms\": %.4f, \"p90_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": %.4f, "
+      "  \"cycle\": {\"cycles\": %d, \"median_ms\": %.4f, \"p90_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": "
+      "%.4f, "
       "\"mean_tree_size\": %.1f, \"min_tree_size\": %d,\n    \"stage_median_ms\": {\"upkeep\": %.4f, "
       "\"expand\": %.4f, \"graph\": %.4f, \"select\": %.4f}}\n}\n",
       cycles, percentile(c.ms, 0.5), percentile(c.ms, 0.9), percentile(c.ms, 0.99), percentile(c.ms, 1.0),

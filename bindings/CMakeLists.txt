@@ -11,7 +11,8 @@ pybind11_add_module(_core
   module.cpp
   init_mapping.cpp
   init_sim.cpp
-  init_scene_graph.cpp)
-target_link_libraries(_core PRIVATE igv::mapping igv::sim igv::scene_graph)
+  init_scene_graph.cpp
+  init_planning.cpp)
+target_link_libraries(_core PRIVATE igv::mapping igv::sim igv::scene_graph igv::planning)
 target_compile_definitions(_core PRIVATE IGV_VERSION="${PROJECT_VERSION}")
 install(TARGETS _core LIBRARY DESTINATION igv)

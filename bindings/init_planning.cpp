@@ -35,17 +35,20 @@ py::array_t<double> points_array(const std::vector<Eigen::Vector2d>& pts) {
 #define IGV_CONFIG_FIELD(name) .def_readwrite(#name, &ip::PlannerConfig::name)
 
 void bind_config(py::module_& m) {
-  py::class_<ip::PlannerConfig>(m, "PlannerConfig", "IGV-RRT parameters (see cpp/igv/planning/planner_config.hpp).")
+  py::class_<ip::PlannerConfig>(m, "PlannerConfig",
+                                "IGV-RRT parameters (see cpp/igv/planning/planner_config.hpp).")
       .def(py::init<>())
       // clang-format off
       IGV_CONFIG_FIELD(max_nodes) IGV_CONFIG_FIELD(samples_per_cycle) IGV_CONFIG_FIELD(step_size)
-      IGV_CONFIG_FIELD(rewire_radius) IGV_CONFIG_FIELD(turning_radius) IGV_CONFIG_FIELD(local_radius)
-      IGV_CONFIG_FIELD(repair_budget) IGV_CONFIG_FIELD(root_rewire_budget) IGV_CONFIG_FIELD(prune_fraction)
-      IGV_CONFIG_FIELD(w_igm) IGV_CONFIG_FIELD(w_vlm) IGV_CONFIG_FIELD(w_frontier) IGV_CONFIG_FIELD(w_uniform)
-      IGV_CONFIG_FIELD(seed) IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s)
+      IGV_CONFIG_FIELD(rewire_radius) IGV_CONFIG_FIELD(max_neighbors) IGV_CONFIG_FIELD(turning_radius)
+      IGV_CONFIG_FIELD(local_radius) IGV_CONFIG_FIELD(repair_budget) IGV_CONFIG_FIELD(root_rewire_budget)
+      IGV_CONFIG_FIELD(prune_fraction) IGV_CONFIG_FIELD(w_igm) IGV_CONFIG_FIELD(w_vlm)
+      IGV_CONFIG_FIELD(w_frontier) IGV_CONFIG_FIELD(w_uniform) IGV_CONFIG_FIELD(seed)
+      IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s)
       IGV_CONFIG_FIELD(use_distance) IGV_CONFIG_FIELD(use_entropy) IGV_CONFIG_FIELD(use_semantic)
       IGV_CONFIG_FIELD(use_gating) IGV_CONFIG_FIELD(gain_radius) IGV_CONFIG_FIELD(hysteresis_margin)
-      IGV_CONFIG_FIELD(min_subgoal_distance) IGV_CONFIG_FIELD(prefix_length) IGV_CONFIG_FIELD(waypoint_spacing)
+      IGV_CONFIG_FIELD(min_subgoal_distance) IGV_CONFIG_FIELD(prefix_length)
+      IGV_CONFIG_FIELD(waypoint_spacing)
       IGV_CONFIG_FIELD(min_valid_subgoals) IGV_CONFIG_FIELD(min_subgoal_gain) IGV_CONFIG_FIELD(graph_spacing)
       IGV_CONFIG_FIELD(region_size) IGV_CONFIG_FIELD(stuck_window) IGV_CONFIG_FIELD(stuck_displacement)
       IGV_CONFIG_FIELD(escape_radius) IGV_CONFIG_FIELD(escape_distance) IGV_CONFIG_FIELD(escape_cycles)
@@ -72,12 +75,14 @@ void bind_result(py::module_& m) {
 
   py::class_<ip::PlanResult>(m, "PlanResult", "One planning cycle's decision.")
       .def_readonly("mode", &ip::PlanResult::mode)
-      .def_property_readonly("sub_goal",
-                             [](const ip::PlanResult& r) { return py::make_tuple(r.sub_goal.x, r.sub_goal.y, r.sub_goal.yaw); })
-      .def_property_readonly("path", [](const ip::PlanResult& r) { return points_array(r.path); },
-                             "(M, 2) robot -> sub-goal")
-      .def_property_readonly("prefix", [](const ip::PlanResult& r) { return points_array(r.prefix); },
-                             "(K, 2) the first prefix_length metres of path")
+      .def_property_readonly(
+          "sub_goal",
+          [](const ip::PlanResult& r) { return py::make_tuple(r.sub_goal.x, r.sub_goal.y, r.sub_goal.yaw); })
+      .def_property_readonly(
+          "path", [](const ip::PlanResult& r) { return points_array(r.path); }, "(M, 2) robot -> sub-goal")
+      .def_property_readonly(
+          "prefix", [](const ip::PlanResult& r) { return points_array(r.prefix); },
+          "(K, 2) the first prefix_length metres of path")
       .def_readonly("terms", &ip::PlanResult::terms)
       .def_readonly("tree_size", &ip::PlanResult::tree_size)
       .def_readonly("graph_vertices", &ip::PlanResult::graph_vertices)
@@ -89,13 +94,19 @@ void bind_result(py::module_& m) {
                                std::copy(r.sector_counts.begin(), r.sector_counts.end(), a.mutable_data());
                                return a;
                              })
-      .def_readonly("cycle_ms", &ip::PlanResult::cycle_ms);
+      .def_readonly("cycle_ms", &ip::PlanResult::cycle_ms)
+      .def_readonly("upkeep_ms", &ip::PlanResult::upkeep_ms)
+      .def_readonly("expand_ms", &ip::PlanResult::expand_ms)
+      .def_readonly("graph_ms", &ip::PlanResult::graph_ms)
+      .def_readonly("select_ms", &ip::PlanResult::select_ms);
 }
 
-ip::PlanResult plan(ip::IgvPlanner& self, const igv::mapping::Grid2D& grid, const CArray<std::uint8_t>& navigable,
-                    const CArray<double>& robot, const std::optional<CArray<std::uint8_t>>& explored,
-                    const std::optional<CArray<std::int8_t>>& occupancy, const std::optional<CArray<float>>& vlm_value,
-                    const igv::mapping::InfoGainMap* igm, const std::optional<CArray<int>>& frontiers) {
+ip::PlanResult plan(ip::IgvPlanner& self, const igv::mapping::Grid2D& grid,
+                    const CArray<std::uint8_t>& navigable, const CArray<double>& robot,
+                    const std::optional<CArray<std::uint8_t>>& explored,
+                    const std::optional<CArray<std::int8_t>>& occupancy,
+                    const std::optional<CArray<float>>& vlm_value, const igv::mapping::InfoGainMap* igm,
+                    const std::optional<CArray<int>>& frontiers) {
   require_shape(robot, "robot", {3}, "(3,) float64 (x, y, yaw)");
   ip::PlannerInputs in;
   in.grid = &grid;
@@ -176,8 +187,8 @@ void init_planning(py::module_& m) {
   py::class_<ip::IgvPlanner>(m, "IgvPlanner", "IGV-RRT: one plan() call per decision step (paper Sec. II-C).")
       .def(py::init<const ip::PlannerConfig&>(), py::arg("config") = ip::PlannerConfig{})
       .def("plan", &plan, py::arg("grid"), py::arg("navigable"), py::arg("robot"), py::kw_only(),
-           py::arg("explored") = py::none(), py::arg("occupancy") = py::none(), py::arg("vlm_value") = py::none(),
-           py::arg("igm") = py::none(), py::arg("frontiers") = py::none(),
+           py::arg("explored") = py::none(), py::arg("occupancy") = py::none(),
+           py::arg("vlm_value") = py::none(), py::arg("igm") = py::none(), py::arg("frontiers") = py::none(),
            "One cycle. Layers are (H, W) arrays on `grid` (navigable uint8, explored uint8, occupancy int8, "
            "vlm_value float32); igm an InfoGainMap refreshed with the same M_exp and V_t; robot (x, y, yaw). "
            "Releases the GIL.")
@@ -186,9 +197,12 @@ void init_planning(py::module_& m) {
       .def_property_readonly("cycles", &ip::IgvPlanner::cycles)
       .def_property_readonly("tree_size", [](const ip::IgvPlanner& p) { return p.tree().size(); })
       .def("tree", &tree_arrays,
-           "dict of arrays: pose (N, 3), parent (N,) (-1 for the root), cost, edge_cost, utility (N,), root index")
+           "dict of arrays: pose (N, 3), parent (N,) (-1 for the root), cost, edge_cost, utility (N,), root "
+           "index")
       .def("graph", &graph_arrays, "dict of arrays: vertices (V, 2), edges (E, 2) vertex indices")
-      .def("check_invariants", [](const ip::IgvPlanner& p) { return p.tree().check_invariants(nullptr); },
-           "'' when the tree's structural invariants hold, else the first violation");
-  m.def("mode_name", [](ip::PlanMode mode) { return std::string(ip::to_string(mode)); }, py::arg("mode"));
+      .def(
+          "check_invariants", [](const ip::IgvPlanner& p) { return p.tree().check_invariants(nullptr); },
+          "'' when the tree's structural invariants hold, else the first violation");
+  m.def(
+      "mode_name", [](ip::PlanMode mode) { return std::string(ip::to_string(mode)); }, py::arg("mode"));
 }

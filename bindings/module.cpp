@@ -5,6 +5,7 @@
 namespace py = pybind11;
 
 void init_mapping(py::module_& m);
+void init_planning(py::module_& m);
 void init_sim(py::module_& m);
 void init_scene_graph(py::module_& m);
 
@@ -17,4 +18,6 @@ PYBIND11_MODULE(_core, m) {
   init_sim(sim);
   auto scene_graph = m.def_submodule("scene_graph", "PCL clustering of labelled clouds into anchors");
   init_scene_graph(scene_graph);
+  auto planning = m.def_submodule("planning", "IGV-RRT planner: tree, utility (eq. 10), global graph, escape");
+  init_planning(planning);
 }

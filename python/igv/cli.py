@@ -40,6 +40,32 @@ def demo(out: Path = typer.Option(Path("outputs/demo"), help="Output folder for 
     typer.echo(f"wrote {figure}")
 
 
+@app.command()
+def search(
+    houses: Path | None = typer.Option(None, help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample."),
+    index: int = typer.Option(0, help="House index in the file."),
+    target: str = typer.Option("Vase", help="Object category to find (e.g. Vase, HousePlant, Laptop)."),
+    relocation: float = typer.Option(1.0, help="Fraction of target instances moved since the prior (0, 0.5, 1)."),
+    seed: int = typer.Option(0, help="Seed of the episode, the change model and the prior exploration."),
+    out: Path = typer.Option(Path("outputs/search"), help="Output folder (metrics.json, episode.png)."),
+) -> None:
+    """Run one IGV-RRT search episode and write metrics.json and episode.png."""
+    from igv.planning.search import run_search
+    from igv.sim.episodes import EpisodeError
+
+    try:
+        metrics = run_search(str(houses) if houses else None, index, target, relocation, seed, out)
+    except (EpisodeError, ValueError, FileNotFoundError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    outcome = "success" if metrics["success"] else f"failure ({metrics['failure_cause']})"
+    typer.echo(
+        f"{outcome}: SPL {metrics['spl']:.3f}, {metrics['steps']} steps, path {metrics['path_length']:.2f} m, "
+        f"planner p50 {metrics['planner_latency_ms']['p50']:.2f} ms"
+    )
+    typer.echo(f"wrote {out / 'metrics.json'} and {out / 'episode.png'}")
+
+
 def _add_prompts_app() -> None:
     # igv.knowledge.cli imports only typer at module level; models load inside its commands.
     from igv.knowledge.cli import prompts_app

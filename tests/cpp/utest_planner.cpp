@@ -26,7 +26,8 @@ using Eigen::Vector2d;
 
 namespace {
 
-// A navigable grid with axis-aligned blocked boxes (already "inflated": they are what the robot centre avoids).
+// A navigable grid with axis-aligned blocked boxes (already "inflated": they are what the robot centre
+// avoids).
 struct World {
   im::Grid2D grid;
   std::vector<std::uint8_t> nav;
@@ -76,9 +77,11 @@ World random_world(std::uint64_t seed, double size = 10.0) {
 }
 
 // Independent edge check: dense samples along the stored edge, each looked up in the grid directly.
-bool edge_clear_dense(const ip::Steering& steering, const ip::Pose& from, const ip::EdgeShape& edge, const World& w) {
+bool edge_clear_dense(const ip::Steering& steering, const ip::Pose& from, const ip::EdgeShape& edge,
+                      const World& w) {
   bool clear = true;
-  steering.sample(from, edge, 0.1 * w.grid.resolution(), [&](const ip::Pose& p) { clear &= w.free_at(p.xy()); });
+  steering.sample(from, edge, 0.1 * w.grid.resolution(),
+                  [&](const ip::Pose& p) { clear &= w.free_at(p.xy()); });
   return clear;
 }
 
@@ -111,7 +114,8 @@ void expect_tree_invariants(const ip::RrtTree& tree, const World& w, int max_nod
     const ip::Pose end = tree.steering().end_pose(p.pose, n.edge);
     EXPECT_NEAR(end.x, n.pose.x, 1e-6);
     EXPECT_NEAR(end.y, n.pose.y, 1e-6);
-    EXPECT_TRUE(edge_clear_dense(tree.steering(), p.pose, n.edge, w)) << "edge into node " << id << " is blocked";
+    EXPECT_TRUE(edge_clear_dense(tree.steering(), p.pose, n.edge, w))
+        << "edge into node " << id << " is blocked";
     int v = id, hops = 0;
     while (v != root && hops <= tree.size()) {
       v = tree.node(v).parent;
@@ -357,7 +361,8 @@ TEST(Tree, RewiringConvergesToTheGridGeodesic) {
     const double geodesic = grid_geodesic(w, start, target);
     EXPECT_LT(best, 1.10 * geodesic) << "turning radius " << radius;
     std::printf("turning radius %.2f: tree cost %.3f, grid geodesic %.3f\n", radius, best, geodesic);
-    EXPECT_GT(best, 0.92 * geodesic) << "turning radius " << radius;  // the 8-connected grid overestimates <= 8%
+    EXPECT_GT(best, 0.92 * geodesic) << "turning radius "
+                                     << radius;  // the 8-connected grid overestimates <= 8%
   }
 }
 
@@ -559,7 +564,8 @@ TEST(Escape, PlannerEscapesAfterTheStuckWindow) {
   for (const auto& p : r.path) EXPECT_TRUE(w.free_at(p));
   EXPECT_GT(r.path.back().y(), r.path.front().y() + 0.3);
   // The escape lasts escape_cycles calls, then normal planning resumes.
-  for (int k = 1; k < cfg.escape_cycles; ++k) EXPECT_EQ(planner.plan(w.inputs({c.x(), 2.1, 0.0})).mode, ip::PlanMode::kEscape);
+  for (int k = 1; k < cfg.escape_cycles; ++k)
+    EXPECT_EQ(planner.plan(w.inputs({c.x(), 2.1, 0.0})).mode, ip::PlanMode::kEscape);
   EXPECT_NE(planner.plan(w.inputs({c.x(), 2.2, 0.0})).mode, ip::PlanMode::kEscape);
 }
 
@@ -602,7 +608,8 @@ TEST(BadInput, ClearErrorsOrDocumentedBehaviour) {
   World w(5.0, 0.05);
   ip::IgvPlanner planner(small_config(0.2));
   EXPECT_THROW(planner.plan(w.inputs({std::nan(""), 1.0, 0.0})), std::invalid_argument);
-  EXPECT_THROW(planner.plan(w.inputs({1.0, 1.0, std::numeric_limits<double>::infinity()})), std::invalid_argument);
+  EXPECT_THROW(planner.plan(w.inputs({1.0, 1.0, std::numeric_limits<double>::infinity()})),
+               std::invalid_argument);
   EXPECT_THROW(planner.plan(w.inputs({7.0, 1.0, 0.0})), std::invalid_argument);  // outside the grid
   ip::PlannerInputs no_grid = w.inputs({1, 1, 0});
   no_grid.grid = nullptr;

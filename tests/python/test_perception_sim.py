@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from igv.knowledge.categories import normalise_category
 from igv.perception.caption import NOISELESS, CaptionEmbeddingScorer, CaptionNoise, describe
 from igv.perception.confusion import are_confusable, confusable_with
@@ -117,9 +118,30 @@ def test_caption_scores_are_cosines_and_favour_the_target_view(world, shoot, emb
     away = shoot(1.0, 2.0, math.pi)  # facing the bare wall behind
     s = scorer.scores(towards, prompts)
     assert s.dtype == np.float32 and s.shape == (2,)
-    expected = embedder.embed(prompts) @ embedder.embed([scorer.caption(towards)])[0]
+    views = scorer.views(towards)
+    assert (
+        views[0] == scorer.caption(towards)
+        and "a photo of a vase" in views
+        and "a photo of a living room" in views
+    )
+    expected = (embedder.embed(prompts) @ embedder.embed(views).T).max(axis=1)
     np.testing.assert_allclose(s, expected, atol=1e-6)
+    np.testing.assert_allclose(s, 1.0, atol=1e-5)  # both prompts are literally among the views
+    whole = CaptionEmbeddingScorer(world, embedder, NOISELESS, match="caption").scores(towards, prompts)
+    expected_whole = embedder.embed(prompts) @ embedder.embed([scorer.caption(towards)])[0]
+    np.testing.assert_allclose(whole, expected_whole, atol=1e-6)
     assert s[0] > scorer.scores(away, prompts)[0]
+
+
+def test_observation_value_fuses_with_the_prompt_weights(world, shoot, embedder):
+    from igv.knowledge.prompts import PromptSet
+    from igv.perception import observation_value
+
+    scorer = CaptionEmbeddingScorer(world, embedder, NOISELESS)
+    prompt_set = PromptSet("vase", ("a photo of a vase", "a photo of a kitchen"), (3.0, 1.0), "test")
+    obs = shoot(1.0, 2.0, 0.0)
+    sims = scorer.scores(obs, list(prompt_set.prompts))
+    assert observation_value(scorer, obs, prompt_set) == pytest.approx(0.75 * sims[0] + 0.25 * sims[1])
 
 
 def test_caption_embeddings_are_cached(world, shoot, embedder):
@@ -140,6 +162,8 @@ def test_caption_scorer_rejects_bad_input(world, shoot, embedder):
         scorer.scores(obs.rgb, ["a vase"])
     with pytest.raises(ValueError, match="at least one prompt"):
         scorer.scores(obs, [])
+    with pytest.raises(ValueError, match="match must be one of"):
+        CaptionEmbeddingScorer(world, embedder, match="mean")
     with pytest.raises(ValueError, match="omission_prob must be in"):
         CaptionNoise(omission_prob=1.5)
     bad = Observation(obs.rgb, obs.depth, obs.instance[:, :5], obs.category, obs.pose, obs.camera)
@@ -163,9 +187,12 @@ def test_oracle_matches_its_formula_without_noise(world, shoot):
     presence = min(1.0, frac / params.saturation_fraction) ** 0.5
     s = oracle.scores(obs, ["a photo of a vase", "a photo of a vase on a side table", "a photo of a kitchen"])
     np.testing.assert_allclose(
-        s, [params.base + params.target_gain * presence,
+        s,
+        [
+            params.base + params.target_gain * presence,
             params.base + params.target_gain * presence + params.context_gain,  # side table fills > 2 %
-            params.base],  # the camera is in a living room
+            params.base,
+        ],  # the camera is in a living room
         atol=1e-6,
     )
     away = oracle.scores(shoot(1.0, 2.0, math.pi), ["a photo of a vase", "a photo of a living room"])
@@ -207,7 +234,9 @@ def test_recall_matches_the_model_and_falls_with_distance(world, shoot):
         obs = shoot(x, 2.0, 0.0)
         mask = obs.instance == 3
         factor = params[0].visibility_factor(mask.sum() / mask.size, float(np.median(obs.depth[mask])))
-        hits = sum(any(d.instance_id == 3 for d in SimDetector(world, CAMERA, p).detect(obs, "vase")) for p in params)
+        hits = sum(
+            any(d.instance_id == 3 for d in SimDetector(world, CAMERA, p).detect(obs, "vase")) for p in params
+        )
         rates[x] = hits / len(params)
         expected = params[0].recall_max * factor
         assert abs(rates[x] - expected) <= 4 * math.sqrt(expected * (1 - expected) / len(params)) + 0.01
@@ -245,3 +274,27 @@ def test_detector_is_seeded_and_checks_its_input(world, shoot):
         SimDetector(world, CAMERA).detect(obs, "")
     with pytest.raises(ValueError, match="recall_max must be in"):
         SimDetectorParams(recall_max=2.0)
+
+
+# --- Fig. 3 contrast helpers ------------------------------------------------------------------------------
+def test_contrast_statistics_hand_cases():
+    from igv.perception.contrast import auc, cohens_d
+
+    assert auc(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 1.0
+    assert auc(np.array([1.0]), np.array([1.0])) == 0.5
+    assert auc(np.array([1.0, 3.0]), np.array([2.0])) == 0.5
+    assert math.isnan(auc(np.array([]), np.array([1.0])))
+    # means 2 and 0, both sample variances 2 -> d = 2 / sqrt(2)
+    assert cohens_d(np.array([1.0, 3.0]), np.array([-1.0, 1.0])) == pytest.approx(math.sqrt(2.0))
+
+
+def test_frames_are_labelled_by_target_then_receptacle(world, shoot):
+    from igv.perception.contrast import label_frame
+
+    assert label_frame(shoot(1.0, 2.0, 0.0), world, "vase") == "target"
+    assert label_frame(shoot(1.0, 2.0, math.pi), world, "vase") == "other"
+    # From 3.4 m the vase covers fewer pixels than the 0.2 % threshold; its side table is plainly visible.
+    far = shoot(0.6, 2.0, 0.0)
+    assert 0 < np.count_nonzero(far.instance == 3) < 0.002 * far.instance.size
+    assert np.count_nonzero(far.instance == 2) >= 0.002 * far.instance.size
+    assert label_frame(far, world, "vase") == "context"

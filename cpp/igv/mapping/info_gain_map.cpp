@@ -35,8 +35,8 @@ InfoGainMap::InfoGainMap(const Grid2D& grid, double truncation_sigmas, int mode_
       unexplored_(grid.size(), 1),
       value_(grid.size(), 0.0F),
       prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1)),
-      scratch_a_(grid.size(), 0.0),
-      scratch_b_(grid.size(), 0.0) {
+      density_(grid.size(), 0.0),
+      sat_((static_cast<std::size_t>(grid.height()) + 1) * (grid.width() + 1), 0.0) {
   if (!(truncation_sigmas > 0.0) || !std::isfinite(truncation_sigmas)) {
     throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " + std::to_string(truncation_sigmas));
   }
@@ -129,7 +129,7 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
     throw std::invalid_argument("phi must have a positive entry, got all-zero weights (K = " +
                                 std::to_string(anchors.size()) + ")");
   }
-  std::vector<double>& density = scratch_a_;  // reused: a fresh 1 MB+ buffer per call costs page faults
+  std::vector<double>& density = density_;  // reused: a fresh 1 MB+ buffer per call costs page faults
   std::fill(density.begin(), density.end(), 0.0);
   for (const auto& a : anchors) add_component(a, density);
   double total = 0.0;
@@ -179,33 +179,36 @@ void InfoGainMap::rebuild_best_mode() {
   best_mode_.reset();
   if (!has_anchors_) return;
   const int h = grid_.height(), w = grid_.width(), s = mode_smoothing_cells_;
-  // Separable box sum of the unexplored mass over the (2s+1)^2 window clipped at the border:
-  // first along each row, then along each column.
-  std::vector<double>& row_window = scratch_a_;
-  std::vector<double>& window = scratch_b_;
-  std::vector<double> prefix(static_cast<std::size_t>(std::max(h, w)) + 1, 0.0);
+  // Summed-area table of the unexplored mass: sat(r, c) = sum over rows < r and cols < c.
+  const std::size_t stride = static_cast<std::size_t>(w) + 1;
+  for (int col = 0; col <= w; ++col) sat_[col] = 0.0;
   for (int row = 0; row < h; ++row) {
+    double row_sum = 0.0;
+    const double* above = sat_.data() + row * stride;
+    double* here = sat_.data() + (row + 1) * stride;
+    here[0] = 0.0;
     for (int col = 0; col < w; ++col) {
       const std::size_t i = grid_.index(row, col);
-      prefix[col + 1] = prefix[col] + (unexplored_[i] ? mass_[i] : 0.0);
-    }
-    for (int col = 0; col < w; ++col) {
-      row_window[grid_.index(row, col)] = prefix[std::min(col + s + 1, w)] - prefix[std::max(col - s, 0)];
+      row_sum += unexplored_[i] ? mass_[i] : 0.0;
+      here[col + 1] = above[col + 1] + row_sum;
     }
   }
-  for (int col = 0; col < w; ++col) {
-    for (int row = 0; row < h; ++row) prefix[row + 1] = prefix[row] + row_window[grid_.index(row, col)];
-    for (int row = 0; row < h; ++row) {
-      window[grid_.index(row, col)] = prefix[std::min(row + s + 1, h)] - prefix[std::max(row - s, 0)];
-    }
-  }
-  // Row-major scan with a strict comparison: the first cell wins ties.
+  // The (2s+1)^2 window sum, clipped at the border, of every unexplored cell; row-major scan with a strict
+  // comparison, so the first cell wins ties.
   double best = 0.0;
   std::size_t best_index = 0;
-  for (std::size_t i = 0; i < window.size(); ++i) {
-    if (unexplored_[i] && window[i] > best) {
-      best = window[i];
-      best_index = i;
+  for (int row = 0; row < h; ++row) {
+    const double* top = sat_.data() + std::max(row - s, 0) * stride;
+    const double* bottom = sat_.data() + std::min(row + s + 1, h) * stride;
+    for (int col = 0; col < w; ++col) {
+      const std::size_t i = grid_.index(row, col);
+      if (!unexplored_[i]) continue;
+      const int c0 = std::max(col - s, 0), c1 = std::min(col + s + 1, w);
+      const double window = bottom[c1] - bottom[c0] - top[c1] + top[c0];
+      if (window > best) {
+        best = window;
+        best_index = i;
+      }
     }
   }
   if (best > 0.0) {
@@ -236,33 +239,34 @@ DiscGain InfoGainMap::disc_gain(double x, double y, double radius) const {
   const int w = grid_.width();
   const double r2 = radius * radius;
   // Cell centres are at origin + (col + 0.5) * res: cx is x in column units relative to the first centre.
-  const double cx = (x - grid_.origin_x()) / res - 0.5;
+  const double inv_res = 1.0 / res;
+  const double cx = (x - grid_.origin_x()) * inv_res - 0.5;
   const auto [row_lo, row_hi] = cell_span(y - radius, y + radius, grid_.origin_y(), res, grid_.height());
   for (int row = row_lo; row <= row_hi; ++row) {
     const double dy = cell_centre_y(grid_, row) - y;
     const double rem = r2 - dy * dy;
     if (rem < 0.0) continue;
-    const double half_chord = std::sqrt(rem) / res;
-    // First and last column whose centre is inside the chord; then fix rounding with the exact test, which is
-    // the same as the reference's: (x_c - x)^2 + dy^2 <= r^2.
+    const double half_chord = std::sqrt(rem) * inv_res;
+    // First and last column whose centre lies inside the chord. Where a bound falls within rounding error of a
+    // cell centre, settle it with the exact test, the reference's (x_c - x)^2 + dy^2 <= r^2.
     auto inside = [&](int col) {
       const double dx = cell_centre_x(grid_, col) - x;
       return dx * dx + dy * dy <= r2;
     };
-    int col_lo = static_cast<int>(std::clamp(std::ceil(cx - half_chord), 0.0, static_cast<double>(w)));
-    int col_hi = static_cast<int>(std::clamp(std::floor(cx + half_chord), -1.0, static_cast<double>(w - 1)));
-    if (col_lo <= col_hi) {
-      if (!inside(col_lo)) {
-        ++col_lo;
-      } else if (col_lo > 0 && inside(col_lo - 1)) {
-        --col_lo;
-      }
-      if (col_hi >= col_lo && !inside(col_hi)) {
-        --col_hi;
-      } else if (col_hi + 1 < w && inside(col_hi + 1)) {
-        ++col_hi;
-      }
+    const double lo = std::clamp(cx - half_chord, -1.0, static_cast<double>(w));
+    const double hi = std::clamp(cx + half_chord, -1.0, static_cast<double>(w));
+    int col_lo = static_cast<int>(std::ceil(lo)), col_hi = static_cast<int>(std::floor(hi));
+    constexpr double kNearCentre = 1e-9;  // in cells; rounding in cx and half_chord is ~1e-13
+    if (lo - std::floor(lo) < kNearCentre || std::ceil(lo) - lo < kNearCentre) {
+      while (col_lo <= col_hi && col_lo < w && !inside(col_lo)) ++col_lo;
+      while (col_lo > 0 && inside(col_lo - 1)) --col_lo;
     }
+    if (hi - std::floor(hi) < kNearCentre || std::ceil(hi) - hi < kNearCentre) {
+      while (col_hi >= col_lo && col_hi >= 0 && !inside(col_hi)) --col_hi;
+      while (col_hi + 1 < w && inside(col_hi + 1)) ++col_hi;
+    }
+    col_lo = std::max(col_lo, 0);
+    col_hi = std::min(col_hi, w - 1);
     if (col_lo > col_hi) continue;
     const PrefixPair* prefix = prefix_.data() + static_cast<std::size_t>(row) * (w + 1);
     gain.entropy += prefix[col_hi + 1].entropy - prefix[col_lo].entropy;
@@ -282,7 +286,18 @@ void InfoGainMap::query(const double* xy, std::size_t n, double radius, double* 
   if (!(radius > 0.0) || !std::isfinite(radius)) {
     throw std::invalid_argument("radius must be finite and > 0 m, got " + std::to_string(radius));
   }
-  for (std::size_t i = 0; i < n; ++i) {
+  // Visit the points grouped by grid row (a counting sort): consecutive discs then read the same prefix rows
+  // from cache instead of random rows of a multi-megabyte table. Results are written back in input order.
+  const int h = grid_.height();
+  auto bucket = [&](std::size_t i) {
+    const double row = std::floor((xy[2 * i + 1] - grid_.origin_y()) / grid_.resolution());
+    return static_cast<std::size_t>(std::clamp(row, -1.0, static_cast<double>(h)) + 1.0);
+  };
+  std::vector<std::size_t> start(static_cast<std::size_t>(h) + 3, 0), order(n);
+  for (std::size_t i = 0; i < n; ++i) ++start[bucket(i) + 1];
+  for (std::size_t b = 1; b < start.size(); ++b) start[b] += start[b - 1];
+  for (std::size_t i = 0; i < n; ++i) order[start[bucket(i)]++] = i;
+  for (const std::size_t i : order) {
     const DiscGain g = disc_gain(xy[2 * i], xy[2 * i + 1], radius);
     entropy_gain[i] = g.entropy;
     semantic_gain[i] = g.semantic;

@@ -101,8 +101,8 @@ class InfoGainMap {
   std::vector<std::uint8_t> unexplored_;  // 1 - M_exp, copied at refresh
   std::vector<float> value_;              // V_t, copied at refresh
   std::vector<PrefixPair> prefix_;        // per row, width + 1 entries
-  std::vector<double> scratch_a_;         // grid-sized work buffers (density, box sums), kept to avoid
-  std::vector<double> scratch_b_;         // re-allocating and page-faulting on every call
+  std::vector<double> density_;           // set_anchors work buffer, kept to avoid page faults per call
+  std::vector<double> sat_;               // (height + 1) x (width + 1) summed-area table for the mode
   std::optional<Eigen::Vector2d> best_mode_;
 };
 

@@ -55,31 +55,39 @@ int VisibleWedge::column_of(double forward, double left) const {
 }
 
 void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options) {
+  // Pixel (v, u) has the world ray rx(u) right + ry(v) down + forward (pinhole.hpp). `right` is horizontal and
+  // perpendicular to the heading; `forward` and `down` lie in the heading's vertical plane. So per unit depth
+  // the ray advances
+  //   along the heading  F(v) = ry(v) (down . heading) + (forward . heading)    one value per image row,
+  //   to the left        L(u) = -rx(u)                                          one value per image column,
+  //   upwards            Z(v) = ry(v) down.z + forward.z                        one value per image row.
+  // A return at depth d lies at height z + d Z(v) and horizontal distance d sqrt(F^2 + L^2), and its
+  // horizontal direction, hence its bin floor(W/2 - f L / F), does not depend on d.
   const CameraAxes axes = camera_axes(pose_);
-  const Eigen::Vector3d origin = pose_.origin();
-  const double half_width = 0.5 * camera_.width();
-  std::vector<bool> column_has_return(static_cast<std::size_t>(depth.width), false);
+  const double down_along = axes.down.x() * cos_yaw_ + axes.down.y() * sin_yaw_;
+  const double forward_along = axes.forward.x() * cos_yaw_ + axes.forward.y() * sin_yaw_;
+  const int width = depth.width;
+  const double half_width = 0.5 * width, focal = camera_.focal();
+  std::vector<double> left(static_cast<std::size_t>(width));
+  for (int u = 0; u < width; ++u) left[u] = -camera_.camera_ray(0, u).x();
+  std::vector<bool> column_has_return(static_cast<std::size_t>(width), false);
   for (int v = 0; v < depth.height; ++v) {
-    for (int u = 0; u < depth.width; ++u) {
-      const double d = depth.at(v, u);
+    const double ry = camera_.camera_ray(v, 0).y();
+    const double along = ry * down_along + forward_along, up = ry * axes.down.z() + axes.forward.z();
+    const float* row = depth.data + static_cast<std::size_t>(v) * width;
+    for (int u = 0; u < width; ++u) {
+      const double d = row[u];
       if (!(d > 0.0) || !std::isfinite(d)) continue;  // no return: the bin stays open
       column_has_return[u] = true;
-      const Eigen::Vector3d r = camera_.camera_ray(v, u);
-      const Eigen::Vector3d point = origin + d * (r.x() * axes.right + r.y() * axes.down + r.z() * axes.forward);
-      if (!options.is_obstacle(point.z())) continue;  // floor/ceiling returns never occlude
-      const double dx = point.x() - pose_.x;
-      const double dy = point.y() - pose_.y;
-      const double forward = dx * cos_yaw_ + dy * sin_yaw_;
-      const double left = -dx * sin_yaw_ + dy * cos_yaw_;
-      if (!(forward > 0.0)) continue;
-      const double bin = std::floor(half_width - camera_.focal() * left / forward);
-      if (bin < 0.0 || bin >= camera_.width()) continue;  // outside the horizontal FOV: occludes no visible cell
+      if (!(along > 0.0) || !options.is_obstacle(pose_.z + d * up)) continue;  // floor/ceiling never occlude
+      const double bin = std::floor(half_width - focal * left[u] / along);
+      if (bin < 0.0 || bin >= width) continue;  // outside the horizontal FOV: occludes no visible cell
       double& range2 = column_range_[static_cast<std::size_t>(bin)];  // squared until the loop ends
-      range2 = std::min(range2, dx * dx + dy * dy);
+      range2 = std::min(range2, d * d * (along * along + left[u] * left[u]));
     }
   }
   for (double& r : column_range_) r = std::sqrt(r);
-  for (int u = 0; u < depth.width; ++u) {
+  for (int u = 0; u < width; ++u) {
     if (!column_has_return[u]) column_range_[u] = std::min(column_range_[u], options.empty_column_range);
   }
   for (double r : column_range_) max_obstacle_range_ = std::max(max_obstacle_range_, r);

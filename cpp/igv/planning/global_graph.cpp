@@ -9,8 +9,8 @@ namespace igv::planning {
 
 void GlobalGraph::reset(const Grid2D& grid, double spacing) {
   spacing_ = spacing;
-  hash_.reset(grid.origin_x(), grid.origin_y(), grid.width() * grid.resolution(), grid.height() * grid.resolution(),
-              spacing);
+  hash_.reset(grid.origin_x(), grid.origin_y(), grid.width() * grid.resolution(),
+              grid.height() * grid.resolution(), spacing);
   position_.clear();
   adjacency_.clear();
 }
@@ -48,7 +48,8 @@ bool GlobalGraph::connect(int a, int b, const EdgeChecker& checker) {
 
 void GlobalGraph::remove_edge(int a, int b) {
   auto drop = [](std::vector<Edge>& list, int to) {
-    list.erase(std::remove_if(list.begin(), list.end(), [to](const Edge& e) { return e.to == to; }), list.end());
+    list.erase(std::remove_if(list.begin(), list.end(), [to](const Edge& e) { return e.to == to; }),
+               list.end());
   };
   drop(adjacency_[a], b);
   drop(adjacency_[b], a);

@@ -22,9 +22,9 @@ void require_view(const GridView<T>& view, const Grid2D& g, const char* name, bo
     return;
   }
   if (view.height != g.height() || view.width != g.width()) {
-    throw std::invalid_argument(std::string(name) + " must have the grid shape (" + std::to_string(g.height()) + ", " +
-                                std::to_string(g.width()) + "), got (" + std::to_string(view.height) + ", " +
-                                std::to_string(view.width) + ")");
+    throw std::invalid_argument(std::string(name) + " must have the grid shape (" +
+                                std::to_string(g.height()) + ", " + std::to_string(g.width()) + "), got (" +
+                                std::to_string(view.height) + ", " + std::to_string(view.width) + ")");
   }
 }
 
@@ -83,8 +83,8 @@ void IgvPlanner::check_inputs(const PlannerInputs& in) const {
   }
   const Pose& r = in.robot;
   if (!std::isfinite(r.x) || !std::isfinite(r.y) || !std::isfinite(r.yaw)) {
-    throw std::invalid_argument("robot pose must be finite, got (" + std::to_string(r.x) + ", " + std::to_string(r.y) +
-                                ", " + std::to_string(r.yaw) + ")");
+    throw std::invalid_argument("robot pose must be finite, got (" + std::to_string(r.x) + ", " +
+                                std::to_string(r.y) + ", " + std::to_string(r.yaw) + ")");
   }
   if (!g.contains_world(r.x, r.y)) {
     throw std::invalid_argument("robot position (" + std::to_string(r.x) + ", " + std::to_string(r.y) +
@@ -92,8 +92,9 @@ void IgvPlanner::check_inputs(const PlannerInputs& in) const {
   }
   for (std::size_t i = 0; i < in.frontiers.size(); ++i) {
     if (!g.contains(in.frontiers[i].row, in.frontiers[i].col)) {
-      throw std::invalid_argument("frontiers[" + std::to_string(i) + "] = (" + std::to_string(in.frontiers[i].row) +
-                                  ", " + std::to_string(in.frontiers[i].col) + ") is outside the grid");
+      throw std::invalid_argument("frontiers[" + std::to_string(i) + "] = (" +
+                                  std::to_string(in.frontiers[i].row) + ", " +
+                                  std::to_string(in.frontiers[i].col) + ") is outside the grid");
     }
   }
 }
@@ -191,7 +192,8 @@ int IgvPlanner::revalidate_changed(const PlannerInputs& in, const EdgeChecker& c
   }
   if (std::equal(previous_navigable_.begin(), previous_navigable_.end(), in.navigable.data)) return 0;
   // Only cells that went navigable -> blocked can invalidate an edge.
-  const int bw = (g.width() + kDirtyBlock - 1) / kDirtyBlock, bh = (g.height() + kDirtyBlock - 1) / kDirtyBlock;
+  const int bw = (g.width() + kDirtyBlock - 1) / kDirtyBlock,
+            bh = (g.height() + kDirtyBlock - 1) / kDirtyBlock;
   std::vector<int> sat(static_cast<std::size_t>(bw + 1) * (bh + 1), 0);  // summed-area table of dirty blocks
   bool any = false;
   for (int r = 0; r < g.height(); ++r) {
@@ -207,7 +209,8 @@ int IgvPlanner::revalidate_changed(const PlannerInputs& in, const EdgeChecker& c
   if (!any) return 0;
   for (int r = 1; r <= bh; ++r) {
     for (int c = 1; c <= bw; ++c) {
-      sat[r * (bw + 1) + c] += sat[(r - 1) * (bw + 1) + c] + sat[r * (bw + 1) + c - 1] - sat[(r - 1) * (bw + 1) + c - 1];
+      sat[r * (bw + 1) + c] +=
+          sat[(r - 1) * (bw + 1) + c] + sat[r * (bw + 1) + c - 1] - sat[(r - 1) * (bw + 1) + c - 1];
     }
   }
   const double block_m = kDirtyBlock * g.resolution();
@@ -276,7 +279,8 @@ bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
     return false;
   }
   // Hysteresis: the previous sub-goal stays unless a node beats it by the margin.
-  if (kept >= 0 && candidate_terms_[best].utility <= candidate_terms_[kept].utility + config_.hysteresis_margin) {
+  if (kept >= 0 &&
+      candidate_terms_[best].utility <= candidate_terms_[kept].utility + config_.hysteresis_margin) {
     best = kept;
   }
   const int id = candidate_ids_[best];
@@ -288,7 +292,8 @@ bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
   return true;
 }
 
-IgvPlanner::RegionChoice IgvPlanner::best_region(const PlannerInputs& in, const std::vector<double>& dist) const {
+IgvPlanner::RegionChoice IgvPlanner::best_region(const PlannerInputs& in,
+                                                 const std::vector<double>& dist) const {
   const Grid2D& g = *in.grid;
   const int side = std::max(1, static_cast<int>(std::lround(config_.region_size / g.resolution())));
   const int rw = (g.width() + side - 1) / side, rh = (g.height() + side - 1) / side;
@@ -410,9 +415,11 @@ bool IgvPlanner::choose_global(const PlannerInputs& in, const EdgeChecker& check
 void IgvPlanner::escape(const PlannerInputs& in, PlanResult& out) {
   out.mode = PlanMode::kEscape;
   out.sector_counts = sector_occupancy(in, in.robot.xy(), config_.escape_radius);
-  out.escape_sector = escape_sector_ >= 0 ? escape_sector_ : least_occupied_sector(out.sector_counts, in.robot.yaw);
+  out.escape_sector =
+      escape_sector_ >= 0 ? escape_sector_ : least_occupied_sector(out.sector_counts, in.robot.yaw);
   escape_sector_ = escape_left_ > 0 ? out.escape_sector : -1;  // keep the direction for the whole escape
-  out.path = escape_path(in, in.robot.xy(), out.escape_sector, config_.escape_distance, config_.waypoint_spacing);
+  out.path =
+      escape_path(in, in.robot.xy(), out.escape_sector, config_.escape_distance, config_.waypoint_spacing);
   const Eigen::Vector2d end = out.path.back();
   out.sub_goal = {end.x(), end.y(), out.escape_sector * M_PI / 4};
 }

@@ -22,7 +22,8 @@ void PlannerConfig::validate() const {
   require(max_nodes >= 2, "max_nodes", ">= 2 (the root and one node)", max_nodes);
   require(samples_per_cycle >= 0, "samples_per_cycle", ">= 0", samples_per_cycle);
   require(finite(step_size) && step_size > 0, "step_size", "> 0", step_size);
-  require(finite(rewire_radius) && rewire_radius >= step_size, "rewire_radius", ">= step_size", rewire_radius);
+  require(finite(rewire_radius) && rewire_radius >= step_size, "rewire_radius", ">= step_size",
+          rewire_radius);
   require(max_neighbors >= 1, "max_neighbors", ">= 1", max_neighbors);
   require(finite(turning_radius) && turning_radius >= 0, "turning_radius", ">= 0", turning_radius);
   require(finite(local_radius) && local_radius >= 0, "local_radius", ">= 0", local_radius);
@@ -30,16 +31,17 @@ void PlannerConfig::validate() const {
   require(root_rewire_budget >= 0, "root_rewire_budget", ">= 0", root_rewire_budget);
   require(finite(prune_fraction) && prune_fraction > 0 && prune_fraction < 1, "prune_fraction", "in (0, 1)",
           prune_fraction);
-  for (auto [name, w] : {std::pair{"w_igm", w_igm}, std::pair{"w_vlm", w_vlm},
-                         std::pair{"w_frontier", w_frontier}, std::pair{"w_uniform", w_uniform},
-                         std::pair{"lambda_d", lambda_d}, std::pair{"lambda_e", lambda_e},
-                         std::pair{"lambda_s", lambda_s}}) {
+  for (auto [name, w] :
+       {std::pair{"w_igm", w_igm}, std::pair{"w_vlm", w_vlm}, std::pair{"w_frontier", w_frontier},
+        std::pair{"w_uniform", w_uniform}, std::pair{"lambda_d", lambda_d}, std::pair{"lambda_e", lambda_e},
+        std::pair{"lambda_s", lambda_s}}) {
     require(finite(w) && w >= 0, name, "finite and >= 0", w);
   }
   require(w_igm + w_vlm + w_frontier + w_uniform > 0, "w_igm + w_vlm + w_frontier + w_uniform", "> 0",
           w_igm + w_vlm + w_frontier + w_uniform);
   require(finite(gain_radius) && gain_radius > 0, "gain_radius", "> 0", gain_radius);
-  require(finite(hysteresis_margin) && hysteresis_margin >= 0, "hysteresis_margin", ">= 0", hysteresis_margin);
+  require(finite(hysteresis_margin) && hysteresis_margin >= 0, "hysteresis_margin", ">= 0",
+          hysteresis_margin);
   require(finite(min_subgoal_distance) && min_subgoal_distance >= 0, "min_subgoal_distance", ">= 0",
           min_subgoal_distance);
   require(finite(prefix_length) && prefix_length > 0, "prefix_length", "> 0", prefix_length);

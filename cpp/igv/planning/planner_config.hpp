@@ -31,27 +31,27 @@ struct PlannerConfig {
   bool use_distance = true;
   bool use_entropy = true;
   bool use_semantic = true;
-  bool use_gating = true;      // the 1[v ∉ M_exp] factor
-  double gain_radius = 0.5;    // radius of Ω(v)
+  bool use_gating = true;    // the 1[v ∉ M_exp] factor
+  double gain_radius = 0.5;  // radius of Ω(v)
 
   // --- sub-goal ---
-  double hysteresis_margin = 0.05;   // a new sub-goal must beat the kept one by this much utility
-  double min_subgoal_distance = 0.3; // nodes closer to the robot are not sub-goals (reached)
-  double prefix_length = 0.5;        // executed part of the path
-  double waypoint_spacing = 0.1;     // path sampling
+  double hysteresis_margin = 0.05;    // a new sub-goal must beat the kept one by this much utility
+  double min_subgoal_distance = 0.3;  // nodes closer to the robot are not sub-goals (reached)
+  double prefix_length = 0.5;         // executed part of the path
+  double waypoint_spacing = 0.1;      // path sampling
 
   // --- global graph and region fallback ---
-  int min_valid_subgoals = 3;        // fewer valid local sub-goals -> region-level fallback
-  double min_subgoal_gain = 1e-3;    // E + S above this makes an unexplored node a valid sub-goal
-  double graph_spacing = 0.4;        // historical vertices closer than this are merged
-  double region_size = 2.0;          // side of a fallback region
+  int min_valid_subgoals = 3;      // fewer valid local sub-goals -> region-level fallback
+  double min_subgoal_gain = 1e-3;  // E + S above this makes an unexplored node a valid sub-goal
+  double graph_spacing = 0.4;      // historical vertices closer than this are merged
+  double region_size = 2.0;        // side of a fallback region
 
   // --- stuck detection and escape, eq. (13) ---
-  int stuck_window = 15;             // plan() calls
-  double stuck_displacement = 0.2;   // displacement over the window below this = stuck
-  double escape_radius = 1.0;        // sector counting radius
-  double escape_distance = 0.6;      // length of the escape motion
-  int escape_cycles = 4;             // plan() calls spent escaping before normal planning resumes
+  int stuck_window = 15;            // plan() calls
+  double stuck_displacement = 0.2;  // displacement over the window below this = stuck
+  double escape_radius = 1.0;       // sector counting radius
+  double escape_distance = 0.6;     // length of the escape motion
+  int escape_cycles = 4;            // plan() calls spent escaping before normal planning resumes
 
   // Throws std::invalid_argument naming the first bad field and its value.
   void validate() const;

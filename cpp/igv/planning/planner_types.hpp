@@ -49,14 +49,14 @@ struct PlannerInputs {
   // 1 = the robot centre may be here (free and clear of the robot radius). Unknown cells are 0:
   // edges never enter unknown space; samples may lie there (they only set the steering direction).
   GridView<std::uint8_t> navigable;
-  GridView<std::uint8_t> explored;      // M_exp; empty = nothing explored yet
-  GridView<std::int8_t> occupancy;      // -1 unknown, 0 free, 1 occupied; empty = use !navigable
-  GridView<float> vlm_value;            // VLM-SM V_t; empty = no VLM sampling or region evidence
+  GridView<std::uint8_t> explored;  // M_exp; empty = nothing explored yet
+  GridView<std::int8_t> occupancy;  // -1 unknown, 0 free, 1 occupied; empty = use !navigable
+  GridView<float> vlm_value;        // VLM-SM V_t; empty = no VLM sampling or region evidence
   // The IGM: E(v), S(v) (eqs. 11-12), its mass (sampling, regions) and best unexplored mode (D in
   // eq. 10). Refresh it with the same M_exp and V_t before plan(). nullptr or no anchors: E = 0, S = 0,
   // no IGM sampling, D = 1.
   const mapping::InfoGainMap* igm = nullptr;
-  std::vector<Cell> frontiers;          // frontier cells (free next to unknown)
+  std::vector<Cell> frontiers;  // frontier cells (free next to unknown)
   Pose robot;
 };
 
@@ -69,14 +69,14 @@ enum class PlanMode : std::uint8_t {
 
 // The eq. (10) terms of one node, as used for the sub-goal decision.
 struct UtilityTerms {
-  double utility = 0.0;         // U_final
-  double distance = 1.0;        // D(v) in [0, 1]
-  double entropy = 0.0;         // Ê(v) in [0, 1]
-  double semantic = 0.0;        // Ŝ(v) in [0, 1]
-  double raw_entropy = 0.0;     // E(v), eq. 11
-  double raw_semantic = 0.0;    // S(v), eq. 12
-  bool explored = false;        // v ∈ M_exp
-  bool gated = false;           // the gain terms were suppressed (explored and gating on)
+  double utility = 0.0;       // U_final
+  double distance = 1.0;      // D(v) in [0, 1]
+  double entropy = 0.0;       // Ê(v) in [0, 1]
+  double semantic = 0.0;      // Ŝ(v) in [0, 1]
+  double raw_entropy = 0.0;   // E(v), eq. 11
+  double raw_semantic = 0.0;  // S(v), eq. 12
+  bool explored = false;      // v ∈ M_exp
+  bool gated = false;         // the gain terms were suppressed (explored and gating on)
 };
 
 struct PlanResult {
@@ -88,8 +88,8 @@ struct PlanResult {
   int tree_size = 0;
   int graph_vertices = 0;
   int valid_subgoals = 0;
-  int escape_sector = -1;               // eq. 13 ρ* index (0 = +x, CCW by 45°), -1 unless escaping
-  std::array<int, 8> sector_counts{};   // N_obs(ρ_i) when escaping
+  int escape_sector = -1;              // eq. 13 ρ* index (0 = +x, CCW by 45°), -1 unless escaping
+  std::array<int, 8> sector_counts{};  // N_obs(ρ_i) when escaping
   double cycle_ms = 0.0;
   // Where the cycle's time went: tree upkeep (cut/repair, root move, root rewiring, pruning),
   // expansion (sampling tables + RRT* insertions), global graph update, selection (eq. 10 scoring,

@@ -181,7 +181,8 @@ int RrtTree::extend(const Eigen::Vector2d& sample, const EdgeChecker& checker) {
   // bearing (a straight run-in), and the node takes the heading of the chosen edge.
   for (const Candidate& c : candidates_) {
     if (c.cost >= parent_cost) break;
-    const EdgeShape e = steering_.toward(nodes_[c.id].pose, pose.xy(), std::numeric_limits<double>::infinity());
+    const EdgeShape e =
+        steering_.toward(nodes_[c.id].pose, pose.xy(), std::numeric_limits<double>::infinity());
     const double cost = nodes_[c.id].cost + e.total();
     if (cost < parent_cost && checker.edge_free(steering_, nodes_[c.id].pose, e)) {
       parent = c.id;
@@ -203,7 +204,8 @@ int RrtTree::extend(const Eigen::Vector2d& sample, const EdgeChecker& checker) {
 bool RrtTree::try_rewire(int from, int to, const EdgeChecker& checker) {
   if (to == root_ || to == from) return false;
   // Lower bound first: most neighbours cannot improve, and then no Dubins word is computed.
-  if (nodes_[from].cost + distance(nodes_[from].pose, nodes_[to].pose) + kCostEps >= nodes_[to].cost) return false;
+  if (nodes_[from].cost + distance(nodes_[from].pose, nodes_[to].pose) + kCostEps >= nodes_[to].cost)
+    return false;
   const EdgeShape e = steering_.connect(nodes_[from].pose, nodes_[to].pose);
   const double cost = nodes_[from].cost + e.total();
   // Strict improvement: an ancestor of `from` has a lower cost, so no cycle can form.
@@ -216,7 +218,8 @@ bool RrtTree::try_rewire(int from, int to, const EdgeChecker& checker) {
 
 void RrtTree::move_root(const Pose& robot, const EdgeChecker& checker) {
   const TreeNode& old = nodes_[root_];
-  if (distance(old.pose, robot) < 1e-6 && std::abs(std::remainder(old.pose.yaw - robot.yaw, 2 * M_PI)) < 1e-6) {
+  if (distance(old.pose, robot) < 1e-6 &&
+      std::abs(std::remainder(old.pose.yaw - robot.yaw, 2 * M_PI)) < 1e-6) {
     return;
   }
   if (size_ >= max_nodes_) prune(max_nodes_ - 1, {});
@@ -277,7 +280,8 @@ void RrtTree::repair(std::deque<int> cut, const EdgeChecker& checker) {
     if (checker.point_free(nodes_[v].pose.x, nodes_[v].pose.y)) {
       candidates_.clear();
       hash_.for_each_within(nodes_[v].pose.x, nodes_[v].pose.y, radius_, [&](int u, double d2) {
-        if (u != v && !nodes_[u].detached) candidates_.push_back({nodes_[u].cost + std::sqrt(d2), u, EdgeShape{}});
+        if (u != v && !nodes_[u].detached)
+          candidates_.push_back({nodes_[u].cost + std::sqrt(d2), u, EdgeShape{}});
       });
       std::sort(candidates_.begin(), candidates_.end(), by_cost);
       double best_cost = std::numeric_limits<double>::infinity();
@@ -330,9 +334,10 @@ int RrtTree::prune(int target, const std::vector<char>& keep) {
     }
     if (leaves.empty()) break;
     const std::size_t count = std::min(leaves.size(), static_cast<std::size_t>(size_ - target));
-    std::nth_element(leaves.begin(), leaves.begin() + (count - 1), leaves.end(), [](const Leaf& a, const Leaf& b) {
-      return a.score < b.score || (a.score == b.score && a.id < b.id);
-    });
+    std::nth_element(leaves.begin(), leaves.begin() + (count - 1), leaves.end(),
+                     [](const Leaf& a, const Leaf& b) {
+                       return a.score < b.score || (a.score == b.score && a.id < b.id);
+                     });
     for (std::size_t i = 0; i < count; ++i) {
       unlink(leaves[i].id);
       release(leaves[i].id);
@@ -382,14 +387,16 @@ std::string RrtTree::check_invariants(const EdgeChecker* checker) const {
       err << "node " << id << " missing from its parent's children; ";
     }
     if (std::abs(n.cost - (p.cost + n.edge_cost)) > 1e-6 * (1.0 + n.cost)) {
-      err << "node " << id << " cost " << n.cost << " != parent cost " << p.cost << " + edge " << n.edge_cost << "; ";
+      err << "node " << id << " cost " << n.cost << " != parent cost " << p.cost << " + edge " << n.edge_cost
+          << "; ";
     }
     if (std::abs(n.edge_cost - n.edge.total()) > 1e-9) err << "node " << id << " edge cost != edge length; ";
     const Pose end = steering_.end_pose(p.pose, n.edge);
     if (std::hypot(end.x - n.pose.x, end.y - n.pose.y) > 1e-6) {
       err << "node " << id << " edge ends " << std::hypot(end.x - n.pose.x, end.y - n.pose.y) << " m off; ";
     }
-    if (checker && !checker->edge_free(steering_, p.pose, n.edge)) err << "edge into node " << id << " is blocked; ";
+    if (checker && !checker->edge_free(steering_, p.pose, n.edge))
+      err << "edge into node " << id << " is blocked; ";
     int hops = 0;
     int v = id;
     while (v != root_ && v >= 0 && hops <= size_) {

@@ -32,9 +32,9 @@ struct TreeNode {
   EdgeShape edge;          // parent -> this
   std::vector<int> children;
   bool alive = false;
-  bool detached = false;          // inside a cut branch that awaits repair
-  std::uint32_t generation = 0;   // bumped when the slot is reused, so ids can be remembered safely
-  double utility = 0.0;           // U_final from the latest cycle (pruning keeps valuable leaves)
+  bool detached = false;         // inside a cut branch that awaits repair
+  std::uint32_t generation = 0;  // bumped when the slot is reused, so ids can be remembered safely
+  double utility = 0.0;          // U_final from the latest cycle (pruning keeps valuable leaves)
 };
 
 class RrtTree {
@@ -122,9 +122,9 @@ class RrtTree {
     int id;
     EdgeShape edge;
   };
-  std::vector<int> near_;            // scratch
+  std::vector<int> near_;                        // scratch
   std::vector<std::pair<double, int>> near_d2_;  // scratch
-  std::vector<Candidate> candidates_;  // scratch
+  std::vector<Candidate> candidates_;            // scratch
 };
 
 template <typename Dirty>

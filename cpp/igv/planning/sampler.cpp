@@ -132,7 +132,8 @@ Eigen::Vector2d MixtureSampler::sample() {
   }
   if (u < active_cdf_[kFrontier]) {
     last_ = kFrontier;
-    const std::size_t i = std::min(frontiers_.size() - 1, static_cast<std::size_t>(uniform01() * frontiers_.size()));
+    const std::size_t i =
+        std::min(frontiers_.size() - 1, static_cast<std::size_t>(uniform01() * frontiers_.size()));
     return jitter(frontiers_[i]);
   }
   last_ = kUniform;

@@ -1,8 +1,9 @@
 #include "igv/planning/steering.hpp"
 
+#include <ompl/base/spaces/DubinsStateSpace.h>
+
 #include <algorithm>
 #include <cmath>
-#include <ompl/base/spaces/DubinsStateSpace.h>
 #include <stdexcept>
 #include <string>
 
@@ -26,7 +27,8 @@ struct Steering::Dubins {
 
 Steering::Steering(double turning_radius) : radius_(turning_radius) {
   if (!std::isfinite(turning_radius) || turning_radius < 0) {
-    throw std::invalid_argument("turning_radius must be finite and >= 0, got " + std::to_string(turning_radius));
+    throw std::invalid_argument("turning_radius must be finite and >= 0, got " +
+                                std::to_string(turning_radius));
   }
   if (radius_ > 0) dubins_ = std::make_unique<Dubins>(radius_);
 }

@@ -8,8 +8,8 @@
 
 namespace igv::planning {
 
-void score_candidates(const PlannerConfig& cfg, const PlannerInputs& in, const std::vector<Eigen::Vector2d>& points,
-                      std::vector<UtilityTerms>& out) {
+void score_candidates(const PlannerConfig& cfg, const PlannerInputs& in,
+                      const std::vector<Eigen::Vector2d>& points, std::vector<UtilityTerms>& out) {
   const std::size_t n = points.size();
   out.assign(n, UtilityTerms{});
   if (n == 0) return;
@@ -69,7 +69,8 @@ void score_candidates(const PlannerConfig& cfg, const PlannerInputs& in, const s
     t.distance = mode && max_d > 0 ? (points[i] - *mode).norm() / max_d : (mode ? 0.0 : 1.0);
     double u = cfg.use_distance ? cfg.lambda_d * (1.0 - t.distance) : 0.0;
     if (!t.gated) {  // eq. (10): the indicator 1[v ∉ M_exp]
-      u += (cfg.use_entropy ? cfg.lambda_e * t.entropy : 0.0) + (cfg.use_semantic ? cfg.lambda_s * t.semantic : 0.0);
+      u += (cfg.use_entropy ? cfg.lambda_e * t.entropy : 0.0) +
+           (cfg.use_semantic ? cfg.lambda_s * t.semantic : 0.0);
     }
     t.utility = u;
   }

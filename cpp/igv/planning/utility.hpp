@@ -17,8 +17,8 @@
 namespace igv::planning {
 
 // Scores every candidate position; `out` gets one UtilityTerms per point.
-void score_candidates(const PlannerConfig& config, const PlannerInputs& in, const std::vector<Eigen::Vector2d>& points,
-                      std::vector<UtilityTerms>& out);
+void score_candidates(const PlannerConfig& config, const PlannerInputs& in,
+                      const std::vector<Eigen::Vector2d>& points, std::vector<UtilityTerms>& out);
 
 // Whether a scored candidate counts as a valid local sub-goal: unexplored and, when a gain term
 // is active, with E + S above min_subgoal_gain (drives the global fallback).

@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from igv.perception.base import Detection, Detector, TrustPolicy, VlmScorer
+from igv.perception.base import Detection, Detector, TrustPolicy, VlmScorer, observation_value
 from igv.perception.geometry import back_project
 
 _LAZY = {
@@ -27,7 +27,15 @@ _LAZY = {
     "confusable_with": "igv.perception.confusion",
 }
 
-__all__ = ["Detection", "Detector", "TrustPolicy", "VlmScorer", "back_project", *_LAZY]
+__all__ = [
+    "Detection",
+    "Detector",
+    "TrustPolicy",
+    "VlmScorer",
+    "back_project",
+    "observation_value",
+    *_LAZY,
+]
 
 
 def __getattr__(name: str) -> Any:

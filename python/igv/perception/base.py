@@ -9,10 +9,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from igv.sim.observation import CameraConfig, Observation
+
+if TYPE_CHECKING:
+    from igv.knowledge.prompts import PromptSet
 
 ImageLike = Observation | np.ndarray
 
@@ -84,6 +88,11 @@ class VlmScorer(ABC):
     @abstractmethod
     def scores(self, obs_or_image: ImageLike, prompts: list[str]) -> np.ndarray:
         """Return float32 (K,) similarities of the frame to each of the K prompts."""
+
+
+def observation_value(scorer: VlmScorer, obs: ImageLike, prompt_set: PromptSet) -> float:
+    """Per-frame semantic observation v_obs = sum_k w_k sim(I_t, Q_k) (eq. 6) for one prompt set."""
+    return prompt_set.fuse(scorer.scores(obs, list(prompt_set.prompts)))
 
 
 @dataclass

@@ -51,7 +51,7 @@ class Blip2ItmScorer(VlmScorer):
         self.device, self.dtype = resolve_device(device, dtype)
         self.processor = Blip2Processor.from_pretrained(source.location, **source.pretrained_kwargs())
         self.model = Blip2ForImageTextRetrieval.from_pretrained(
-            source.location, dtype=self.dtype, **source.pretrained_kwargs()
+            source.location, **source.model_kwargs(self.dtype)
         )
         self.model.to(self.device).eval()
 

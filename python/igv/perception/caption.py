@@ -6,7 +6,9 @@ the image shows; this scorer makes that explicit. From the ground-truth layers i
 as ``"a photo of a living room with a sofa, a vase and a coffee table"`` (room type at the camera, visible
 objects ordered by pixel area), perturbs it the way a captioning model errs (objects omitted, objects named
 as a confusable category; seeded), embeds caption and prompts with a :class:`~igv.knowledge.TextEmbedder`
-and returns their cosine similarities: sim(I_t, Q_k) of eq. 6 with the image replaced by its caption.
+and returns their cosine similarities: sim(I_t, Q_k) of eq. 6 with the image replaced by its caption. By
+default the prompt is matched against the best of several views of the caption (whole caption, each named
+object, the room alone), mirroring ITC's best-of-32-query-tokens match (see :meth:`views`).
 
 Captions repeat often along a trajectory, so caption embeddings come from the embedder's string cache and
 the prompt matrix is computed once per prompt list.

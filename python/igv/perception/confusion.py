@@ -9,7 +9,7 @@ screens, seating, soft things, tables, storage furniture, cookware, cutlery, lam
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 from igv.knowledge.categories import normalise_category
 
@@ -38,7 +38,7 @@ CONFUSION_GROUPS: tuple[tuple[str, ...], ...] = (
 )
 
 
-@lru_cache(maxsize=None)
+@cache
 def _table() -> dict[str, tuple[str, ...]]:
     table: dict[str, set[str]] = {}
     for group in CONFUSION_GROUPS:
@@ -49,7 +49,7 @@ def _table() -> dict[str, tuple[str, ...]]:
 
 
 def confusable_with(category: str) -> tuple[str, ...]:
-    """Normalised names of the categories confusable with ``category`` (any naming style), sorted; () if none."""
+    """Normalised names confusable with ``category`` (any naming style), sorted; () if none."""
     return _table().get(normalise_category(category), ())
 
 

@@ -1,4 +1,4 @@
-"""Fig. 3 measurement: does the multi-prompt set separate relevant from irrelevant frames better than one prompt?
+"""Fig. 3 measurement: does the multi-prompt set separate relevant from other frames better than one prompt?
 
 The paper claims (Sec. II-B, Fig. 3) that a single prompt gives v_obs with weak contrast between regions
 that hold the target and regions that do not, while the multi-prompt set (eq. 6) gives stronger contrast.
@@ -148,7 +148,7 @@ def measure(
 
 
 def pooled(records: Sequence[ContrastRecord], names: Sequence[str]) -> dict:
-    """Contrast over all (house, target) records: per-record z-scored v_obs pooled, plus mean per-record AUC."""
+    """Contrast over all (house, target) records: z-scored v_obs pooled, plus the mean per-record AUC."""
     out = {}
     for name in names:
         zs, rel, aucs = [], [], []

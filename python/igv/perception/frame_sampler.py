@@ -42,8 +42,9 @@ def random_walk_frames(
         pose = cam.pose_from_robot(x, y, yaw)
         frame = cam.render(pose)
         rgb = render_rgb(frame["category"], frame["depth"], palette, cam.config.max_depth)
-        yield Observation(rgb, frame["depth"], frame["instance"], frame["category"], np.array([x, y, yaw]),
-                          pose, step)
+        yield Observation(
+            rgb, frame["depth"], frame["instance"], frame["category"], np.array([x, y, yaw]), pose, step
+        )
         if rng.random() < forward_prob:
             nx, ny = x + STEP_M * math.cos(yaw), y + STEP_M * math.sin(yaw)
             if world.is_navigable((nx, ny)):

@@ -47,7 +47,9 @@ class VisibleInstance:
     distance: float
 
 
-def visible_instances(obs: Observation, world: World, include_structure: bool = False) -> list[VisibleInstance]:
+def visible_instances(
+    obs: Observation, world: World, include_structure: bool = False
+) -> list[VisibleInstance]:
     """Instances with at least one pixel in the frame, largest first (ties by id).
 
     Categories come from the category layer (an index into ``world.categories``), so a world whose
@@ -65,7 +67,9 @@ def visible_instances(obs: Observation, world: World, include_structure: bool = 
     result = []
     for iid, cid, count, d in zip(ids, category_ids, counts, groups, strict=True):
         if not 0 <= cid < len(world.categories):
-            raise ValueError(f"obs.category id {cid} is outside world.categories (0..{len(world.categories) - 1})")
+            raise ValueError(
+                f"obs.category id {cid} is outside world.categories (0..{len(world.categories) - 1})"
+            )
         category = world.categories[cid]
         if not include_structure and category in STRUCTURE_CATEGORIES:
             continue

@@ -12,6 +12,7 @@ MobileSAM checkpoint is usable here only once converted to the ``SamModel`` layo
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 import numpy as np
@@ -103,10 +104,10 @@ class GroundingDinoSamDetector(Detector):
         )
         self.gd_processor = AutoProcessor.from_pretrained(gd.location, **gd.pretrained_kwargs())
         self.gd_model = GroundingDinoForObjectDetection.from_pretrained(
-            gd.location, dtype=self.dtype, **gd.pretrained_kwargs()
+            gd.location, **gd.model_kwargs(self.dtype)
         )
         self.sam_processor = SamProcessor.from_pretrained(sam.location, **sam.pretrained_kwargs())
-        self.sam_model = SamModel.from_pretrained(sam.location, dtype=self.dtype, **sam.pretrained_kwargs())
+        self.sam_model = SamModel.from_pretrained(sam.location, **sam.model_kwargs(self.dtype))
         self.gd_model.to(self.device).eval()
         self.sam_model.to(self.device).eval()
 
@@ -127,12 +128,16 @@ class GroundingDinoSamDetector(Detector):
             outputs = self.gd_model(**inputs)
         outputs.logits = outputs.logits.float()
         outputs.pred_boxes = outputs.pred_boxes.float()
-        result = self.gd_processor.post_process_grounded_object_detection(
+        post_process = self.gd_processor.post_process_grounded_object_detection
+        # transformers < 4.51 calls the box threshold ``box_threshold``; later versions ``threshold``.
+        params = inspect.signature(post_process).parameters
+        box_key = "threshold" if "threshold" in params else "box_threshold"
+        result = post_process(
             outputs,
             inputs["input_ids"],
-            threshold=self.box_threshold,
             text_threshold=self.text_threshold,
             target_sizes=[(h, w)],
+            **{box_key: self.box_threshold},
         )[0]
         boxes = result["boxes"].cpu().numpy().astype(np.float64).reshape(-1, 4)
         scores = result["scores"].cpu().numpy().astype(np.float64).reshape(-1)

@@ -36,6 +36,15 @@ class ModelSource:
         """Keyword arguments that keep ``from_pretrained`` offline for local directories."""
         return {"local_files_only": self.local}
 
+    def model_kwargs(self, torch_dtype: Any) -> dict[str, Any]:
+        """``from_pretrained`` arguments for a model: offline flag and dtype under this transformers' name."""
+        import transformers
+
+        major, minor = (int(p) for p in transformers.__version__.split(".")[:2])
+        # transformers 4.56 renamed ``torch_dtype`` to ``dtype`` (the project allows >= 4.45).
+        key = "dtype" if (major, minor) >= (4, 56) else "torch_dtype"
+        return {**self.pretrained_kwargs(), key: torch_dtype}
+
 
 def resolve_model_source(
     source: str | Path, *, allow_download: bool, needs_tokenizer: bool, what: str

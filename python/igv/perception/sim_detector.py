@@ -8,8 +8,9 @@ where a is its visible pixel fraction and d its median depth: small and far obje
 GroundingDINO misses them. Each visible instance of a *confusable* category (``confusion.CONFUSION_GROUPS``)
 fires a false positive with probability ``false_positive_rate`` times the same area/distance factors, and is
 reported as the target (``extras["true_category"]`` keeps the truth for evaluation). Masks are the
-instance's visible pixels, points come from the depth, and a detection closer than ``TrustPolicy.min_distance``
-(1 m) or touching the image border is flagged untrustworthy, as VLFM does. Draws are seeded per frame.
+instance's visible pixels, points come from the depth, and a detection closer than
+``TrustPolicy.min_distance`` (1 m) or touching the image border is flagged untrustworthy, as VLFM does.
+Draws are seeded per frame.
 """
 
 from __future__ import annotations
@@ -113,7 +114,9 @@ class SimDetector(Detector):
         detections.sort(key=lambda d: -d.score)
         return detections
 
-    def _detection(self, obs: Observation, instance_id: int, category: str, target: str, score: float) -> Detection:
+    def _detection(
+        self, obs: Observation, instance_id: int, category: str, target: str, score: float
+    ) -> Detection:
         mask = obs.instance == instance_id
         points = back_project(obs.depth, mask, obs.camera, self.camera.hfov)
         trustworthy = self.params.trust.assess(mask, obs.depth[mask])

@@ -44,7 +44,7 @@ def build(
     visibility_model: bool = typer.Option(False, "--visibility-model", help="SimDetector's area/distance recall."),
     coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored fraction of the navigable area."),
     max_steps: int = typer.Option(1500, "--max-steps", help="Step budget of the tour."),
-    explore_range: float = typer.Option(1.5, "--explore-range", help="M_exp range (m) the tour covers with."),
+    explore_range: float = typer.Option(1.5, "--explore-range", help="Range (m) of the tour's M_exp."),
     camera_height: float = typer.Option(0.88, "--camera-height", help="Camera mount height (m); robot: 0.88."),
     label_range: float = typer.Option(4.0, "--label-range", help="Pixels farther than this (m) get no label."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),

@@ -16,12 +16,23 @@ For a target category o_t and each anchor l_k of the graph:
 
 A graph with no anchors, or whose scores are all zero, carries no prior knowledge: the IGM is
 then uniform over the grid and a warning says so.
+
+Extension (off by default): ``IgmParams.temperature`` tau divides the exponent,
+S = C_conf * exp((sim_cat + sim_space) / tau); tau = 1 is eq. 2 exactly. Sentence embeddings put
+unrelated names at cosine 0.1-0.3 rather than Numberbatch's ~0, so eq. 2's contrast between the best
+and an unrelated anchor is at most e^2 and often ~2-3x; tau < 1 sharpens it (docs/prior.md compares).
+
+Unknown words: an embedder that cannot embed a phrase (``NumberbatchEmbedder`` raises KeyError for a
+phrase none of whose words it knows) makes the target an error (ValueError naming it: there is no
+prior for a word the knowledge source does not know), while an anchor category or context it cannot
+embed contributes sim = 0 for that term, with one warning listing the phrases.
 """
 
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -30,16 +41,25 @@ from igv.knowledge.embeddings import TextEmbedder
 from igv.scene_graph.graph import Anchor, SceneGraph
 
 
+@lru_cache(maxsize=8192)
+def _natural(name: str) -> str:
+    """normalise_category, memoised: a graph repeats a few dozen names over hundreds of anchors."""
+    return normalise_category(name)
+
+
 @dataclass(frozen=True)
 class IgmParams:
     """How anchors become Gaussian components (eq. 5)."""
 
     target_spread: float = 0.4  # sigma_t (m): how far a target strays from its anchor
     truncation_sigmas: float = 4.0
+    temperature: float = 1.0  # tau of the exponent (module docstring); 1 = eq. 2
 
     def __post_init__(self) -> None:
         if not self.target_spread > 0:
             raise ValueError(f"target_spread must be > 0 m, got {self.target_spread}")
+        if not (np.isfinite(self.temperature) and self.temperature > 0):
+            raise ValueError(f"temperature must be a finite value > 0, got {self.temperature}")
 
 
 @dataclass
@@ -53,34 +73,78 @@ class PriorComponents:
     scores: np.ndarray  # (K,) S(o_t, l_k), eq. 2
 
 
-def spatial_context(graph: SceneGraph, anchor: Anchor) -> str | None:
-    """The phrase whose embedding is v_space^(k), or None when the anchor has no context."""
-    room = None
-    if anchor.room_id is not None:
-        room = normalise_category(graph.room(anchor.room_id).type)
-    support = graph.find_support(anchor.id)
+def spatial_context(graph: SceneGraph, anchor: Anchor, supports: dict[int, Anchor] | None = None,
+                    rooms: dict[int, str] | None = None) -> str | None:
+    """The phrase whose embedding is v_space^(k), or None when the anchor has no context.
+
+    ``supports`` (anchor id -> supporting anchor) and ``rooms`` (room id -> type) may be passed
+    precomputed (``_context_maps``) to avoid scanning the edge list once per anchor.
+    """
+    if supports is None or rooms is None:
+        supports, rooms = _context_maps(graph)
+    room = _natural(rooms[anchor.room_id]) if anchor.room_id is not None else None
+    support = supports.get(anchor.id)
     if support is not None and room is not None:
-        return f"{normalise_category(support.category)} in a {room}"
+        return f"{_natural(support.category)} in a {room}"
     if support is not None:
-        return normalise_category(support.category)
+        return _natural(support.category)
     return room
 
 
-def association_scores(graph: SceneGraph, target: str, embedder: TextEmbedder) -> np.ndarray:
-    """S(o_t, l_k) for every anchor of the graph, in graph order (eq. 2)."""
+def _context_maps(graph: SceneGraph) -> tuple[dict[int, Anchor], dict[int, str]]:
+    by_id = {a.id: a for a in graph.anchors}
+    supports: dict[int, Anchor] = {}
+    for e in graph.edges:
+        if e.kind == "on" and e.source not in supports:  # the first "on" edge, as SceneGraph.find_support
+            supports[e.source] = by_id[e.target]
+    return supports, {r.id: r.type for r in graph.rooms}
+
+
+def _embed_known(embedder: TextEmbedder, phrases: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Embeddings of the phrases and a mask of those the embedder knows (unknown rows are zero)."""
+    try:
+        return embedder.embed(phrases), np.ones(len(phrases), dtype=bool)
+    except KeyError:
+        pass
+    unique = list(dict.fromkeys(phrases))
+    rows: dict[str, np.ndarray | None] = {}
+    for p in unique:
+        try:
+            rows[p] = embedder.embed([p])[0]
+        except KeyError:
+            rows[p] = None
+    known = np.array([rows[p] is not None for p in phrases])
+    out = np.zeros((len(phrases), embedder.dim), dtype=np.float32)
+    for i, p in enumerate(phrases):
+        if rows[p] is not None:
+            out[i] = rows[p]
+    unknown = sorted({p for p in unique if rows[p] is None})
+    warnings.warn(f"{embedder.name} cannot embed {unknown}: their similarity terms count as 0", stacklevel=3)
+    return out, known
+
+
+def association_scores(graph: SceneGraph, target: str, embedder: TextEmbedder,
+                       temperature: float = 1.0) -> np.ndarray:
+    """S(o_t, l_k) for every anchor of the graph, in graph order (eq. 2; ``temperature`` 1 = eq. 2)."""
     if not graph.anchors:
         return np.zeros(0)
-    target_vec = embedder.embed([normalise_category(target)])[0]
-    categories = embedder.embed([normalise_category(a.category) for a in graph.anchors])
-    sim_cat = categories @ target_vec  # rows are L2-normalised: cosine similarity (eq. 1)
-    contexts = [spatial_context(graph, a) for a in graph.anchors]
+    target_name = _natural(target)
+    try:
+        target_vec = embedder.embed([target_name])[0]
+    except KeyError as exc:
+        raise ValueError(f"target {target!r} ({target_name!r}) is unknown to the embedder {embedder.name}: "
+                         f"no commonsense prior can be built for it") from exc
+    categories, _ = _embed_known(embedder, [_natural(a.category) for a in graph.anchors])
+    sim_cat = categories @ target_vec  # rows are L2-normalised: cosine similarity (eq. 1); unknown rows: 0
+    supports, rooms = _context_maps(graph)
+    contexts = [spatial_context(graph, a, supports, rooms) for a in graph.anchors]
     sim_space = np.zeros(len(contexts))
     with_context = [i for i, c in enumerate(contexts) if c is not None]
     if with_context:
-        vectors = embedder.embed([contexts[i] for i in with_context])
+        vectors, _ = _embed_known(embedder, [contexts[i] for i in with_context])
         sim_space[with_context] = vectors @ target_vec
     confidence = np.array([a.confidence for a in graph.anchors])
-    return confidence * np.exp(sim_cat + sim_space)
+    return confidence * np.exp((sim_cat + sim_space) / temperature)
 
 
 def anchor_covariance(anchor: Anchor, params: IgmParams) -> np.ndarray:
@@ -95,16 +159,22 @@ def prior_components(
 ) -> PriorComponents | None:
     """The GMM of eqs. 3-5 for a target, or None when the graph carries no usable prior."""
     params = params or IgmParams()
-    scores = association_scores(graph, target, embedder)
+    scores = association_scores(graph, target, embedder, params.temperature)
     total = float(scores.sum()) if scores.size else 0.0
     if total <= 0.0 or not np.isfinite(total):
         return None
     keep = scores > 0
     anchors = [a for a, k in zip(graph.anchors, keep, strict=True) if k]
+    lo = np.array([a.box_min[:2] for a in anchors])
+    hi = np.array([a.box_max[:2] for a in anchors])
+    # Sigma_k as in anchor_covariance, for all anchors at once.
+    variances = (0.5 * (hi - lo)) ** 2 / 3.0 + params.target_spread**2
+    sigma = np.zeros((len(anchors), 2, 2))
+    sigma[:, 0, 0], sigma[:, 1, 1] = variances[:, 0], variances[:, 1]
     return PriorComponents(
         anchor_ids=np.array([a.id for a in anchors], dtype=np.int64),
-        mu=np.array([a.position_2d for a in anchors]),
-        sigma=np.array([anchor_covariance(a, params) for a in anchors]),
+        mu=np.array([a.centroid[:2] for a in anchors]),  # the centroid's ground projection (eq. 3)
+        sigma=sigma,
         phi=scores[keep] / total,  # eq. 4
         scores=scores[keep],
     )

@@ -166,14 +166,16 @@ class TourConfig:
     """Greedy coverage tour settings.
 
     coverage_target: stop once this fraction of the navigable cells is explored; max_steps: step budget;
-    explore_range: M_exp's range (m, DESIGN.md default 3.0); lookahead: the robot steers at the path
+    explore_range: the range (m) of the tour's M_exp (the planner uses 3.0); lookahead: the robot steers at the path
     point this far ahead (m); give_up_steps: a goal cell still unexplored after this many steps is
     blacklisted (with its neighbours within ``blacklist_radius``); seed: the start cell.
     """
 
     coverage_target: float = 0.9
     max_steps: int = 1500
-    explore_range: float = 3.0
+    # 1.5 m, not the planner's 3 m: covering the floor from 3 m away leaves the objects along the walls
+    # (where receptacles stand) tens of pixels small or out of view; at 1.5 m the tour passes close by.
+    explore_range: float = 1.5
     lookahead: float = 0.4
     give_up_steps: int = 40
     blacklist_radius: float = 0.3
@@ -317,7 +319,8 @@ class RoomTour:
                     path = None  # replan from where the collision left the robot
                 if bar is not None:
                     bar.update(1)
-                    bar.set_postfix(coverage=f"{coverage:.2f}")
+                    if env.steps % 20 == 0:
+                        bar.set_postfix(coverage=f"{coverage:.2f}", refresh=False)
         finally:
             if bar is not None:
                 bar.close()
@@ -629,6 +632,10 @@ class PriorBuildConfig:
     label_range: float = 4.0
     frame_stride: int = 1
     fusion: str = "map"
+    # Euclidean cluster tolerance (m). 0.2 m (4 voxels) bridges the occlusion shadow a small object casts
+    # on its receptacle's top (which splits the top at 0.1 m) at the price of joining same-category
+    # objects closer than 0.2 m; docs/prior.md compares 0.1 and 0.2.
+    cluster_tolerance: float = 0.2
     camera: CameraConfig = field(default_factory=CameraConfig)
 
     def __post_init__(self) -> None:
@@ -646,8 +653,11 @@ def build_prior(world: World, config: PriorBuildConfig | None = None, progress: 
     """
     cfg = config or PriorBuildConfig()
     labeller = SimSemanticLabeller(world, cfg.camera, cfg.noise, max_range=cfg.label_range)
+    from igv.scene_graph.instances import ClusterParams
+
     builder = SceneGraphBuilder(world, labeller, cfg.camera, track_occupancy=cfg.rooms == "segmented",
-                                frame_stride=cfg.frame_stride, fusion=cfg.fusion)
+                                frame_stride=cfg.frame_stride, fusion=cfg.fusion,
+                                cluster_params=ClusterParams(cluster_tolerance=cfg.cluster_tolerance))
     tour = RoomTour(world, cfg.camera, cfg.tour)
     result = tour.run(on_frame=builder.add, progress=progress)
     rooms = builder.rooms(cfg.rooms)

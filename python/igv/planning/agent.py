@@ -1,0 +1,405 @@
+"""The closed search loop of IGV-RRT (paper Sec. II-C): map, perceive, plan, act, stop at the target.
+
+Per step, :class:`IGVAgent`
+1. fuses the depth frame into the occupancy octree, the explored mask M_exp and the VLM score map
+   (eqs. 7-9, with v_obs from the multi-prompt VLM score, eq. 6), and refreshes the IGM's E/S sums;
+2. runs the target detector; a detection becomes a goal (:class:`GoalTracker`);
+3. without a goal, runs one IGV-RRT planning cycle (eqs. 10-13) and follows the executed prefix;
+   with a goal, descends a geodesic field to a cell within the approach radius, turns to face the
+   object, re-verifies it at close range and STOPs; a goal that does not hold up is blacklisted;
+4. records prior-predicted locations that were explored without seeing the target (absences: the
+   IGM gating of eq. 10 then spends their prior mass).
+
+The agent sees only the prior (an IGM built from the scene graph of time T), its own observations
+and the perception backends; the simulator's ground truth at time t is for the evaluator only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from igv import native_core
+from igv.sim.env import MAX_FORWARD, MAX_TURN, STOP, Action
+from igv.sim.geodesic import geodesic_distance
+from igv.sim.observation import CameraConfig, Observation
+
+
+class AgentConfig(BaseModel):
+    """Everything the search loop decides with; saved next to every result."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    map_resolution: float = Field(0.05, gt=0)
+    octree_resolution: float = Field(0.1, gt=0)
+    map_margin: float = Field(1.0, ge=0, description="metres added around the prior map's bounds")
+    robot_radius: float = Field(0.18, gt=0)
+    obstacle_band: tuple[float, float] = (0.1, 1.5)  # heights (m) that block the robot
+    explore_range: float = Field(3.0, gt=0)
+    vlm_range: float = Field(5.0, gt=0)
+    query_radius: float = Field(1.0, gt=0, description="radius of the disc Omega(v) of eqs. 11-12")
+    initial_spin_steps: int = Field(12, ge=0, description="30-degree turns before planning (a 360 look)")
+    approach_radius: float = Field(0.8, gt=0, description="stop this close to the detected object centre")
+    verify_frames: int = Field(3, ge=1, description="frames facing a goal without seeing it -> blacklist")
+    goal_match_radius: float = Field(0.6, gt=0, description="a detection within this of the goal confirms it")
+    blacklist_radius: float = Field(0.6, gt=0)
+    min_detection_score: float = Field(0.3, ge=0, le=1)
+    absence_radius: float = Field(1.0, gt=0)
+    lookahead: float = Field(0.35, gt=0)
+    approach_replan_steps: int = Field(4, ge=1)
+
+
+@dataclass
+class StepTiming:
+    mapping_ms: float = 0.0
+    perception_ms: float = 0.0
+    planning_ms: float = 0.0
+    control_ms: float = 0.0
+
+
+@dataclass
+class Goal:
+    position: np.ndarray  # (2,) world
+    score: float
+    trustworthy: bool
+    unseen_frames: int = 0
+
+
+@dataclass
+class AgentTrace:
+    """What happened, for metrics and figures."""
+
+    positions: list[np.ndarray] = field(default_factory=list)
+    modes: list[str] = field(default_factory=list)
+    timings: list[StepTiming] = field(default_factory=list)
+    goals: list[np.ndarray] = field(default_factory=list)
+    blacklist: list[np.ndarray] = field(default_factory=list)
+    absences: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    v_obs: list[float] = field(default_factory=list)
+
+
+def wrap_angle(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def steer_towards(pose: np.ndarray, target: np.ndarray, allow_forward: bool = True) -> Action:
+    """Unicycle command towards a point: turn first (at most 30 degrees), drive once roughly aligned."""
+    dx, dy = target[0] - pose[0], target[1] - pose[1]
+    distance = math.hypot(dx, dy)
+    error = wrap_angle(math.atan2(dy, dx) - pose[2])
+    turn = float(np.clip(error, -MAX_TURN, MAX_TURN))
+    residual = abs(error - turn)
+    forward = 0.0
+    if allow_forward and residual < math.radians(30.0):
+        forward = min(MAX_FORWARD, distance) * math.cos(residual)
+    return Action(forward=forward, turn=turn)
+
+
+def lookahead_point(path: np.ndarray, position: np.ndarray, lookahead: float) -> np.ndarray:
+    """The first path point at least ``lookahead`` from the robot, else the path's end."""
+    far = np.linalg.norm(path - position[None, :], axis=1) >= lookahead
+    return path[int(np.argmax(far))] if far.any() else path[-1]
+
+
+class MapState:
+    """The robot's maps on one grid: occupancy (OctoMap), M_exp, VLM-SM, IGM."""
+
+    def __init__(self, igm, camera: CameraConfig, config: AgentConfig) -> None:
+        core = native_core().mapping
+        self.grid = igm.grid
+        self.camera = camera
+        self.config = config
+        self.igm = igm
+        z_lo, z_hi = config.obstacle_band
+        self.occupancy = core.OccupancyMap(self.grid, config.octree_resolution)
+        self.explored = core.ExploredMask(self.grid, config.explore_range, z_lo, 2.0)
+        self.vlm = core.VlmScoreMap(self.grid, z_lo, 2.0)
+        self.navigable = np.zeros(self.grid.shape, dtype=np.uint8)
+        self.projection = np.full(self.grid.shape, -1, dtype=np.int8)
+        self._robot_disc = self._disc_offsets(config.robot_radius)
+
+    def _disc_offsets(self, radius: float) -> np.ndarray:
+        r = int(math.ceil(radius / self.grid.resolution))
+        rows, cols = np.mgrid[-r : r + 1, -r : r + 1]
+        keep = np.hypot(rows, cols) * self.grid.resolution <= radius
+        return np.column_stack([rows[keep], cols[keep]])
+
+    def update(self, obs: Observation, v_obs: float) -> None:
+        cfg, cam = self.config, self.camera
+        self.occupancy.insert_depth(obs.depth, obs.camera, cam.hfov, cam.max_depth)
+        z_lo, z_hi = cfg.obstacle_band
+        self.projection = self.occupancy.project(z_lo, z_hi)
+        self.navigable = self.occupancy.navigable(cfg.robot_radius, z_lo, z_hi)
+        self._mark_footprint_free(obs.pose)
+        self.explored.update(obs.depth, obs.camera, cam.hfov)
+        self.vlm.update(obs.camera, obs.depth, v_obs, cam.hfov, cfg.vlm_range)  # eqs. 7-9
+        self.igm.refresh(self.explored, self.vlm)
+
+    def _mark_footprint_free(self, pose: np.ndarray) -> None:
+        """The robot stands here, so its own footprint is traversable even where the camera is blind."""
+        centre = self.grid.world_to_cell(np.asarray(pose[:2], dtype=np.float64)[None, :])[0]
+        cells = self._robot_disc + centre
+        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0)
+        inside &= (cells[:, 0] < self.grid.height) & (cells[:, 1] < self.grid.width)
+        cells = cells[inside]
+        self.navigable[cells[:, 0], cells[:, 1]] = 1
+
+    def cell_of(self, xy: np.ndarray) -> np.ndarray:
+        return self.grid.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(1, 2))[0]
+
+
+class GoalTracker:
+    """Turns detections into a goal, and goals into an approach, a verification and a STOP."""
+
+    def __init__(self, maps: MapState, config: AgentConfig) -> None:
+        self.maps = maps
+        self.config = config
+        self.goal: Goal | None = None
+        self.blacklist: list[np.ndarray] = []
+        self._field: np.ndarray | None = None
+        self._field_age = 0
+
+    def _blacklisted(self, xy: np.ndarray) -> bool:
+        return any(np.linalg.norm(xy - b) < self.config.blacklist_radius for b in self.blacklist)
+
+    def observe(self, detections) -> bool:
+        """Updates the goal from this frame's detections; True when the current goal was seen again."""
+        seen = False
+        for det in detections:
+            centre = det.centroid
+            if centre is None or det.score < self.config.min_detection_score:
+                continue
+            xy = np.asarray(centre[:2], dtype=np.float64)
+            if self._blacklisted(xy):
+                continue
+            if (
+                self.goal is not None
+                and np.linalg.norm(xy - self.goal.position) < self.config.goal_match_radius
+            ):
+                seen = True
+                if det.trustworthy or not self.goal.trustworthy:
+                    self.goal.position = xy  # refine with a better view
+                    self.goal.trustworthy = det.trustworthy
+                continue
+            better = self.goal is None or (det.trustworthy and not self.goal.trustworthy)
+            better = better or (
+                det.trustworthy == self.goal.trustworthy and det.score > self.goal.score + 0.2
+            )
+            if better:
+                self.goal = Goal(position=xy, score=float(det.score), trustworthy=bool(det.trustworthy))
+                self._field = None
+        return seen
+
+    def reject(self) -> None:
+        """The goal did not hold up at close range (or cannot be reached): blacklist it."""
+        if self.goal is not None:
+            self.blacklist.append(self.goal.position.copy())
+        self.goal = None
+        self._field = None
+
+    def act(self, pose: np.ndarray, seen_now: bool) -> Action:
+        """Approach, face, verify, stop; may reject the goal (then the caller plans instead)."""
+        goal = self.goal
+        assert goal is not None
+        distance = float(np.linalg.norm(goal.position - pose[:2]))
+        if distance <= self.config.approach_radius:
+            facing = abs(wrap_angle(math.atan2(*(goal.position - pose[:2])[::-1]) - pose[2]))
+            if facing > math.radians(15.0):
+                return steer_towards(pose, goal.position, allow_forward=False)
+            if seen_now:
+                return STOP
+            goal.unseen_frames += 1
+            if goal.unseen_frames >= self.config.verify_frames:
+                self.reject()
+                return Action(turn=MAX_TURN)
+            return Action()
+        waypoint = self._next_waypoint(pose)
+        if waypoint is None:
+            self.reject()
+            return Action(turn=MAX_TURN)
+        return steer_towards(pose, waypoint)
+
+    def _next_waypoint(self, pose: np.ndarray) -> np.ndarray | None:
+        """Descend a geodesic field from the approach cells (refreshed every few steps)."""
+        maps, cfg = self.maps, self.config
+        if self._field is None or self._field_age >= cfg.approach_replan_steps:
+            self._field = self._approach_field()
+            self._field_age = 0
+        self._field_age += 1
+        if self._field is None:
+            return None
+        row, col = maps.cell_of(pose[:2])
+        r = max(1, int(round(cfg.lookahead / maps.grid.resolution)))
+        r0, r1 = max(0, row - r), min(maps.grid.height, row + r + 1)
+        c0, c1 = max(0, col - r), min(maps.grid.width, col + r + 1)
+        window = self._field[r0:r1, c0:c1]
+        if not np.isfinite(window).any():
+            return None
+        best = np.unravel_index(int(np.argmin(window)), window.shape)
+        cell = np.array([[best[0] + r0, best[1] + c0]], dtype=np.int32)
+        return maps.grid.cell_to_world(cell)[0]
+
+    def _approach_field(self) -> np.ndarray | None:
+        maps, goal = self.maps, self.goal
+        centres = _cell_centres(maps.grid)
+        near = np.linalg.norm(centres - goal.position[None, None, :], axis=2) <= self.config.approach_radius
+        sources = np.argwhere(near & (maps.navigable > 0)).astype(np.int32)
+        if len(sources) == 0:
+            # The approach region is still unknown: head for the goal itself through known free space.
+            row, col = maps.cell_of(goal.position)
+            if not (0 <= row < maps.grid.height and 0 <= col < maps.grid.width):
+                return None
+            passable = maps.navigable.copy()
+            passable[maps.projection < 0] = 1  # optimistic about unknown cells near the goal
+            field = geodesic_distance(passable, np.array([[row, col]], dtype=np.int32), maps.grid.resolution)
+            return field if np.isfinite(field).any() else None
+        return geodesic_distance(maps.navigable, sources, maps.grid.resolution)
+
+
+_CENTRES_CACHE: dict[tuple, np.ndarray] = {}
+
+
+def _cell_centres(grid) -> np.ndarray:
+    key = (grid.origin_x, grid.origin_y, grid.resolution, grid.width, grid.height)
+    if key not in _CENTRES_CACHE:
+        xs = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+        ys = grid.origin_y + (np.arange(grid.height) + 0.5) * grid.resolution
+        _CENTRES_CACHE[key] = np.stack(np.meshgrid(xs, ys), axis=-1)
+    return _CENTRES_CACHE[key]
+
+
+class IgvRrtPolicy:
+    """The IGV-RRT decision (eqs. 10-13): one planner cycle, then follow the executed prefix.
+
+    The same class with switched-off terms gives the paper's Table II ablations (``PlannerConfig``:
+    use_semantic, use_gating, ...). Other exploration policies (baselines) implement the same two
+    methods, ``reset()`` and ``decide(obs, maps) -> (Action, mode)``.
+    """
+
+    def __init__(self, planner_config=None, lookahead: float = 0.35) -> None:
+        core = native_core().planning
+        self.planner = core.IgvPlanner(planner_config or core.PlannerConfig())
+        self.lookahead = lookahead
+        self.last_plan = None
+        self.latency_ms: list[float] = []
+
+    def reset(self) -> None:
+        self.planner.reset()
+        self.last_plan = None
+        self.latency_ms = []
+
+    def decide(self, obs: Observation, maps: MapState) -> tuple[Action, str]:
+        z_lo, z_hi = maps.config.obstacle_band
+        result = self.planner.plan(
+            maps.grid,
+            maps.navigable,
+            (float(obs.pose[0]), float(obs.pose[1]), float(obs.pose[2])),
+            explored=maps.explored.mask(),
+            occupancy=maps.projection,
+            vlm_value=maps.vlm.value(),
+            igm=maps.igm,
+            frontiers=maps.occupancy.frontiers(z_lo, z_hi),
+        )
+        self.last_plan = result
+        self.latency_ms.append(result.cycle_ms)
+        mode = native_core().planning.mode_name(result.mode)
+        prefix = np.asarray(result.prefix)
+        if len(prefix) == 0 or mode == "idle":
+            return Action(turn=MAX_TURN), mode
+        return steer_towards(obs.pose, lookahead_point(prefix, obs.pose[:2], self.lookahead)), mode
+
+
+class IGVAgent:
+    """Object search: ``reset()``, then ``act(obs) -> Action`` every step.
+
+    Mapping, perception and the goal logic are shared by every method; ``policy`` is the
+    exploration decision (default: IGV-RRT).
+    """
+
+    def __init__(
+        self,
+        target: str,
+        igm,
+        scorer,
+        prompts,
+        detector,
+        camera: CameraConfig | None = None,
+        config: AgentConfig | None = None,
+        policy=None,
+        prior_locations: np.ndarray | None = None,
+    ) -> None:
+        self.target = target
+        self.scorer = scorer
+        self.prompts = prompts
+        self.detector = detector
+        self.camera = camera or CameraConfig()
+        self.config = config or AgentConfig()
+        self.policy = policy or IgvRrtPolicy(lookahead=self.config.lookahead)
+        self.maps = MapState(igm, self.camera, self.config)
+        self.goals = GoalTracker(self.maps, self.config)
+        self.prior_locations = np.zeros((0, 2)) if prior_locations is None else np.asarray(prior_locations)
+        self._absent = np.zeros(len(self.prior_locations), dtype=bool)
+        self.trace = AgentTrace()
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self.trace = AgentTrace()
+        self.steps = 0
+
+    def act(self, obs: Observation) -> Action:
+        timing = StepTiming()
+        t0 = time.perf_counter()
+        v_obs = float(self.prompts.fuse(self.scorer.scores(obs, self.prompts.prompts)))  # eq. 6
+        detections = self.detector.detect(obs, self.target)
+        t1 = time.perf_counter()
+        self.maps.update(obs, v_obs)
+        t2 = time.perf_counter()
+        seen = self.goals.observe(detections)
+        self._record_absences(detections)
+        action, mode = self._decide(obs, seen)
+        t3 = time.perf_counter()
+        timing.perception_ms = (t1 - t0) * 1e3
+        timing.mapping_ms = (t2 - t1) * 1e3
+        timing.control_ms = (t3 - t2) * 1e3
+        if mode not in ("spin", "goal"):
+            timing.planning_ms, timing.control_ms = timing.control_ms, 0.0
+        self.trace.positions.append(obs.pose[:2].copy())
+        self.trace.modes.append(mode)
+        self.trace.timings.append(timing)
+        self.trace.v_obs.append(v_obs)
+        self.steps += 1
+        return action
+
+    def _decide(self, obs: Observation, seen: bool) -> tuple[Action, str]:
+        if self.goals.goal is not None:
+            action = self.goals.act(obs.pose, seen)
+            if self.goals.goal is not None or action.stop:
+                if not self.trace.goals or not np.allclose(self.trace.goals[-1], self.goals.goal.position):
+                    self.trace.goals.append(self.goals.goal.position.copy())
+                return action, "goal"
+            self.trace.blacklist = [b.copy() for b in self.goals.blacklist]
+        if self.steps < self.config.initial_spin_steps:
+            return Action(turn=MAX_TURN), "spin"
+        return self.policy.decide(obs, self.maps)
+
+    def _record_absences(self, detections) -> None:
+        """Prior-predicted locations that came into view without the target (paper: stale prior)."""
+        pending = np.flatnonzero(~self._absent)
+        if len(pending) == 0:
+            return
+        explored = self.maps.explored.contains(self.prior_locations[pending])
+        for i in pending[explored]:
+            p = self.prior_locations[i]
+            near = [
+                d
+                for d in detections
+                if d.centroid is not None and np.linalg.norm(d.centroid[:2] - p) < self.config.absence_radius
+            ]
+            if not near:
+                self._absent[i] = True
+                self.trace.absences.append((self.steps, p.copy()))

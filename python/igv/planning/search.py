@@ -1,0 +1,179 @@
+"""One search episode end to end: the house at T and t, the prior, perception, the agent, the metrics.
+
+``run_search`` is what ``igv search`` and ``make demo`` call. The prior (scene graph of time T) is
+built by a prior exploration of the house as loaded (``igv.scene_graph.prior.build_prior``) and
+cached as JSON next to the results, so a rerun with the same house and seed reuses it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from igv.planning.agent import AgentConfig, IGVAgent
+from igv.sim.observation import CameraConfig
+
+
+@dataclass
+class SearchSetup:
+    world_T: object
+    world_t: object
+    episode: object
+    camera: CameraConfig
+
+
+def make_setup(houses: str | None, index: int, target: str, relocation: float, seed: int) -> SearchSetup:
+    """The house at T, one episode for ``target`` at time t (seeded relocation), and the camera."""
+    from igv.sim.episodes import EpisodeError, apply_relocations, generate_episodes
+    from igv.sim.procthor import load_procthor
+
+    world_T = load_procthor(houses, index=index)
+    camera = CameraConfig()
+    present = [c for c in world_T.present_categories() if c.lower() == target.replace(" ", "").lower()]
+    if not present:
+        raise EpisodeError(
+            f"house {world_T.name!r} has no {target!r}; present categories: {world_T.present_categories()}"
+        )
+    (episode,) = generate_episodes([world_T], 1, relocation, seed, categories=present, camera=camera)
+    world_t = apply_relocations(world_T, episode.relocations)
+    return SearchSetup(world_T, world_t, episode, camera)
+
+
+def load_or_build_prior(setup: SearchSetup, cache: Path, seed: int, progress: bool = False):
+    """The scene graph of time T: built by a prior exploration, cached at ``cache``."""
+    from igv.scene_graph.graph import SceneGraph
+    from igv.scene_graph.prior import PriorBuildConfig, TourConfig, build_prior
+
+    if cache.exists():
+        return SceneGraph.load(cache)
+    config = PriorBuildConfig(tour=TourConfig(seed=seed))
+    graph, _ = build_prior(setup.world_T, config, progress=progress)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    graph.save(cache)
+    return graph
+
+
+def agent_grid(world_T, resolution: float, margin: float):
+    """The robot's map grid: the prior map's extent (it has been in this house before) plus a margin."""
+    from igv import native_core
+
+    x0, y0, x1, y1 = world_T.bounds()
+    return native_core().mapping.Grid2D.covering(
+        x0 - margin, y0 - margin, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin, resolution
+    )
+
+
+def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None):
+    """The IGV-RRT agent with the simulator's perception backends (caption scorer, sim detector)."""
+    from igv.knowledge.embeddings import MiniLMEmbedder
+    from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
+    from igv.perception.caption import CaptionEmbeddingScorer
+    from igv.perception.sim_detector import SimDetector
+    from igv.scene_graph.igm import build_igm, prior_components
+
+    target = setup.episode.object_category
+    embedder = embedder or MiniLMEmbedder()
+    grid = agent_grid(setup.world_T, config.map_resolution, config.map_margin)
+    igm = build_igm(graph, target, grid, embedder)
+    knowledge = derive_offline_knowledge(target, embedder)
+    prompts = build_prompt_set(target, knowledge, source=f"offline:{embedder.name}")
+    components = prior_components(graph, target, embedder)
+    prior_locations = None
+    if components is not None:
+        top = np.argsort(-components.phi)[:8]
+        prior_locations = components.mu[top]
+    return IGVAgent(
+        target=target,
+        igm=igm,
+        scorer=CaptionEmbeddingScorer(setup.world_t, embedder),
+        prompts=prompts,
+        detector=SimDetector(setup.world_t, setup.camera),
+        camera=setup.camera,
+        config=config,
+        prior_locations=prior_locations,
+    )
+
+
+def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False) -> dict:
+    """Runs the episode to STOP or the step budget; returns the metrics dict (env + planner latency)."""
+    from tqdm import tqdm
+
+    from igv.sim.env import make_env
+
+    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera)
+    obs = env.reset()
+    agent.reset()
+    start = time.perf_counter()
+    info: dict = {}
+    with tqdm(total=env.max_steps, desc="search", disable=not progress, leave=False) as bar:
+        done = False
+        while not done:
+            obs, done, info = env.step(agent.act(obs))
+            bar.update(1)
+    wall = time.perf_counter() - start
+    metrics = dict(info["metrics"])
+    metrics["wall_s"] = round(wall, 3)
+    metrics["planner_latency_ms"] = _percentiles(
+        [t.planning_ms for t in agent.trace.timings if t.planning_ms > 0]
+    )
+    metrics["step_breakdown_ms"] = {
+        stage: round(float(np.median([getattr(t, stage) for t in agent.trace.timings])), 3)
+        for stage in ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
+    }
+    metrics["absences"] = len(agent.trace.absences)
+    metrics["blacklisted_goals"] = len(agent.goals.blacklist)
+    metrics["trajectory"] = np.asarray(env.positions).round(3).tolist()
+    return metrics
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"p50": 0.0, "p90": 0.0, "p99": 0.0, "max": 0.0}
+    v = np.asarray(values)
+    return {k: round(float(np.percentile(v, q)), 3) for k, q in (("p50", 50), ("p90", 90), ("p99", 99))} | {
+        "max": round(float(v.max()), 3)
+    }
+
+
+def run_search(
+    houses: str | None,
+    index: int,
+    target: str,
+    relocation: float,
+    seed: int,
+    out: Path,
+    config: AgentConfig | None = None,
+    progress: bool = True,
+) -> dict:
+    """Builds or loads the prior, runs one episode, writes ``metrics.json``, ``config.json``, ``episode.png``."""
+    from igv.viz.episode_figure import episode_figure
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = config or AgentConfig()
+    setup = make_setup(houses, index, target, relocation, seed)
+    graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
+    agent = build_agent(setup, graph, config)
+    metrics = run_episode(setup, agent, progress=progress)
+    metrics["episode"] = setup.episode.to_dict()
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    (out / "config.json").write_text(
+        json.dumps(
+            {
+                "houses": houses or "bundled",
+                "index": index,
+                "target": target,
+                "relocation": relocation,
+                "seed": seed,
+                "agent": config.model_dump(),
+                "prompts": agent.prompts.prompts,
+            },
+            indent=2,
+        )
+    )
+    episode_figure(setup, agent, metrics, out / "episode.png")
+    return metrics

@@ -1,0 +1,169 @@
+"""IGV-RRT planner through the Python API: config parity, tree invariants from the exported arrays,
+the real InfoGainMap as gain source, and bad input raising ValueError."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from igv import _core
+from igv.planning.planner import IGVPlanner, PlanMode, PlannerConfig
+
+RES = 0.05
+
+
+def random_map(seed: int, size: float = 10.0) -> tuple[object, np.ndarray]:
+    """A (H, W) navigable grid with a border wall and random boxes; the start corner kept clear."""
+    grid = _core.mapping.Grid2D.covering(0.0, 0.0, size, size, RES)
+    h, w = grid.shape
+    nav = np.ones((h, w), np.uint8)
+    nav[:4, :] = nav[-4:, :] = 0
+    nav[:, :4] = nav[:, -4:] = 0
+    rng = np.random.default_rng(seed)
+    for _ in range(12):
+        r, c = rng.integers(10, h - 30, size=2)
+        if math.hypot(r - 30, c - 30) < 30:
+            continue
+        nav[r : r + rng.integers(4, 24), c : c + rng.integers(4, 24)] = 0
+    return grid, nav
+
+
+def edge_cells_free(nav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Dense straight-line check (straight-edge mode), independent of the C++ traversal."""
+    pts = a[None, :] + np.linspace(0.0, 1.0, 400)[:, None] * (b - a)[None, :]
+    cells = np.floor(pts / RES).astype(int)
+    return bool(np.all(nav[cells[:, 1], cells[:, 0]] == 1))
+
+
+def check_tree(tree: dict[str, np.ndarray], nav: np.ndarray, max_nodes: int, straight: bool) -> None:
+    pose, parent, cost, edge_cost = tree["pose"], tree["parent"], tree["cost"], tree["edge_cost"]
+    n = len(parent)
+    assert n <= max_nodes
+    root = int(tree["root"])
+    assert parent[root] == -1 and cost[root] == 0.0
+    for i in range(n):
+        if i == root:
+            continue
+        p = parent[i]
+        assert p >= 0
+        assert cost[i] == pytest.approx(cost[p] + edge_cost[i], rel=1e-9, abs=1e-9)
+        if straight:
+            seg = np.linalg.norm(pose[i, :2] - pose[p, :2])
+            assert edge_cost[i] == pytest.approx(seg, rel=1e-9, abs=1e-12)
+            assert edge_cells_free(nav, pose[p, :2], pose[i, :2])
+        else:
+            # A Dubins edge is never shorter than the straight segment between its ends.
+            assert edge_cost[i] >= np.linalg.norm(pose[i, :2] - pose[p, :2]) - 1e-9
+        hops, v = 0, i
+        while v != root and hops <= n:
+            v, hops = parent[v], hops + 1
+        assert v == root
+
+
+def test_pydantic_defaults_match_native_defaults() -> None:
+    native = _core.planning.PlannerConfig()
+    for name, value in PlannerConfig().model_dump().items():
+        assert getattr(native, name) == pytest.approx(value), name
+    # lambda_s > lambda_e > lambda_d (paper Sec. II-C)
+    cfg = PlannerConfig()
+    assert cfg.lambda_s > cfg.lambda_e > cfg.lambda_d
+
+
+def test_bad_config_is_rejected_with_the_field_name() -> None:
+    with pytest.raises(ValidationError, match="max_nodes"):
+        PlannerConfig(max_nodes=0)
+    with pytest.raises(ValidationError, match="rewire_radius"):
+        PlannerConfig(step_size=2.0, rewire_radius=1.0)
+    native = _core.planning.PlannerConfig()
+    native.max_nodes = 0
+    with pytest.raises(ValueError, match="max_nodes"):
+        _core.planning.IgvPlanner(native)
+
+
+@pytest.mark.parametrize("turning_radius", [0.0, 0.2])
+def test_tree_invariants_hold_over_cycles(turning_radius: float) -> None:
+    grid, nav = random_map(3)
+    cfg = PlannerConfig(max_nodes=400, samples_per_cycle=60, turning_radius=turning_radius, seed=3)
+    planner = IGVPlanner(cfg)
+    robot = np.array([1.5, 1.5, 0.0])
+    for cycle in range(12):
+        if cycle == 6:
+            nav[60:80, 60:80] = 0  # a map update
+        res = planner.plan(grid, nav, robot)
+        check_tree(planner.tree(), nav, cfg.max_nodes, straight=turning_radius == 0.0)
+        assert planner._planner.check_invariants() == ""
+        assert res.tree_size == planner.tree_size
+        assert res.path.shape[1] == 2 and res.prefix.shape[1] == 2
+        cells = np.floor(res.path / RES).astype(int)
+        assert np.all(nav[cells[:, 1], cells[:, 0]] == 1)
+        if res.mode == PlanMode.LOCAL and len(res.prefix) >= 2:
+            nxt, prev = res.prefix[-1], res.prefix[-2]
+            robot = np.array([nxt[0], nxt[1], math.atan2(nxt[1] - prev[1], nxt[0] - prev[0])])
+        assert res.cycle_ms >= res.upkeep_ms + res.expand_ms - 1e-9
+
+
+def test_same_seed_gives_the_same_plan() -> None:
+    grid, nav = random_map(5)
+    a, b = IGVPlanner(PlannerConfig(seed=9)), IGVPlanner(PlannerConfig(seed=9))
+    for _ in range(3):
+        ra = a.plan(grid, nav, (1.5, 1.5, 0.0))
+        rb = b.plan(grid, nav, (1.5, 1.5, 0.0))
+    np.testing.assert_array_equal(ra.path, rb.path)
+    np.testing.assert_array_equal(a.tree()["pose"], b.tree()["pose"])
+
+
+def test_sub_goal_follows_the_real_info_gain_map() -> None:
+    """The IGM (eqs. 11-12) pulls the sub-goal to its unexplored anchor; the chosen terms are reported."""
+    grid, _ = random_map(0)
+    nav = np.ones(grid.shape, np.uint8)
+    igm = _core.mapping.InfoGainMap(grid)
+    igm.set_anchors(np.array([[8.0, 8.0]]), np.array([np.eye(2) * 0.3]), np.array([1.0]))
+    planner = IGVPlanner(PlannerConfig(local_radius=0.0, hysteresis_margin=0.0, seed=1))
+    for _ in range(10):
+        res = planner.plan(grid, nav, (2.0, 2.0, 0.0), igm=igm)
+    assert res.mode == PlanMode.LOCAL
+    assert math.hypot(res.sub_goal[0] - 8.0, res.sub_goal[1] - 8.0) < 1.0
+    assert res.terms.raw_entropy > 0.0 and not res.terms.gated
+    cfg = PlannerConfig()
+    expected = cfg.lambda_d * (1 - res.terms.distance) + cfg.lambda_e * res.terms.entropy
+    assert res.terms.utility == pytest.approx(expected + cfg.lambda_s * res.terms.semantic)
+
+
+def test_escape_from_inside_an_obstacle() -> None:
+    grid = _core.mapping.Grid2D.covering(0.0, 0.0, 5.0, 5.0, RES)
+    nav = np.ones(grid.shape, np.uint8)
+    nav[:21, :] = 0  # y < 1.05 blocked; the robot stands at y = 0.9
+    res = IGVPlanner().plan(grid, nav, (2.5, 0.9, 0.0))
+    assert res.mode == PlanMode.ESCAPE
+    assert res.escape_sector == 2  # +y, eq. (13)
+    assert res.sector_counts[2] == res.sector_counts.min()
+    end = np.floor(res.path[-1] / RES).astype(int)
+    assert nav[end[1], end[0]] == 1
+
+
+def test_bad_input_raises_value_error_naming_the_argument() -> None:
+    grid, nav = random_map(1)
+    planner = IGVPlanner()
+    with pytest.raises(ValueError, match="robot pose must be finite"):
+        planner.plan(grid, nav, (math.nan, 1.0, 0.0))
+    with pytest.raises(ValueError, match="outside the grid"):
+        planner.plan(grid, nav, (50.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="robot"):
+        planner.plan(grid, nav, np.zeros(2))
+    with pytest.raises(ValueError, match="navigable"):
+        planner.plan(grid, nav[:, :-1], (1.5, 1.5, 0.0))
+    with pytest.raises(ValueError, match="navigable"):
+        planner.plan(grid, nav[None], (1.5, 1.5, 0.0))
+    with pytest.raises(ValueError, match="explored"):
+        planner.plan(grid, nav, (1.5, 1.5, 0.0), explored=np.zeros((3, 3), np.uint8))
+    with pytest.raises(ValueError, match="frontiers"):
+        planner.plan(grid, nav, (1.5, 1.5, 0.0), frontiers=np.array([[10**6, 0]]))
+    other = _core.mapping.InfoGainMap(_core.mapping.Grid2D.covering(0.0, 0.0, 3.0, 3.0, RES))
+    with pytest.raises(ValueError, match="igm grid"):
+        planner.plan(grid, nav, (1.5, 1.5, 0.0), igm=other)
+    # Non-contiguous and bool layers are converted, not rejected.
+    res = planner.plan(grid, np.asfortranarray(nav).astype(bool), (1.5, 1.5, 0.0))
+    assert res.tree_size >= 1
