@@ -72,7 +72,7 @@ def time_per_call(fn: Callable[[int], object], calls: int, repeats: int = 5) -> 
 
     ``cpu_ms`` is this thread's CPU time (the native calls run on the calling thread), the figure the targets
     are checked against: on a shared machine wall time also counts the time other processes hold the core.
-    ``wall_ms`` is reported next to it. Both are the minimum over batches; ``wall_median_ms`` shows the spread.
+    ``wall_ms`` is reported next to it. Both are minima over batches; ``wall_median_ms`` shows the spread.
     """
     cpu, wall = [], []
     for _ in range(repeats):
@@ -97,7 +97,9 @@ def main() -> None:
     poses = camera_loop(args.frames)
     t0 = time.perf_counter()
     depths = [ref.ray_cast_boxes(p, WIDTH, HEIGHT, HFOV, ROOM, boxes) for p in poses]
-    print(f"ray-cast {len(depths)} frames of {WIDTH}x{HEIGHT} in {time.perf_counter() - t0:.1f} s (numpy, once)")
+    print(
+        f"ray-cast {len(depths)} frames of {WIDTH}x{HEIGHT} in {time.perf_counter() - t0:.1f} s (numpy, once)"
+    )
     n = len(poses)
 
     results: dict[str, dict[str, float]] = {}
@@ -107,7 +109,9 @@ def main() -> None:
         lambda i: vlm.update(poses[i % n], depths[i % n], scores[i % n], HFOV, VLM_MAX_RANGE), n
     )
     explored = mapping.ExploredMask(grid, explore_range=EXPLORE_RANGE)
-    results["explored_update"] = time_per_call(lambda i: explored.update(depths[i % n], poses[i % n], HFOV), n)
+    results["explored_update"] = time_per_call(
+        lambda i: explored.update(depths[i % n], poses[i % n], HFOV), n
+    )
 
     conf = np.zeros(grid.shape, np.float32)
     value = np.zeros(grid.shape, np.float32)
@@ -125,7 +129,9 @@ def main() -> None:
     mu, sigma, phi = random_anchors(rng, 200)
     igm = mapping.InfoGainMap(grid)
     results["igm_build_200"] = time_per_call(lambda i: igm.set_anchors(mu, sigma, phi), 5)
-    results["igm_build_200_numpy_full_map"] = time_per_call(lambda i: ref.igm_mass(grid, mu, sigma, phi), 1, 1)
+    results["igm_build_200_numpy_full_map"] = time_per_call(
+        lambda i: ref.igm_mass(grid, mu, sigma, phi), 1, 1
+    )
     results["igm_refresh"] = time_per_call(lambda i: igm.refresh(explored, vlm), 10)
 
     points = np.column_stack([rng.uniform(-6.0, 6.0, 2000), rng.uniform(-5.0, 5.0, 2000)])

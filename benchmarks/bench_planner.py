@@ -139,7 +139,9 @@ def main() -> int:
     print(
         f"plan() with ~{cycle['mean_tree_size']:.0f} nodes: median {cycle['median_ms']:.2f} ms "
         f"(target {CYCLE_TARGET_MS} ms, ratio {cycle['median_ms'] / CYCLE_TARGET_MS:.2f}), "
-        f"p90 {cycle['p90_ms']:.2f}, p99 {cycle['p99_ms']:.2f}"
+        f"p90 {cycle['p90_ms']:.2f}, p99 {cycle['p99_ms']:.2f}; "
+        f"thread CPU median {cycle['cpu_median_ms']:.2f}, "
+        f"p90 {cycle['cpu_p90_ms']:.2f} (wall minus CPU = time the scheduler gave to other processes)"
     )
     print("  stages (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()))
     print(f"plan() from Python: median {py['median_ms']:.2f} ms (native {py['native_median_ms']:.2f} ms)")

@@ -9,6 +9,7 @@
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/geometric/planners/rrt/RRTstar.h>
 #include <ompl/util/Console.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -35,6 +36,13 @@ namespace {
 constexpr double kSize = 20.0;
 constexpr double kRes = 0.05;
 constexpr double kStep = 0.5;
+
+// Thread CPU time: on a shared machine it excludes the time the scheduler gives to other processes.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * ts.tv_sec + 1e-6 * ts.tv_nsec;
+}
 
 double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -150,7 +158,7 @@ double percentile(std::vector<double> v, double q) {
 }
 
 struct CycleStats {
-  std::vector<double> ms, upkeep, expand, graph, select;
+  std::vector<double> ms, cpu_ms, upkeep, expand, graph, select;
   double mean_tree = 0;
   int min_tree = std::numeric_limits<int>::max();
 };
@@ -206,7 +214,14 @@ CycleStats run_cycles(Map map, int warmup, int cycles, std::uint64_t seed) {
       const double x = pos(rng), y = pos(rng);
       if (std::hypot(x - in.robot.x, y - in.robot.y) > 1.0) map.block(x, y, x + 0.3, y + 0.3);
     }
+    const double cpu0 = thread_cpu_ms();
     const ip::PlanResult r = planner.plan(in);
+    stats.cpu_ms.push_back(thread_cpu_ms() - cpu0);
+    if (std::getenv("IGV_BENCH_TRACE")) {
+      std::fprintf(
+          stderr, "cycle %d mode %s tree %d total %.2f upkeep %.2f expand %.2f graph %.2f select %.2f\n", k,
+          ip::to_string(r.mode), r.tree_size, r.cycle_ms, r.upkeep_ms, r.expand_ms, r.graph_ms, r.select_ms);
+    }
     stats.ms.push_back(r.cycle_ms);
     stats.upkeep.push_back(r.upkeep_ms);
     stats.expand.push_back(r.expand_ms);
@@ -261,12 +276,14 @@ int main(int argc, char** argv) {
   std::printf("  ],\n");
   const CycleStats c = run_cycles(map, 30, cycles, 7);
   std::printf(
-      "  \"cycle\": {\"cycles\": %d, \"median_ms\": %.4f, \"p90_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": "
-      "%.4f, "
-      "\"mean_tree_size\": %.1f, \"min_tree_size\": %d,\n    \"stage_median_ms\": {\"upkeep\": %.4f, "
-      "\"expand\": %.4f, \"graph\": %.4f, \"select\": %.4f}}\n}\n",
-      cycles, percentile(c.ms, 0.5), percentile(c.ms, 0.9), percentile(c.ms, 0.99), percentile(c.ms, 1.0),
-      c.mean_tree, c.min_tree, percentile(c.upkeep, 0.5), percentile(c.expand, 0.5), percentile(c.graph, 0.5),
+      "  \"cycle\": {\"cycles\": %d, \"median_ms\": %.4f, \"cpu_median_ms\": %.4f, \"cpu_p90_ms\": %.4f, "
+      "\"p90_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": %.4f, \"mean_tree_size\": %.1f, \"min_tree_size\": "
+      "%d,\n"
+      "    \"stage_median_ms\": {\"upkeep\": %.4f, \"expand\": %.4f, \"graph\": %.4f, \"select\": "
+      "%.4f}}\n}\n",
+      cycles, percentile(c.ms, 0.5), percentile(c.cpu_ms, 0.5), percentile(c.cpu_ms, 0.9),
+      percentile(c.ms, 0.9), percentile(c.ms, 0.99), percentile(c.ms, 1.0), c.mean_tree, c.min_tree,
+      percentile(c.upkeep, 0.5), percentile(c.expand, 0.5), percentile(c.graph, 0.5),
       percentile(c.select, 0.5));
   return 0;
 }

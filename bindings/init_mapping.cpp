@@ -125,8 +125,8 @@ WedgeOptions layer_wedge_options(double z_min, double z_max, double empty_column
 template <typename T>
 py::array readonly_grid_view(const py::object& owner, const T* data, const Grid2D& grid) {
   py::array view(py::dtype::of<T>(), {grid.height(), grid.width()},
-                 {static_cast<py::ssize_t>(sizeof(T)) * grid.width(), static_cast<py::ssize_t>(sizeof(T))}, data,
-                 owner);
+                 {static_cast<py::ssize_t>(sizeof(T)) * grid.width(), static_cast<py::ssize_t>(sizeof(T))},
+                 data, owner);
   view.attr("flags").attr("writeable") = false;
   return view;
 }
@@ -139,11 +139,13 @@ const double* points_xy(const CArray<double>& points) {
 void bind_explored_mask(py::module_& m) {
   py::class_<ExploredMask>(m, "ExploredMask",
                            "M_exp (eq. 10): cells seen inside the FOV, unoccluded, within explore_range.")
-      .def(py::init([](const Grid2D& grid, double explore_range, double z_min, double z_max, double empty_range) {
-             return ExploredMask(grid, explore_range, layer_wedge_options(z_min, z_max, empty_range));
-           }),
+      .def(py::init(
+               [](const Grid2D& grid, double explore_range, double z_min, double z_max, double empty_range) {
+                 return ExploredMask(grid, explore_range, layer_wedge_options(z_min, z_max, empty_range));
+               }),
            py::arg("grid"), py::arg("explore_range") = 3.0, py::arg("obstacle_z_min") = 0.1,
-           py::arg("obstacle_z_max") = 2.0, py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
+           py::arg("obstacle_z_max") = 2.0,
+           py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
       .def_property_readonly("grid", &ExploredMask::grid)
       .def_property_readonly("explore_range", &ExploredMask::explore_range)
       .def(
@@ -170,9 +172,11 @@ void bind_explored_mask(py::module_& m) {
             }
             return out;
           },
-          py::arg("points"), "(N, 2) world points -> (N,) bool; points outside the grid or non-finite are False.")
+          py::arg("points"),
+          "(N, 2) world points -> (N,) bool; points outside the grid or non-finite are False.")
       .def(
-          "mask", [](py::object self) {
+          "mask",
+          [](py::object self) {
             const auto& mask = self.cast<const ExploredMask&>();
             return readonly_grid_view(self, mask.data(), mask.grid());
           },
@@ -182,7 +186,8 @@ void bind_explored_mask(py::module_& m) {
 }
 
 void bind_vlm_score_map(py::module_& m) {
-  py::class_<VlmScoreMap>(m, "VlmScoreMap", "VLM score map (eqs. 7-9): per-cell confidence C_t and score V_t.")
+  py::class_<VlmScoreMap>(m, "VlmScoreMap",
+                          "VLM score map (eqs. 7-9): per-cell confidence C_t and score V_t.")
       .def(py::init([](const Grid2D& grid, double z_min, double z_max, double empty_range) {
              return VlmScoreMap(grid, layer_wedge_options(z_min, z_max, empty_range));
            }),
@@ -200,15 +205,18 @@ void bind_vlm_score_map(py::module_& m) {
             return self.update(camera, view, v_obs, hfov, max_range);
           },
           py::arg("pose"), py::arg("depth"), py::arg("v_obs"), py::arg("hfov"), py::arg("max_range"),
-          "Fuses v_obs into the visible wedge up to max_range (eqs. 8-9); returns the number of cells changed.")
+          "Fuses v_obs into the visible wedge up to max_range (eqs. 8-9); returns the number of cells "
+          "changed.")
       .def(
-          "confidence", [](py::object self) {
+          "confidence",
+          [](py::object self) {
             const auto& map = self.cast<const VlmScoreMap&>();
             return readonly_grid_view(self, map.confidence_data(), map.grid());
           },
           "Zero-copy read-only (H, W) float32 view of C_t.")
       .def(
-          "value", [](py::object self) {
+          "value",
+          [](py::object self) {
             const auto& map = self.cast<const VlmScoreMap&>();
             return readonly_grid_view(self, map.value_data(), map.grid());
           },
@@ -222,8 +230,8 @@ std::vector<GaussianAnchor> anchors_from(const CArray<double>& mu, const CArray<
   const py::ssize_t k = mu.shape(0);
   const std::string k_text = std::to_string(k);
   if (sigma.ndim() != 3 || sigma.shape(0) != k || sigma.shape(1) != 2 || sigma.shape(2) != 2) {
-    throw std::invalid_argument("sigma must be (K, 2, 2) float64 with K = " + k_text + " from mu, got shape " +
-                                igv::bindings::shape_string(sigma));
+    throw std::invalid_argument("sigma must be (K, 2, 2) float64 with K = " + k_text +
+                                " from mu, got shape " + igv::bindings::shape_string(sigma));
   }
   if (phi.ndim() != 1 || phi.shape(0) != k) {
     throw std::invalid_argument("phi must be (K,) float64 with K = " + k_text + " from mu, got shape " +
@@ -249,7 +257,8 @@ void bind_info_gain_map(py::module_& m) {
       .def_property_readonly("has_anchors", &InfoGainMap::has_anchors)
       .def(
           "set_anchors",
-          [](InfoGainMap& self, const CArray<double>& mu, const CArray<double>& sigma, const CArray<double>& phi) {
+          [](InfoGainMap& self, const CArray<double>& mu, const CArray<double>& sigma,
+             const CArray<double>& phi) {
             const auto anchors = anchors_from(mu, sigma, phi);
             py::gil_scoped_release release;
             self.set_anchors(anchors);
@@ -289,13 +298,15 @@ void bind_info_gain_map(py::module_& m) {
           "(x, y) of the unexplored cell with the most nearby unexplored mass, or None when there is none.")
       .def("unexplored_mass", &InfoGainMap::unexplored_mass)
       .def(
-          "mass", [](py::object self) {
+          "mass",
+          [](py::object self) {
             const auto& igm = self.cast<const InfoGainMap&>();
             return readonly_grid_view(self, igm.mass_data(), igm.grid());
           },
           "Zero-copy read-only (H, W) float64 view of the probability mass per cell (sums to 1).")
       .def(
-          "entropy", [](py::object self) {
+          "entropy",
+          [](py::object self) {
             const auto& igm = self.cast<const InfoGainMap&>();
             return readonly_grid_view(self, igm.entropy_data(), igm.grid());
           },

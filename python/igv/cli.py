@@ -32,20 +32,45 @@ def _root(
 
 
 @app.command()
-def demo(out: Path = typer.Option(Path("outputs/demo"), help="Output folder for the figure.")) -> None:
-    """Run the main demo on bundled data and write a figure."""
-    from igv.demo import run_demo
+def demo(
+    out: Path = typer.Option(Path("outputs/demo"), help="Output folder."),
+    mapping: bool = typer.Option(False, "--mapping", help="Run the mapping-only camera sweep instead."),
+) -> None:
+    """The main job on bundled data: one IGV-RRT search episode in a bundled house (episode.png)."""
+    if mapping:
+        from igv.demo import run_demo
 
-    figure = run_demo(out)
-    typer.echo(f"wrote {figure}")
+        typer.echo(f"wrote {run_demo(out)}")
+        return
+    from igv.planning.search import DEMO_EPISODE, run_search
+
+    typer.echo(
+        f"demo: find {DEMO_EPISODE['target']} in bundled house {DEMO_EPISODE['index']} "
+        f"(relocation {DEMO_EPISODE['relocation']}, seed {DEMO_EPISODE['seed']})"
+    )
+    metrics = run_search(None, out=out, **DEMO_EPISODE)
+    _echo_outcome(metrics, out)
+
+
+def _echo_outcome(metrics: dict, out: Path) -> None:
+    outcome = "success" if metrics["success"] else f"failure ({metrics['failure_cause']})"
+    typer.echo(
+        f"{outcome}: SPL {metrics['spl']:.3f}, {metrics['steps']} steps, path {metrics['path_length']:.2f} m, "
+        f"planner p50 {metrics['planner_latency_ms']['p50']:.2f} ms"
+    )
+    typer.echo(f"wrote {out / 'metrics.json'} and the figure {out / 'episode.png'}")
 
 
 @app.command()
 def search(
-    houses: Path | None = typer.Option(None, help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample."),
+    houses: Path | None = typer.Option(
+        None, help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample."
+    ),
     index: int = typer.Option(0, help="House index in the file."),
     target: str = typer.Option("Vase", help="Object category to find (e.g. Vase, HousePlant, Laptop)."),
-    relocation: float = typer.Option(1.0, help="Fraction of target instances moved since the prior (0, 0.5, 1)."),
+    relocation: float = typer.Option(
+        1.0, help="Fraction of target instances moved since the prior (0, 0.5, 1)."
+    ),
     seed: int = typer.Option(0, help="Seed of the episode, the change model and the prior exploration."),
     out: Path = typer.Option(Path("outputs/search"), help="Output folder (metrics.json, episode.png)."),
 ) -> None:
@@ -58,12 +83,7 @@ def search(
     except (EpisodeError, ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
-    outcome = "success" if metrics["success"] else f"failure ({metrics['failure_cause']})"
-    typer.echo(
-        f"{outcome}: SPL {metrics['spl']:.3f}, {metrics['steps']} steps, path {metrics['path_length']:.2f} m, "
-        f"planner p50 {metrics['planner_latency_ms']['p50']:.2f} ms"
-    )
-    typer.echo(f"wrote {out / 'metrics.json'} and {out / 'episode.png'}")
+    _echo_outcome(metrics, out)
 
 
 def _add_prompts_app() -> None:

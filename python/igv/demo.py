@@ -1,4 +1,4 @@
-"""The mapping demo (``igv demo`` / ``make demo`` until the search episode exists).
+"""The mapping demo (``igv demo --mapping``; ``igv demo`` itself runs a search episode).
 
 A scripted camera sweep through a synthetic two-room house (living room and kitchen joined by a door)
 feeds every map layer with the simulator's frames: the OctoMap occupancy projection, the explored mask

@@ -12,8 +12,8 @@ using igv::mapping::CameraPose;
 using igv::mapping::DepthView;
 using igv::mapping::ExploredMask;
 using igv::mapping::Grid2D;
-using igv::mapping::WedgeOptions;
 using igv::mapping::VisibleWedge;
+using igv::mapping::WedgeOptions;
 
 namespace {
 
@@ -131,7 +131,8 @@ TEST(ExploredMask, BoundingBoxCoversOnlyTheWedge) {
   const std::vector<float> open(kW * kH, kNaN);
   const VisibleWedge wedge(view(open), camera(), kHfov);
   const auto box = wedge.bounding_box(test_grid(), 3.0);
-  // Camera at the grid centre (row/col 100) looking +x: columns 100..160, rows about 100 +- 3 sin(39.5 deg)/0.05.
+  // Camera at the grid centre (row/col 100) looking +x: columns 100..160, rows about 100 +- 3 sin(39.5
+  // deg)/0.05.
   EXPECT_GE(box.col_min, 98);
   EXPECT_LE(box.col_max, 162);
   EXPECT_NEAR(box.row_max - box.row_min, 2 * 3.0 * std::sin(0.5 * kHfov) / 0.05, 4.0);

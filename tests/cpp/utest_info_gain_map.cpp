@@ -35,7 +35,8 @@ double disc_sum(const Grid2D& g, const double* field, double x, double y, double
   double sum = 0.0;
   for (int r = 0; r < g.height(); ++r) {
     for (int c = 0; c < g.width(); ++c) {
-      if ((g.cell_center(r, c) - Eigen::Vector2d(x, y)).squaredNorm() <= radius * radius) sum += field[g.index(r, c)];
+      if ((g.cell_center(r, c) - Eigen::Vector2d(x, y)).squaredNorm() <= radius * radius)
+        sum += field[g.index(r, c)];
     }
   }
   return sum;
@@ -45,7 +46,8 @@ double disc_sum(const Grid2D& g, const double* field, double x, double y, double
 
 TEST(InfoGainMap, MassSumsToOneAndEntropyIsMinusPLog2P) {
   InfoGainMap igm(test_grid());
-  igm.set_anchors({isotropic(0.3, -1.0, 0.5, 2.0), GaussianAnchor{{-2.0, 2.0}, (Eigen::Matrix2d() << 0.5, 0.2, 0.2, 0.3).finished(), 1.0}});
+  igm.set_anchors({isotropic(0.3, -1.0, 0.5, 2.0),
+                   GaussianAnchor{{-2.0, 2.0}, (Eigen::Matrix2d() << 0.5, 0.2, 0.2, 0.3).finished(), 1.0}});
   EXPECT_NEAR(total(igm, igm.mass_data()), 1.0, 1e-12);
   for (std::size_t i = 0; i < igm.grid().size(); i += 997) {
     const double p = igm.mass_data()[i];
@@ -139,7 +141,8 @@ TEST(InfoGainMap, RejectsBadAnchorsAndQueries) {
   EXPECT_THROW(igm.set_anchors(with([](auto& a) { a.covariance << 1, 2, 2, 1; })), std::invalid_argument);
   EXPECT_THROW(igm.set_anchors(with([](auto& a) { a.covariance(0, 1) = 0.1; })), std::invalid_argument);
   EXPECT_THROW(igm.set_anchors(with([](auto& a) { a.weight = -1.0; })), std::invalid_argument);
-  EXPECT_THROW(igm.set_anchors({isotropic(0, 0, 0.5, 0.0), isotropic(1, 0, 0.5, 0.0)}), std::invalid_argument);
+  EXPECT_THROW(igm.set_anchors({isotropic(0, 0, 0.5, 0.0), isotropic(1, 0, 0.5, 0.0)}),
+               std::invalid_argument);
   EXPECT_THROW(igm.set_anchors({isotropic(50, 50, 0.5)}), std::invalid_argument);  // no mass on the grid
   EXPECT_FALSE(igm.has_anchors());  // failed calls keep the previous (empty) field
   EXPECT_THROW(igm.query(0.0, 0.0, 0.0), std::invalid_argument);

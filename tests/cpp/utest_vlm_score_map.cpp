@@ -19,7 +19,7 @@ constexpr int kW = 64;
 constexpr int kH = 48;
 const double kHfov = 79.0 * M_PI / 180.0;
 const float kNaN = std::numeric_limits<float>::quiet_NaN();
-const std::vector<float> kOpen(kW * kH, kNaN);
+const std::vector<float> kOpen(kW* kH, kNaN);
 
 Grid2D test_grid() { return Grid2D(-5.0, -5.0, 0.05, 200, 200); }
 DepthView open_view() { return DepthView{kOpen.data(), kH, kW}; }

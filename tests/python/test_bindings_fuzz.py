@@ -174,7 +174,10 @@ def test_every_layer_is_discovered() -> None:
         assert expected in names
 
 
-@pytest.mark.parametrize(("cls", "name", "is_static"), BINDINGS, ids=[f"{c.__name__}.{n}" for c, n, _ in BINDINGS])
+@pytest.mark.filterwarnings("ignore::numpy.exceptions.ComplexWarning", "ignore::RuntimeWarning")
+@pytest.mark.parametrize(
+    ("cls", "name", "is_static"), BINDINGS, ids=[f"{c.__name__}.{n}" for c, n, _ in BINDINGS]
+)
 def test_binding_survives_bad_arguments(cls: type, name: str, is_static: bool, tmp_dir: Path) -> None:
     func = getattr(cls, name)
     params = _parameters(func)

@@ -36,7 +36,9 @@ def random_pose(rng: np.random.Generator) -> np.ndarray:
     )
 
 
-def random_frame(rng: np.random.Generator, width: int = 48, height: int = 36) -> tuple[np.ndarray, np.ndarray]:
+def random_frame(
+    rng: np.random.Generator, width: int = 48, height: int = 36
+) -> tuple[np.ndarray, np.ndarray]:
     """A ray-cast depth frame with some pixels dropped to NaN (no return) or perturbed."""
     pose = random_pose(rng)
     depth = ref.ray_cast_boxes(pose, width, height, HFOV, ROOM, BOXES)
@@ -114,6 +116,21 @@ def test_igm_mass_and_entropy_match_reference(seed: int) -> None:
     np.testing.assert_allclose(igm.mass(), mass, rtol=0, atol=1e-9)
     np.testing.assert_allclose(igm.entropy(), ref.entropy_field(mass), rtol=0, atol=1e-9)
     assert igm.mass().sum() == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(("scale", "truncation"), [(0.01, 4.0), (0.2, 10.0), (3.0, 2.5)])
+def test_igm_mass_matches_reference_for_narrow_wide_and_far_truncated_components(
+    scale: float, truncation: float
+) -> None:
+    """Covers both evaluation paths: the per-row product recurrence and direct exp (narrow or > 8 sigma)."""
+    rng = np.random.default_rng(int(scale * 100))
+    grid = make_grid()
+    mu, sigma, phi = random_anchors(rng, 5)
+    sigma = sigma / np.sqrt(np.linalg.det(sigma))[:, None, None] * scale**2  # same shapes, det = scale^4
+    igm = mapping.InfoGainMap(grid, truncation_sigmas=truncation)
+    igm.set_anchors(mu, sigma, phi)
+    mass = ref.igm_mass(grid, mu, sigma, phi, truncation_sigmas=truncation)
+    np.testing.assert_allclose(igm.mass(), mass, rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", [8, 9])
@@ -313,9 +330,19 @@ GOOD_POSE = np.array([0.0, 0.0, 0.88, 0.0])
     [
         (lambda g: mapping.ExploredMask(g).update(np.zeros((4, 4, 1), np.float32), GOOD_POSE, HFOV), "depth"),
         (lambda g: mapping.ExploredMask(g).update(np.zeros((0, 4), np.float32), GOOD_POSE, HFOV), "depth"),
+        (
+            lambda g: mapping.ExploredMask(g).update(np.zeros((4, 4), np.uint16), GOOD_POSE, HFOV),
+            "dtype uint16",
+        ),
         (lambda g: mapping.ExploredMask(g).update(open_depth(), np.zeros(3), HFOV), r"pose must be \(4,\)"),
-        (lambda g: mapping.ExploredMask(g).update(open_depth(), [0, 0, np.nan, 0], HFOV), "pose must be finite"),
-        (lambda g: mapping.ExploredMask(g).update(open_depth(), GOOD_POSE, 0.0), r"hfov must be in \(0, pi\)"),
+        (
+            lambda g: mapping.ExploredMask(g).update(open_depth(), [0, 0, np.nan, 0], HFOV),
+            "pose must be finite",
+        ),
+        (
+            lambda g: mapping.ExploredMask(g).update(open_depth(), GOOD_POSE, 0.0),
+            r"hfov must be in \(0, pi\)",
+        ),
         (lambda g: mapping.ExploredMask(g).update(open_depth(), GOOD_POSE, math.pi), "hfov"),
         (lambda g: mapping.ExploredMask(g, explore_range=0.0), "explore_range"),
         (lambda g: mapping.ExploredMask(g, obstacle_z_min=2.0, obstacle_z_max=1.0), "obstacle"),
@@ -346,7 +373,10 @@ def _anchor_case(**override):
         (_anchor_case(mu=np.array([[0.0, 0.0], [np.nan, 1.0]])), r"mu\[1\] must be finite"),
         (_anchor_case(sigma=np.stack([np.eye(2), -np.eye(2)])), r"sigma\[1\] must be positive definite"),
         (_anchor_case(sigma=np.stack([np.eye(2), [[1.0, 2.0], [2.0, 1.0]]])), "positive definite"),
-        (_anchor_case(sigma=np.stack([np.eye(2), [[1.0, 0.5], [0.0, 1.0]]])), r"sigma\[1\] must be symmetric"),
+        (
+            _anchor_case(sigma=np.stack([np.eye(2), [[1.0, 0.5], [0.0, 1.0]]])),
+            r"sigma\[1\] must be symmetric",
+        ),
         (_anchor_case(phi=np.array([1.0, -0.5])), r"phi\[1\] must be finite and >= 0"),
         (_anchor_case(phi=np.zeros(2)), "all-zero"),
         (_anchor_case(phi=np.ones(3)), r"phi must be \(K,\) float64 with K = 2 from mu, got shape \(3,\)"),
@@ -371,3 +401,35 @@ def test_refresh_rejects_layers_on_another_grid() -> None:
         igm.refresh(mapping.ExploredMask(other), mapping.VlmScoreMap(make_grid()))
     with pytest.raises(ValueError, match="vlm_map grid"):
         igm.refresh(mapping.ExploredMask(make_grid()), mapping.VlmScoreMap(other))
+
+
+# ---- the typed wrapper ------------------------------------------------------------------------------
+
+
+def test_semantic_layers_update_all_three_layers_like_the_natives() -> None:
+    from igv.mapping.layers import LayerConfig, SemanticLayers
+
+    rng = np.random.default_rng(40)
+    grid = make_grid()
+    config = LayerConfig(explore_range=2.5, vlm_max_range=4.0, gain_radius=0.6)
+    layers = SemanticLayers(grid, config)
+    mu, sigma, phi = random_anchors(rng, 5)
+    layers.set_prior(mu, sigma, phi)
+    explored, vlm = mapping.ExploredMask(grid, explore_range=2.5), mapping.VlmScoreMap(grid)
+    for _ in range(3):
+        depth, pose = random_frame(rng)
+        update = layers.integrate(depth, pose, HFOV, 0.3)
+        explored.update(depth, pose, HFOV)
+        vlm.update(pose, depth, 0.3, HFOV, 4.0)
+        assert update.vlm_cells > 0
+    np.testing.assert_array_equal(layers.explored.mask(), explored.mask())
+    np.testing.assert_array_equal(layers.vlm.value(), vlm.value())
+    points = rng.uniform(-3, 3, (30, 2))
+    gain_e, gain_s = layers.gains(points)
+    exp_e, exp_s = ref.gain_queries(grid, layers.igm.entropy(), explored.mask(), vlm.value(), points, 0.6)
+    np.testing.assert_allclose(gain_e, exp_e, atol=1e-9)
+    np.testing.assert_allclose(gain_s, exp_s, atol=1e-6)
+    np.testing.assert_array_equal(layers.is_explored(points), explored.contains(points))
+    assert layers.best_unexplored_mode() is not None
+    with pytest.raises(ValueError):
+        LayerConfig(explore_range=0.0)

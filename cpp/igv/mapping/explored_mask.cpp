@@ -10,14 +10,18 @@ namespace igv::mapping {
 namespace {
 double checked_explore_range(double explore_range) {
   if (!(explore_range > 0.0) || !std::isfinite(explore_range)) {
-    throw std::invalid_argument("explore_range must be finite and > 0 m, got " + std::to_string(explore_range));
+    throw std::invalid_argument("explore_range must be finite and > 0 m, got " +
+                                std::to_string(explore_range));
   }
   return explore_range;
 }
 }  // namespace
 
 ExploredMask::ExploredMask(const Grid2D& grid, double explore_range, const WedgeOptions& options)
-    : grid_(grid), explore_range_(checked_explore_range(explore_range)), options_(options), cells_(grid.size(), 0) {
+    : grid_(grid),
+      explore_range_(checked_explore_range(explore_range)),
+      options_(options),
+      cells_(grid.size(), 0) {
   options_.validate();
 }
 

@@ -27,7 +27,8 @@ class ExploredMask {
   std::size_t update(const VisibleWedge& wedge);
 
   bool explored(int row, int col) const { return cells_[grid_.index(row, col)] != 0; }
-  // Whether the world point lies in an explored cell; points outside the grid (or non-finite) are not explored.
+  // Whether the world point lies in an explored cell; points outside the grid (or non-finite) are not
+  // explored.
   bool contains_world(double x, double y) const;
   std::size_t explored_count() const;
   void clear();

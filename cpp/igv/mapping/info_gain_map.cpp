@@ -38,10 +38,12 @@ InfoGainMap::InfoGainMap(const Grid2D& grid, double truncation_sigmas, int mode_
       density_(grid.size(), 0.0),
       sat_((static_cast<std::size_t>(grid.height()) + 1) * (grid.width() + 1), 0.0) {
   if (!(truncation_sigmas > 0.0) || !std::isfinite(truncation_sigmas)) {
-    throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " + std::to_string(truncation_sigmas));
+    throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " +
+                                std::to_string(truncation_sigmas));
   }
   if (mode_smoothing_cells < 0) {
-    throw std::invalid_argument("mode_smoothing_cells must be >= 0, got " + std::to_string(mode_smoothing_cells));
+    throw std::invalid_argument("mode_smoothing_cells must be >= 0, got " +
+                                std::to_string(mode_smoothing_cells));
   }
 }
 
@@ -85,9 +87,9 @@ void InfoGainMap::add_component(const GaussianAnchor& a, std::vector<double>& de
     const double disc = ib * ib * dy * dy - ia * (ic * dy * dy - k2);
     if (disc < 0.0) continue;
     const double root = std::sqrt(disc);
-    const auto [col_lo, col_hi] = cell_span(a.mean.x() + (-ib * dy - root) / ia,
-                                            a.mean.x() + (-ib * dy + root) / ia, grid_.origin_x(), res,
-                                            grid_.width());
+    const auto [col_lo, col_hi] =
+        cell_span(a.mean.x() + (-ib * dy - root) / ia, a.mean.x() + (-ib * dy + root) / ia, grid_.origin_x(),
+                  res, grid_.width());
     // The chord is an interval of the row: trim the padded span to the exact test q <= k^2 at both ends.
     auto q_at = [&](int col) {
       const double dx = cell_centre_x(grid_, col) - a.mean.x();
@@ -126,8 +128,8 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
     weight_sum += anchors[k].weight;
   }
   if (!(weight_sum > 0.0)) {
-    throw std::invalid_argument("phi must have a positive entry, got all-zero weights (K = " +
-                                std::to_string(anchors.size()) + ")");
+    throw std::invalid_argument(
+        "phi must have a positive entry, got all-zero weights (K = " + std::to_string(anchors.size()) + ")");
   }
   std::vector<double>& density = density_;  // reused: a fresh 1 MB+ buffer per call costs page faults
   std::fill(density.begin(), density.end(), 0.0);
@@ -136,7 +138,8 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
   for (double d : density) total += d;
   if (!(total > 0.0) || !std::isfinite(total)) {
     throw std::invalid_argument("anchors put no probability mass on any cell centre of the grid (total " +
-                                std::to_string(total) + "): all components lie outside it or are narrower than a cell");
+                                std::to_string(total) +
+                                "): all components lie outside it or are narrower than a cell");
   }
   // eq. (3) renormalised over the grid, and the entropy summand of eq. (11).
   for (std::size_t i = 0; i < density.size(); ++i) {
@@ -150,7 +153,8 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
 }
 
 void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm) {
-  if (!(explored.grid() == grid_)) throw std::invalid_argument("explored_mask grid differs from the IGM grid");
+  if (!(explored.grid() == grid_))
+    throw std::invalid_argument("explored_mask grid differs from the IGM grid");
   if (!(vlm.grid() == grid_)) throw std::invalid_argument("vlm_map grid differs from the IGM grid");
   const std::uint8_t* m = explored.data();
   for (std::size_t i = 0; i < unexplored_.size(); ++i) unexplored_[i] = m[i] ? 0 : 1;
@@ -224,8 +228,8 @@ double InfoGainMap::unexplored_mass() const {
 
 DiscGain InfoGainMap::query(double x, double y, double radius) const {
   if (!std::isfinite(x) || !std::isfinite(y)) {
-    throw std::invalid_argument("query point must be finite, got (" + std::to_string(x) + ", " + std::to_string(y) +
-                                ")");
+    throw std::invalid_argument("query point must be finite, got (" + std::to_string(x) + ", " +
+                                std::to_string(y) + ")");
   }
   if (!(radius > 0.0) || !std::isfinite(radius)) {
     throw std::invalid_argument("radius must be finite and > 0 m, got " + std::to_string(radius));
@@ -247,8 +251,8 @@ DiscGain InfoGainMap::disc_gain(double x, double y, double radius) const {
     const double rem = r2 - dy * dy;
     if (rem < 0.0) continue;
     const double half_chord = std::sqrt(rem) * inv_res;
-    // First and last column whose centre lies inside the chord. Where a bound falls within rounding error of a
-    // cell centre, settle it with the exact test, the reference's (x_c - x)^2 + dy^2 <= r^2.
+    // First and last column whose centre lies inside the chord. Where a bound falls within rounding error of
+    // a cell centre, settle it with the exact test, the reference's (x_c - x)^2 + dy^2 <= r^2.
     auto inside = [&](int col) {
       const double dx = cell_centre_x(grid_, col) - x;
       return dx * dx + dy * dy <= r2;

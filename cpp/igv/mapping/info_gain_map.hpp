@@ -58,17 +58,19 @@ class InfoGainMap {
   double truncation_sigmas() const { return truncation_sigmas_; }
   bool has_anchors() const { return has_anchors_; }
 
-  // Rebuilds mass and entropy (eqs. 3, 11). Throws std::invalid_argument (naming the anchor index) for an empty
-  // list, non-finite values, non-SPD or asymmetric covariance, negative weights, all-zero weights, or anchors
-  // that put no mass on any cell centre of the grid. On error the previous field is kept.
+  // Rebuilds mass and entropy (eqs. 3, 11). Throws std::invalid_argument (naming the anchor index) for an
+  // empty list, non-finite values, non-SPD or asymmetric covariance, negative weights, all-zero weights, or
+  // anchors that put no mass on any cell centre of the grid. On error the previous field is kept.
   void set_anchors(const std::vector<GaussianAnchor>& anchors);
   // Takes the current M_exp and V_t (same grid, else std::invalid_argument) and rebuilds the query sums.
   void refresh(const ExploredMask& explored, const VlmScoreMap& vlm);
 
-  // eqs. (11)-(12) over disc(v, radius). Throws std::invalid_argument for non-finite v or radius not in (0, inf).
+  // eqs. (11)-(12) over disc(v, radius). Throws std::invalid_argument for non-finite v or radius not in (0,
+  // inf).
   DiscGain query(double x, double y, double radius) const;
   // Batched: xy is (n, 2) row-major; writes n values to each of entropy_gain and semantic_gain.
-  void query(const double* xy, std::size_t n, double radius, double* entropy_gain, double* semantic_gain) const;
+  void query(const double* xy, std::size_t n, double radius, double* entropy_gain,
+             double* semantic_gain) const;
 
   std::optional<Eigen::Vector2d> best_unexplored_mode() const { return best_mode_; }
   // Total mass on unexplored cells (1 before any refresh, 0 when everything is explored).

@@ -9,15 +9,17 @@ namespace igv::mapping {
 
 void DepthView::validate() const {
   if (data == nullptr || height <= 0 || width <= 0) {
-    throw std::invalid_argument("depth must be a non-empty (H, W) float32 image, got " + std::to_string(height) +
-                                "x" + std::to_string(width));
+    throw std::invalid_argument("depth must be a non-empty (H, W) float32 image, got " +
+                                std::to_string(height) + "x" + std::to_string(width));
   }
 }
 
 void WedgeOptions::validate() const {
-  if (!std::isfinite(obstacle_z_min) || !std::isfinite(obstacle_z_max) || !(obstacle_z_min < obstacle_z_max)) {
+  if (!std::isfinite(obstacle_z_min) || !std::isfinite(obstacle_z_max) ||
+      !(obstacle_z_min < obstacle_z_max)) {
     throw std::invalid_argument("obstacle band must be finite with obstacle_z_min < obstacle_z_max, got [" +
-                                std::to_string(obstacle_z_min) + ", " + std::to_string(obstacle_z_max) + "] m");
+                                std::to_string(obstacle_z_min) + ", " + std::to_string(obstacle_z_max) +
+                                "] m");
   }
   if (!(empty_column_range >= 0.0)) {
     throw std::invalid_argument("empty_column_range must be >= 0 m (inf allowed), got " +
@@ -55,9 +57,9 @@ int VisibleWedge::column_of(double forward, double left) const {
 }
 
 void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options) {
-  // Pixel (v, u) has the world ray rx(u) right + ry(v) down + forward (pinhole.hpp). `right` is horizontal and
-  // perpendicular to the heading; `forward` and `down` lie in the heading's vertical plane. So per unit depth
-  // the ray advances
+  // Pixel (v, u) has the world ray rx(u) right + ry(v) down + forward (pinhole.hpp). `right` is horizontal
+  // and perpendicular to the heading; `forward` and `down` lie in the heading's vertical plane. So per unit
+  // depth the ray advances
   //   along the heading  F(v) = ry(v) (down . heading) + (forward . heading)    one value per image row,
   //   to the left        L(u) = -rx(u)                                          one value per image column,
   //   upwards            Z(v) = ry(v) down.z + forward.z                        one value per image row.

@@ -71,7 +71,8 @@ struct CellBox {
 
 class VisibleWedge {
  public:
-  // Throws std::invalid_argument for an invalid depth view, non-finite pose, hfov not in (0, pi) or bad options.
+  // Throws std::invalid_argument for an invalid depth view, non-finite pose, hfov not in (0, pi) or bad
+  // options.
   VisibleWedge(const DepthView& depth, const CameraPose& pose, double hfov, const WedgeOptions& options = {});
 
   int columns() const { return static_cast<int>(column_range_.size()); }
@@ -84,16 +85,17 @@ class VisibleWedge {
   // Cells that may be visible within range_limit: the sector's bounding box clipped to the grid.
   CellBox bounding_box(const Grid2D& grid, double range_limit) const;
 
-  // Calls visit(row, col, theta_rel) for every visible cell within range_limit (> 0, finite; throws otherwise).
+  // Calls visit(row, col, theta_rel) for every visible cell within range_limit (> 0, finite; throws
+  // otherwise).
   template <typename Visit>
   void for_each_visible_cell(const Grid2D& grid, double range_limit, Visit&& visit) const;
 
  private:
   void collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options);
   static void validate_range(double range_limit);
-  // Narrows [col_lo, col_hi] to the cells of the row at offset dy (from the camera) that can lie in the sector
-  // of this radius: the circle's chord intersected with the FOV cone's two half-planes, padded by one cell (the
-  // exact per-cell test follows). Returns false when the row misses the sector.
+  // Narrows [col_lo, col_hi] to the cells of the row at offset dy (from the camera) that can lie in the
+  // sector of this radius: the circle's chord intersected with the FOV cone's two half-planes, padded by one
+  // cell (the exact per-cell test follows). Returns false when the row misses the sector.
   bool row_span(const Grid2D& grid, double dy, double radius, int& col_lo, int& col_hi) const;
 
   PinholeCamera camera_;

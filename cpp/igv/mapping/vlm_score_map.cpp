@@ -21,12 +21,14 @@ VlmScoreMap::VlmScoreMap(const Grid2D& grid, const WedgeOptions& options)
 
 std::size_t VlmScoreMap::update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
                                 double max_range) {
-  if (!std::isfinite(v_obs)) throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  if (!std::isfinite(v_obs))
+    throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
   return update(VisibleWedge(depth, pose, hfov, options_), v_obs, max_range);
 }
 
 std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double max_range) {
-  if (!std::isfinite(v_obs)) throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  if (!std::isfinite(v_obs))
+    throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
   if (!(max_range > 0.0) || !std::isfinite(max_range)) {
     throw std::invalid_argument("max_range must be finite and > 0 m, got " + std::to_string(max_range));
   }

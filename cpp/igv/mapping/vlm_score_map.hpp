@@ -23,7 +23,8 @@ class VlmScoreMap {
 
   // Fuses v_obs into every visible cell within max_range (eqs. 8-9); returns the number of cells changed.
   // Throws std::invalid_argument for non-finite v_obs, max_range not finite and > 0, or bad depth/pose/hfov.
-  std::size_t update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov, double max_range);
+  std::size_t update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
+                     double max_range);
   // The same with a precomputed wedge (so M_exp and VLM-SM can share one).
   std::size_t update(const VisibleWedge& wedge, double v_obs, double max_range);
   void clear();

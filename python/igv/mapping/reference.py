@@ -3,7 +3,7 @@
 Each function evaluates its definition on every grid cell, the obvious way, so that tests can compare the
 native implementation against it (to 1e-6) and benchmarks can time a VLFM-style full-map update against the
 native wedge-only update. Definitions follow ``visible_wedge.hpp``, ``explored_mask.hpp``,
-``vlm_score_map.hpp`` and ``info_gain_map.hpp``; the equations are those of the paper (eqs. 3, 5, 7-9, 11, 12).
+``vlm_score_map.hpp`` and ``info_gain_map.hpp``; equations are the paper's (eqs. 3, 5, 7-9, 11, 12).
 
 Grids are duck-typed: any object with ``origin_x``, ``origin_y``, ``resolution``, ``width`` and ``height``
 (``igv._core.mapping.Grid2D`` or :class:`GridSpec`). Arrays are (height, width), indexed ``[row, col]`` with
@@ -92,10 +92,10 @@ def column_ranges(
     obstacle_z_max: float = DEFAULT_OBSTACLE_Z_MAX,
     empty_column_range: float = math.inf,
 ) -> np.ndarray:
-    """Per horizontal bin (one per image column) the nearest obstacle return's horizontal distance; inf = open.
+    """Per horizontal bin (one per image column): nearest obstacle return's horizontal distance, inf = open.
 
-    Obstacle returns are valid points with world z in [obstacle_z_min, obstacle_z_max]; each goes to the bin of
-    its horizontal direction, u = floor(W/2 - f * left / forward). An image column without any valid return
+    Obstacle returns are valid points with world z in [obstacle_z_min, obstacle_z_max]; each goes to the bin
+    of its horizontal direction, u = floor(W/2 - f * left / forward). An image column without any valid return
     gets ``empty_column_range``.
     """
     height, width = depth.shape

@@ -18,6 +18,10 @@ from igv.planning.agent import AgentConfig, IGVAgent
 from igv.sim.observation import CameraConfig
 
 
+# The bundled default of `igv demo` / `make demo`: one episode at full relocation (the prior is stale).
+DEMO_EPISODE = {"index": 1, "target": "HousePlant", "relocation": 1.0, "seed": 0}
+
+
 @dataclass
 class SearchSetup:
     world_T: object
@@ -98,13 +102,13 @@ def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None):
     )
 
 
-def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False) -> dict:
+def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False, max_steps: int = 500) -> dict:
     """Runs the episode to STOP or the step budget; returns the metrics dict (env + planner latency)."""
     from tqdm import tqdm
 
     from igv.sim.env import make_env
 
-    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera)
+    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=max_steps)
     obs = env.reset()
     agent.reset()
     start = time.perf_counter()
@@ -120,8 +124,9 @@ def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False) -> 
     metrics["planner_latency_ms"] = _percentiles(
         [t.planning_ms for t in agent.trace.timings if t.planning_ms > 0]
     )
+    # Mean per step (stages that run only on some steps, like planning, count 0 elsewhere).
     metrics["step_breakdown_ms"] = {
-        stage: round(float(np.median([getattr(t, stage) for t in agent.trace.timings])), 3)
+        stage: round(float(np.mean([getattr(t, stage) for t in agent.trace.timings])), 3)
         for stage in ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
     }
     metrics["absences"] = len(agent.trace.absences)
@@ -148,6 +153,7 @@ def run_search(
     out: Path,
     config: AgentConfig | None = None,
     progress: bool = True,
+    max_steps: int = 500,
 ) -> dict:
     """Builds or loads the prior, runs one episode, writes ``metrics.json``, ``config.json``, ``episode.png``."""
     from igv.viz.episode_figure import episode_figure
@@ -158,7 +164,7 @@ def run_search(
     setup = make_setup(houses, index, target, relocation, seed)
     graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
     agent = build_agent(setup, graph, config)
-    metrics = run_episode(setup, agent, progress=progress)
+    metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps)
     metrics["episode"] = setup.episode.to_dict()
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     (out / "config.json").write_text(

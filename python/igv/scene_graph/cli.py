@@ -85,6 +85,8 @@ def evaluate(
     houses: Path = typer.Option(None, "--houses", help="The houses file the graphs were built from."),
     index: int = typer.Option(None, "--index", help="House index (one graph; default: the graph's metadata)."),
     igm: bool = typer.Option(False, "--igm/--no-igm", help="Also evaluate the IGM (P@1m, mode rank)."),
+    temperature: float = typer.Option(1.0, "--temperature", help="IGM score temperature (1 = eq. 2)."),
+    relocation_seed: int = typer.Option(0, "--relocation-seed", help="Seed of the relocation-1.0 check."),
     json_out: Path = typer.Option(None, "--json", help="Write the full report as JSON."),
 ) -> None:
     """Instance precision / recall per group and centroid error against the world at T (and the IGM)."""
@@ -98,6 +100,13 @@ def evaluate(
     if index is not None and len(graphs) != 1:
         typer.echo("error: --index applies to a single graph", err=True)
         raise typer.Exit(2)
+    from igv.scene_graph.igm import IgmParams
+
+    try:
+        params = IgmParams(temperature=temperature)
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
     path = houses or bundled_houses_path()
     embedder = None
     totals = {"furniture": GroupScore(), "small": GroupScore()}
@@ -127,12 +136,13 @@ def evaluate(
 
                 embedder = MiniLMEmbedder()
             for target in small_object_targets(world):
-                igm_scores.append(evaluate_igm(graph, world, target, embedder))
+                igm_scores.append(evaluate_igm(graph, world, target, embedder, params=params,
+                                               relocation_seed=relocation_seed))
     if len(graphs) > 1:
         typer.echo(_instance_line("ALL", totals))
     summary = {"instances": {g: s.to_dict() for g, s in totals.items()}, "houses": reports}
     if igm:
-        summary["igm"] = summarise_igm(igm_scores)
+        summary["igm"] = {"temperature": temperature, **summarise_igm(igm_scores)}
         summary["igm_pairs"] = [s.to_dict() for s in igm_scores]
         typer.echo("IGM: " + json.dumps(summary["igm"]))
     if json_out is not None:

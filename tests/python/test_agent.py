@@ -1,0 +1,150 @@
+"""The closed search loop: steering, the goal logic (approach, verify, STOP, blacklist), absences, igv search."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from igv import native_core
+from igv.perception.base import Detection
+from igv.planning.agent import AgentConfig, GoalTracker, IGVAgent, MapState, lookahead_point, steer_towards
+from igv.sim.env import MAX_FORWARD, MAX_TURN
+from igv.sim.observation import CameraConfig, Observation
+
+
+def _detection(xy, score=0.9, trustworthy=True) -> Detection:
+    return Detection(
+        box=np.array([10.0, 10.0, 20.0, 20.0]),
+        mask=np.zeros((120, 160), dtype=bool),
+        score=score,
+        category="vase",
+        points3d=np.array([[xy[0], xy[1], 0.8]]),
+        trustworthy=trustworthy,
+    )
+
+
+@pytest.fixture()
+def open_maps() -> MapState:
+    """A 6 x 4 m map known to be free everywhere (a hand-built state, no sensing)."""
+    core = native_core().mapping
+    grid = core.Grid2D(0.0, 0.0, 0.05, 120, 80)
+    igm = core.InfoGainMap(grid)
+    igm.set_anchors(np.array([[3.0, 2.0]]), np.array([np.eye(2) * 0.25]), np.array([1.0]))
+    maps = MapState(igm, CameraConfig(), AgentConfig())
+    maps.navigable[:] = 1
+    maps.projection[:] = 0
+    return maps
+
+
+def test_steer_towards_turns_before_driving():
+    ahead = steer_towards(np.array([0.0, 0.0, 0.0]), np.array([2.0, 0.0]))
+    assert ahead.turn == pytest.approx(0.0) and ahead.forward == pytest.approx(MAX_FORWARD)
+    behind = steer_towards(np.array([0.0, 0.0, 0.0]), np.array([-2.0, 0.1]))
+    assert behind.forward == 0.0 and abs(behind.turn) == pytest.approx(MAX_TURN)
+    # A 20-degree error: turn fully, then drive (the env turns first).
+    side = steer_towards(np.array([0.0, 0.0, 0.0]), np.array([math.cos(0.35), math.sin(0.35)]) * 2)
+    assert side.turn == pytest.approx(0.35) and side.forward == pytest.approx(MAX_FORWARD)
+
+
+def test_lookahead_point_skips_points_closer_than_lookahead():
+    path = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0], [0.5, 0.0], [0.9, 0.0]])
+    np.testing.assert_allclose(lookahead_point(path, np.zeros(2), 0.35), [0.5, 0.0])
+    np.testing.assert_allclose(lookahead_point(path, np.zeros(2), 5.0), [0.9, 0.0])
+
+
+def test_goal_is_approached_verified_and_stopped(open_maps):
+    goals = GoalTracker(open_maps, open_maps.config)
+    goals.observe([_detection((4.0, 2.0))])
+    assert goals.goal is not None
+    far = goals.act(np.array([1.0, 2.0, 0.0]), seen_now=True)
+    assert not far.stop and far.forward > 0  # approach along +x
+    facing_away = goals.act(np.array([3.5, 2.0, math.pi]), seen_now=True)
+    assert not facing_away.stop and facing_away.forward == 0  # turn to face before verifying
+    near = goals.act(np.array([3.5, 2.0, 0.0]), seen_now=True)
+    assert near.stop
+
+
+def test_goal_that_does_not_hold_up_is_blacklisted(open_maps):
+    cfg = open_maps.config
+    goals = GoalTracker(open_maps, cfg)
+    goals.observe([_detection((4.0, 2.0))])
+    for _ in range(cfg.verify_frames):
+        action = goals.act(np.array([3.5, 2.0, 0.0]), seen_now=False)
+        assert not action.stop
+    assert goals.goal is None
+    assert len(goals.blacklist) == 1
+    goals.observe([_detection((4.1, 2.0))])  # the same place again: ignored
+    assert goals.goal is None
+    goals.observe([_detection((1.0, 1.0))])  # elsewhere: a new goal
+    assert goals.goal is not None
+
+
+def test_low_score_detections_do_not_become_goals(open_maps):
+    goals = GoalTracker(open_maps, open_maps.config)
+    goals.observe([_detection((4.0, 2.0), score=0.05)])
+    assert goals.goal is None
+
+
+def test_trustworthy_detection_replaces_an_untrustworthy_goal(open_maps):
+    goals = GoalTracker(open_maps, open_maps.config)
+    goals.observe([_detection((4.0, 2.0), trustworthy=False)])
+    goals.observe([_detection((1.0, 3.0), trustworthy=True)])
+    np.testing.assert_allclose(goals.goal.position, [1.0, 3.0])
+
+
+def _observation(world, pose) -> Observation:
+    from igv.sim.camera import Camera
+
+    camera = Camera(world.box_world, CameraConfig())
+    cam = camera.pose_from_robot(*pose)
+    frame = camera.render(cam)
+    rgb = np.zeros((*frame["depth"].shape, 3), dtype=np.uint8)
+    return Observation(rgb, frame["depth"], frame["instance"], frame["category"], np.array(pose), cam, 0)
+
+
+def test_prior_location_seen_without_target_is_recorded_absent():
+    from igv.planning.search import agent_grid
+    from igv.sim.procthor import load_procthor
+
+    world = load_procthor(index=0)
+    from scipy.ndimage import distance_transform_edt
+
+    clearance = distance_transform_edt(world.navigable)
+    cell = np.unravel_index(int(np.argmax(clearance)), clearance.shape)  # the most open spot
+    start = world.grid.cell_to_world(np.array([cell], dtype=np.int32))[0]
+    config = AgentConfig()
+    grid = agent_grid(world, config.map_resolution, config.map_margin)
+    igm = native_core().mapping.InfoGainMap(grid)
+    igm.set_anchors(np.array([start]), np.array([np.eye(2)]), np.array([1.0]))
+    # Find a heading with at least 1.5 m of free view, then put one prior location 1 m ahead and one behind.
+    for yaw in np.linspace(-math.pi, math.pi, 12, endpoint=False):
+        obs = _observation(world, (start[0], start[1], yaw))
+        centre = obs.depth[55:65, 75:85]
+        if np.isfinite(centre).all() and centre.min() > 2.0:
+            break
+    ahead = start + 1.2 * np.array([math.cos(yaw), math.sin(yaw)])
+    behind = start - 1.2 * np.array([math.cos(yaw), math.sin(yaw)])
+    agent = IGVAgent("Vase", igm, None, None, None, config=config, prior_locations=np.array([ahead, behind]))
+    agent.maps.update(obs, 0.5)
+    agent._record_absences([])
+    assert [p.tolist() for _, p in agent.trace.absences] == [ahead.tolist()]
+    agent._record_absences([])  # recorded once only
+    assert len(agent.trace.absences) == 1
+
+
+def test_igv_search_cli_writes_metrics_and_figure(tmp_path):
+    from igv.planning.search import run_search
+
+    metrics = run_search(None, 0, "Vase", 1.0, 0, tmp_path, progress=False, max_steps=40)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["steps"] == metrics["steps"] <= 40
+    for key in ("success", "spl", "path_length", "failure_cause", "planner_latency_ms", "step_breakdown_ms"):
+        assert key in saved
+    assert saved["planner_latency_ms"]["p50"] > 0  # the planner ran after the initial spin
+    start = np.asarray(saved["episode"]["start_position"][:2])
+    np.testing.assert_allclose(saved["trajectory"][0], start, atol=1e-3)
+    assert (tmp_path / "episode.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "config.json").read_text())["agent"]["robot_radius"] == 0.18
