@@ -35,8 +35,10 @@ def synthetic_graph(num_anchors: int = 200, seed: int = 0, size: float = 16.0):
     """Half furniture on the floor, half small objects on top of a random furniture anchor."""
     rng = np.random.default_rng(seed)
     half = size / 2
-    rooms = [Room(i, PROCTHOR_ROOM_TYPES[i], [(x, y), (x + half, y), (x + half, y + half), (x, y + half)])
-             for i, (x, y) in enumerate([(0, 0), (half, 0), (0, half), (half, half)])]
+    rooms = [
+        Room(i, PROCTHOR_ROOM_TYPES[i], [(x, y), (x + half, y), (x + half, y + half), (x, y + half)])
+        for i, (x, y) in enumerate([(0, 0), (half, 0), (0, half), (half, half)])
+    ]
     anchors: list[Anchor] = []
     furniture = num_anchors // 2
     for k in range(furniture):
@@ -44,15 +46,31 @@ def synthetic_graph(num_anchors: int = 200, seed: int = 0, size: float = 16.0):
         ext = rng.uniform(0.4, 2.0, 2)
         height = rng.uniform(0.4, 1.0)
         lo, hi = np.r_[c - ext / 2, 0.0], np.r_[c + ext / 2, height]
-        anchors.append(Anchor(k, str(rng.choice(PROCTHOR_FURNITURE_TYPES)), float(rng.uniform(0.5, 1.0)),
-                              0.5 * (lo + hi), lo, hi))
+        anchors.append(
+            Anchor(
+                k,
+                str(rng.choice(PROCTHOR_FURNITURE_TYPES)),
+                float(rng.uniform(0.5, 1.0)),
+                0.5 * (lo + hi),
+                lo,
+                hi,
+            )
+        )
     for k in range(furniture, num_anchors):
         base = anchors[int(rng.integers(furniture))]
         c = rng.uniform(base.box_min[:2] + 0.05, np.maximum(base.box_max[:2] - 0.05, base.box_min[:2] + 0.06))
         lo = np.r_[c - 0.05, base.box_max[2]]
         hi = np.r_[c + 0.05, base.box_max[2] + rng.uniform(0.05, 0.3)]
-        anchors.append(Anchor(k, str(rng.choice(PROCTHOR_OBJECT_TYPES)), float(rng.uniform(0.3, 1.0)),
-                              0.5 * (lo + hi), lo, hi))
+        anchors.append(
+            Anchor(
+                k,
+                str(rng.choice(PROCTHOR_OBJECT_TYPES)),
+                float(rng.uniform(0.3, 1.0)),
+                0.5 * (lo + hi),
+                lo,
+                hi,
+            )
+        )
     return build_scene_graph(anchors, rooms)
 
 

@@ -341,6 +341,19 @@ CArray<float> occupancy_depth(const py::array& depth) {
   return metres;
 }
 
+// File errors (std::runtime_error from the core) surface as OSError, not a generic RuntimeError.
+template <typename F>
+void as_os_error(F&& io) {
+  try {
+    io();
+  } catch (const std::invalid_argument&) {
+    throw;
+  } catch (const std::runtime_error& e) {
+    PyErr_SetString(PyExc_OSError, e.what());
+    throw py::error_already_set();
+  }
+}
+
 void bind_occupancy(py::module_& m) {
   using igv::mapping::InsertStats;
   using igv::mapping::OccupancyMap;
@@ -447,11 +460,17 @@ void bind_occupancy(py::module_& m) {
           "(N, 2) int32 (row, col) frontier cells, row-major.")
       .def(
           "save",
-          [](const OccupancyMap& self, const std::filesystem::path& path) { self.save(path.string()); },
-          py::arg("path"), "Writes the octree as an OctoMap .bt file.")
+          [](const OccupancyMap& self, const std::filesystem::path& path) {
+            as_os_error([&] { self.save(path.string()); });
+          },
+          py::arg("path"), "Writes the octree as an OctoMap .bt file (OSError when it cannot be written).")
       .def(
-          "load", [](OccupancyMap& self, const std::filesystem::path& path) { self.load(path.string()); },
-          py::arg("path"), "Replaces the octree by a .bt file's (adopting its resolution).");
+          "load",
+          [](OccupancyMap& self, const std::filesystem::path& path) {
+            as_os_error([&] { self.load(path.string()); });
+          },
+          py::arg("path"),
+          "Replaces the octree by a .bt file's (OSError when unreadable, ValueError when not a valid .bt).");
 }
 
 }  // namespace

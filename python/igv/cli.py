@@ -116,5 +116,16 @@ def _add_prior_app() -> None:
 _add_prior_app()
 
 
+def _add_bench_commands() -> None:
+    # igv.bench.cli imports only typer at module level; the runner and the report load inside the commands.
+    from igv.bench import cli as bench_cli
+
+    app.command("bench")(bench_cli.bench)
+    app.command("report")(bench_cli.report)
+
+
+_add_bench_commands()
+
+
 def main() -> None:
     app()

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <stdexcept>
 
 #include "igv/mapping/grid2d.hpp"
@@ -26,6 +27,17 @@ TEST(Grid2D, NegativeCoordinatesFloorNotTruncate) {
   EXPECT_FALSE(g.contains_world(-0.01, 0.5));
   EXPECT_TRUE(g.contains_world(0.0, 0.0));
   EXPECT_FALSE(g.contains_world(1.0, 0.5));  // the upper edge is exclusive
+}
+
+TEST(Grid2D, HugeAndNanCoordinatesAreOutsideNotUndefined) {
+  const Grid2D g(0.0, 0.0, 0.05, 10, 10);
+  EXPECT_FALSE(g.contains_world(1e300, 0.1));
+  const auto far = g.world_to_cell(-1e300, 1e300);
+  EXPECT_FALSE(g.contains(far.row, far.col));
+  EXPECT_LT(far.col, 0);
+  EXPECT_GT(far.row, 10);
+  const auto nan = g.world_to_cell(std::nan(""), 0.1);
+  EXPECT_FALSE(g.contains(nan.row, nan.col));
 }
 
 TEST(Grid2D, CoveringRoundsToWholeCells) {

@@ -214,7 +214,7 @@ TEST(OccupancyMap, LoadErrorsNameThePathAndKeepTheMap) {
     std::fputs("not an octree\n", f);
     std::fclose(f);
   }
-  EXPECT_THROW(map.load(garbage), std::runtime_error);
+  EXPECT_THROW(map.load(garbage), std::invalid_argument);
   EXPECT_EQ(map.project(), before);
   EXPECT_THROW(map.save("/nonexistent_dir/x.bt"), std::runtime_error);
   std::remove(garbage.c_str());

@@ -49,7 +49,10 @@ def _box(cx: float, cy: float, z0: float, sx: float, sy: float, sz: float) -> tu
 
 def house_graph(confidences=(0.9, 0.8, 0.5)):
     """A table (living room) with a vase on it, and a bed (bedroom)."""
-    rooms = [Room(0, "LivingRoom", [(0, 0), (4, 0), (4, 4), (0, 4)]), Room(1, "Bedroom", [(4, 0), (8, 0), (8, 4), (4, 4)])]
+    rooms = [
+        Room(0, "LivingRoom", [(0, 0), (4, 0), (4, 4), (0, 4)]),
+        Room(1, "Bedroom", [(4, 0), (8, 0), (8, 4), (4, 4)]),
+    ]
     t_lo, t_hi = _box(1.0, 1.0, 0.0, 1.2, 0.8, 0.7)
     v_lo, v_hi = _box(1.0, 1.0, 0.7, 0.2, 0.2, 0.3)
     b_lo, b_hi = _box(6.0, 2.0, 0.0, 2.0, 1.6, 0.5)
@@ -71,11 +74,13 @@ def test_association_scores_equal_eq2_by_hand(embedder):
     # "table in a living room" is not a Numberbatch row: OOV back-off = mean of its known unit word vectors
     # ("living" and "room" are not rows; "living_room" is one only as a whole phrase).
     context_vase = _unit(np.mean([VECTORS["table"], VECTORS["in"], VECTORS["a"]], axis=0))
-    expected = np.array([
-        0.9 * math.exp(0.6 + 0.8),  # table: sim(vase, table) + sim(vase, living room)
-        0.8 * math.exp(1.0 + float(context_vase @ VECTORS["vase"])),  # vase on the table
-        0.5 * math.exp(0.0 + 0.0),  # bed in the bedroom
-    ])
+    expected = np.array(
+        [
+            0.9 * math.exp(0.6 + 0.8),  # table: sim(vase, table) + sim(vase, living room)
+            0.8 * math.exp(1.0 + float(context_vase @ VECTORS["vase"])),  # vase on the table
+            0.5 * math.exp(0.0 + 0.0),  # bed in the bedroom
+        ]
+    )
     np.testing.assert_allclose(association_scores(g, "Vase", embedder), expected, rtol=1e-5)
 
 

@@ -433,3 +433,17 @@ def test_semantic_layers_update_all_three_layers_like_the_natives() -> None:
     assert layers.best_unexplored_mode() is not None
     with pytest.raises(ValueError):
         LayerConfig(explore_range=0.0)
+
+
+@pytest.mark.parametrize("radius_cells", [1.0, 2.0, 5.0, 10.0])
+def test_disc_boundary_through_cell_centres_matches_reference(radius_cells: float) -> None:
+    """A query at a cell centre with a radius of whole cells puts centres exactly on the circle."""
+    grid = make_grid()
+    igm = mapping.InfoGainMap(grid)
+    igm.set_anchors(np.array([[0.0, 0.0]]), np.array([np.eye(2)]), np.array([1.0]))
+    centres = grid.cell_to_world(np.array([[75, 80], [0, 0], [149, 159], [10, 3]]))
+    radius = radius_cells * grid.resolution
+    gain_e, _ = igm.query(centres, radius)
+    empty = np.zeros(grid.shape, np.uint8)
+    exp_e, _ = ref.gain_queries(grid, igm.entropy(), empty, np.zeros(grid.shape), centres, radius)
+    np.testing.assert_allclose(gain_e, exp_e, rtol=1e-12, atol=0)

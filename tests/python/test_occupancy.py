@@ -126,10 +126,14 @@ def test_bt_round_trip_gives_equal_projections(tmp_path) -> None:
     loaded.load(path)
     for band in [(0.1, 1.5), (0.5, 0.9)]:
         np.testing.assert_array_equal(loaded.project(*band), occ.project(*band))
-    with pytest.raises(RuntimeError, match="missing.bt"):
+    with pytest.raises(OSError, match="missing.bt"):
         loaded.load(tmp_path / "missing.bt")
-    with pytest.raises(RuntimeError, match="no_such_dir"):
+    with pytest.raises(OSError, match="no_such_dir"):
         occ.save(tmp_path / "no_such_dir" / "x.bt")
+    garbage = tmp_path / "garbage.bt"
+    garbage.write_text("not an octree\n")
+    with pytest.raises(ValueError, match="garbage.bt"):
+        loaded.load(garbage)
 
 
 def test_incremental_projection_equals_full_recompute() -> None:

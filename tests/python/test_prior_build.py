@@ -106,7 +106,9 @@ def test_voxel_map_votes_and_counts_observations():
     a = np.array([[x, 0.0, 0.5] for x in np.arange(0.0, 0.5, 0.05)], dtype=np.float32) + 0.01
     b = a + np.array([2.0, 0.0, 0.0], dtype=np.float32)  # a second object 2 m away
     ones = np.ones(len(a), dtype=np.float32)
-    vm.add(np.vstack([a, b]), np.r_[np.full(len(a), 3), np.full(len(b), 3)].astype(np.int32), np.r_[ones, ones])
+    vm.add(
+        np.vstack([a, b]), np.r_[np.full(len(a), 3), np.full(len(b), 3)].astype(np.int32), np.r_[ones, ones]
+    )
     vm.add(a, np.full(len(a), 3, np.int32), ones * 0.5)
     vm.add(a, np.full(len(a), 4, np.int32), ones)  # outvoted 2:1 on every voxel of a
     vm.add(np.zeros((0, 3), np.float32), np.zeros(0, np.int32), np.zeros(0, np.float32))  # an empty frame
@@ -149,7 +151,9 @@ def test_build_prior_finds_the_objects():
 
 def test_merger_fusion_and_segmented_rooms():
     w = room_world()
-    graph, _ = build_prior(w, PriorBuildConfig(tour=TourConfig(max_steps=300), fusion="merger", rooms="segmented"))
+    graph, _ = build_prior(
+        w, PriorBuildConfig(tour=TourConfig(max_steps=300), fusion="merger", rooms="segmented")
+    )
     assert {a.category for a in graph.anchors} >= {"Table", "Vase", "Bed"}
     assert graph.rooms and all(r.source == "segmented" for r in graph.rooms)
     assert not graph.metadata["rooms"]["privileged"]
@@ -172,8 +176,9 @@ def test_cli_build_and_eval_on_a_bundled_house(tmp_path):
 
     out = tmp_path / "sg.json"
     runner = CliRunner()
-    res = runner.invoke(app, ["prior", "build", "--index", "0", "--out", str(out), "--max-steps", "40",
-                              "--no-progress"])
+    res = runner.invoke(
+        app, ["prior", "build", "--index", "0", "--out", str(out), "--max-steps", "40", "--no-progress"]
+    )
     assert res.exit_code == 0, res.output
     assert "NOT reached" in res.output  # 40 steps cannot cover a house: said, not hidden
     graph = SceneGraph.load(out)

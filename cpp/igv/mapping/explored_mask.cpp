@@ -31,11 +31,12 @@ std::size_t ExploredMask::update(const DepthView& depth, const CameraPose& pose,
 
 std::size_t ExploredMask::update(const VisibleWedge& wedge) {
   std::size_t newly_explored = 0;
-  wedge.for_each_visible_cell(grid_, explore_range_, [&](int row, int col, double /*theta_rel*/) {
-    std::uint8_t& cell = cells_[grid_.index(row, col)];
-    newly_explored += (cell == 0);
-    cell = 1;
-  });
+  wedge.for_each_visible_cell(grid_, explore_range_,
+                              [&](int row, int col, double /*forward*/, double /*left*/) {
+                                std::uint8_t& cell = cells_[grid_.index(row, col)];
+                                newly_explored += (cell == 0);
+                                cell = 1;
+                              });
   return newly_explored;
 }
 

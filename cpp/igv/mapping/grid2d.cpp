@@ -35,9 +35,19 @@ Grid2D Grid2D::covering(double x_min, double y_min, double size_x, double size_y
   return Grid2D(x_min, y_min, resolution, width, height);
 }
 
+namespace {
+// floor(v) as an int; values beyond the int range (or NaN) map to a far-outside index instead of
+// the undefined behaviour of casting them.
+int floor_to_index(double v) {
+  constexpr double kLimit = 1 << 30;
+  if (!(v > -kLimit)) return -(1 << 30);
+  if (!(v < kLimit)) return 1 << 30;
+  return static_cast<int>(std::floor(v));
+}
+}  // namespace
+
 Cell Grid2D::world_to_cell(double x, double y) const {
-  return Cell{static_cast<int>(std::floor((y - origin_y_) / resolution_)),
-              static_cast<int>(std::floor((x - origin_x_) / resolution_))};
+  return Cell{floor_to_index((y - origin_y_) / resolution_), floor_to_index((x - origin_x_) / resolution_)};
 }
 
 Eigen::Vector2d Grid2D::cell_center(int row, int col) const {

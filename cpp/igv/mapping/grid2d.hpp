@@ -30,6 +30,7 @@ class Grid2D {
   std::size_t size() const { return static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_); }
 
   // The cell containing a world point; the result may lie outside the grid (check with contains()).
+  // Coordinates too far away for an int index (or NaN) give an index far outside the grid.
   Cell world_to_cell(double x, double y) const;
   Eigen::Vector2d cell_center(int row, int col) const;
   bool contains(int row, int col) const { return row >= 0 && col >= 0 && row < height_ && col < width_; }

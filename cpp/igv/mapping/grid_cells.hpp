@@ -15,6 +15,17 @@ inline double cell_centre_y(const Grid2D& grid, int row) {
   return grid.origin_y() + (row + 0.5) * grid.resolution();
 }
 
+// floor and ceil to int for values the caller has already clamped to a small range (cheaper than the SSE2
+// emulation of std::floor the compiler emits without SSE4.1).
+inline int floor_to_int(double x) {
+  const int i = static_cast<int>(x);
+  return i - (x < i);
+}
+inline int ceil_to_int(double x) {
+  const int i = static_cast<int>(x);
+  return i + (x > i);
+}
+
 // The in-grid cell containing a world point, or false when the point is outside the grid or not finite.
 // Range-checks in floating point before any int conversion, so huge coordinates are safe.
 inline bool find_cell(const Grid2D& grid, double x, double y, Cell& cell) {

@@ -259,13 +259,14 @@ DiscGain InfoGainMap::disc_gain(double x, double y, double radius) const {
     };
     const double lo = std::clamp(cx - half_chord, -1.0, static_cast<double>(w));
     const double hi = std::clamp(cx + half_chord, -1.0, static_cast<double>(w));
-    int col_lo = static_cast<int>(std::ceil(lo)), col_hi = static_cast<int>(std::floor(hi));
+    int col_lo = ceil_to_int(lo), col_hi = floor_to_int(hi);
     constexpr double kNearCentre = 1e-9;  // in cells; rounding in cx and half_chord is ~1e-13
-    if (lo - std::floor(lo) < kNearCentre || std::ceil(lo) - lo < kNearCentre) {
+    const double lo_gap = col_lo - lo, hi_gap = hi - col_hi;  // both in [0, 1)
+    if (lo_gap < kNearCentre || lo_gap > 1.0 - kNearCentre) {
       while (col_lo <= col_hi && col_lo < w && !inside(col_lo)) ++col_lo;
       while (col_lo > 0 && inside(col_lo - 1)) --col_lo;
     }
-    if (hi - std::floor(hi) < kNearCentre || std::ceil(hi) - hi < kNearCentre) {
+    if (hi_gap < kNearCentre || hi_gap > 1.0 - kNearCentre) {
       while (col_hi >= col_lo && col_hi >= 0 && !inside(col_hi)) --col_hi;
       while (col_hi + 1 < w && inside(col_hi + 1)) ++col_hi;
     }

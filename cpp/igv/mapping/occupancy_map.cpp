@@ -365,7 +365,7 @@ void OccupancyMap::load(const std::string& path) {
   auto loaded = std::make_unique<octomap::OcTree>(tree_->getResolution());
   bool loaded_stale = false;  // readBinary() sets inner nodes itself
   if (!loaded->readBinary(file)) {
-    throw std::runtime_error("'" + path + "' is not a valid OctoMap binary (.bt) file");
+    throw std::invalid_argument("'" + path + "' is not a valid OctoMap binary (.bt) file");
   }
   loaded->enableChangeDetection(true);
   std::swap(tree_, loaded);
@@ -375,7 +375,7 @@ void OccupancyMap::load(const std::string& path) {
   } catch (const std::invalid_argument& e) {
     std::swap(tree_, loaded);
     std::swap(inner_nodes_stale_, loaded_stale);
-    throw std::runtime_error("'" + path + "' does not fit the map's grid: " + e.what());
+    throw std::invalid_argument("'" + path + "' does not fit the map's grid: " + e.what());
   }
 }
 

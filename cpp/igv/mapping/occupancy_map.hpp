@@ -101,7 +101,8 @@ class OccupancyMap {
   // std::runtime_error naming the path when the file cannot be written.
   void save(const std::string& path) const;
   // Replaces the octree by a .bt file's (adopting its resolution); the map is unchanged
-  // when it throws std::runtime_error (naming the path) for a missing/invalid file.
+  // when it throws: std::runtime_error (naming the path) for an unreadable file, std::invalid_argument
+  // for a file that is not a valid .bt or does not fit the grid.
   void load(const std::string& path);
 
   const Grid2D& grid() const { return grid_; }

@@ -52,8 +52,9 @@ VisibleWedge::VisibleWedge(const DepthView& depth, const CameraPose& pose, doubl
 int VisibleWedge::column_of(double forward, double left) const {
   // left / forward = tan(theta_rel); the camera cell itself (0, 0) maps to the optical axis.
   const double tan_theta = forward > 0.0 ? left / forward : 0.0;
-  const int u = static_cast<int>(std::floor(0.5 * camera_.width() - camera_.focal() * tan_theta));
-  return std::clamp(u, 0, camera_.width() - 1);
+  const double u =
+      std::clamp(0.5 * camera_.width() - camera_.focal() * tan_theta, 0.0, camera_.width() - 1.0);
+  return static_cast<int>(u);  // u >= 0: truncation is floor
 }
 
 void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOptions& options) {
@@ -76,14 +77,15 @@ void VisibleWedge::collect_obstacle_ranges(const DepthView& depth, const WedgeOp
   for (int v = 0; v < depth.height; ++v) {
     const double ry = camera_.camera_ray(v, 0).y();
     const double along = ry * down_along + forward_along, up = ry * axes.down.z() + axes.forward.z();
+    const double bin_scale = focal / along;
     const float* row = depth.data + static_cast<std::size_t>(v) * width;
     for (int u = 0; u < width; ++u) {
       const double d = row[u];
       if (!(d > 0.0) || !std::isfinite(d)) continue;  // no return: the bin stays open
       column_has_return[u] = true;
       if (!(along > 0.0) || !options.is_obstacle(pose_.z + d * up)) continue;  // floor/ceiling never occlude
-      const double bin = std::floor(half_width - focal * left[u] / along);
-      if (bin < 0.0 || bin >= width) continue;  // outside the horizontal FOV: occludes no visible cell
+      const double bin = half_width - bin_scale * left[u];                     // floor() of this is the bin
+      if (!(bin >= 0.0 && bin < width)) continue;  // outside the horizontal FOV: occludes no visible cell
       double& range2 = column_range_[static_cast<std::size_t>(bin)];  // squared until the loop ends
       range2 = std::min(range2, d * d * (along * along + left[u] * left[u]));
     }

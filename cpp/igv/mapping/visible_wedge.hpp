@@ -24,7 +24,8 @@
 //    blind-zone obstacle, and callers can set empty_column_range to the
 //    camera's min_depth to stop the wedge from looking through a close wall.
 //  * A grid cell is visible when its centre's angle from the heading,
-//    theta_rel = atan2(left, forward), satisfies |theta_rel| <= hfov/2 and its
+//    theta_rel = atan2(left, forward), satisfies |theta_rel| <= hfov/2 (tested
+//    as |left| <= forward tan(hfov/2), the same set without trigonometry) and its
 //    horizontal distance d <= min(column_range(bin of theta_rel), range_limit).
 //    The cell whose centre coincides with the camera has theta_rel = 0.
 // Only the wedge's bounding box is rasterised, never the whole map.
@@ -81,12 +82,17 @@ class VisibleWedge {
   double column_range(int u) const { return column_range_[u]; }
   // The bin of a horizontal direction given by its forward and left components (forward > 0, or both 0).
   int column_of(double forward, double left) const;
+  // atan2(left, forward) for a visible cell (forward > 0, or the camera's own cell, whose angle is 0).
+  static double theta_rel(double forward, double left) {
+    return forward > 0.0 ? std::atan(left / forward) : 0.0;
+  }
 
   // Cells that may be visible within range_limit: the sector's bounding box clipped to the grid.
   CellBox bounding_box(const Grid2D& grid, double range_limit) const;
 
-  // Calls visit(row, col, theta_rel) for every visible cell within range_limit (> 0, finite; throws
-  // otherwise).
+  // Calls visit(row, col, forward, left) for every visible cell within range_limit (> 0, finite; throws
+  // otherwise). forward and left are the cell centre's offsets along and to the left of the heading (m);
+  // theta_rel(forward, left) gives its angle.
   template <typename Visit>
   void for_each_visible_cell(const Grid2D& grid, double range_limit, Visit&& visit) const;
 
@@ -113,7 +119,6 @@ void VisibleWedge::for_each_visible_cell(const Grid2D& grid, double range_limit,
   const CellBox box = bounding_box(grid, range_limit);
   const double radius = std::min(range_limit, max_obstacle_range_);
   const double limit2 = range_limit * range_limit;
-  const double half_fov = 0.5 * camera_.hfov();
   for (int row = box.row_min; row <= box.row_max; ++row) {
     const double dy = cell_centre_y(grid, row) - pose_.y;
     int col_lo = box.col_min, col_hi = box.col_max;
@@ -124,11 +129,11 @@ void VisibleWedge::for_each_visible_cell(const Grid2D& grid, double range_limit,
       if (dist2 > limit2) continue;
       const double forward = dx * cos_yaw_ + dy * sin_yaw_;
       const double left = -dx * sin_yaw_ + dy * cos_yaw_;
-      const double theta_rel = std::atan2(left, forward);
-      if (std::abs(theta_rel) > half_fov) continue;
+      // |theta_rel| <= hfov/2 < pi/2, tested without trigonometry (the camera's own cell passes).
+      if (std::abs(left) > forward * tan_half_fov_ && !(forward == 0.0 && left == 0.0)) continue;
       const double range = column_range_[column_of(forward, left)];
       if (dist2 > range * range) continue;
-      visit(row, col, theta_rel);
+      visit(row, col, forward, left);
     }
   }
 }

@@ -34,8 +34,8 @@ std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double 
   }
   const double hfov = wedge.hfov();
   std::size_t changed = 0;
-  wedge.for_each_visible_cell(grid_, max_range, [&](int row, int col, double theta_rel) {
-    const double c = instantaneous_confidence(theta_rel, hfov);
+  wedge.for_each_visible_cell(grid_, max_range, [&](int row, int col, double forward, double left) {
+    const double c = instantaneous_confidence(VisibleWedge::theta_rel(forward, left), hfov);
     const std::size_t i = grid_.index(row, col);
     const double C = confidence_[i], V = value_[i];
     const double weight = C + c;

@@ -63,7 +63,6 @@ void IgvPlanner::reset() {
   stuck_.clear();
   previous_navigable_.clear();
   subgoal_ = {};
-  subgoal_utility_ = 0.0;
   robot_vertex_ = fallback_gateway_ = -1;
   spent_gateways_.clear();
   escape_left_ = 0;
@@ -285,7 +284,6 @@ bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
   }
   const int id = candidate_ids_[best];
   subgoal_ = {id, tree_.node(id).generation};
-  subgoal_utility_ = candidate_terms_[best].utility;
   out.terms = candidate_terms_[best];
   out.sub_goal = tree_.node(id).pose;
   tree_path(id, out);

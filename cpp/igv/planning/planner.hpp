@@ -68,7 +68,6 @@ class IgvPlanner {
   StuckDetector stuck_;
   std::vector<std::uint8_t> previous_navigable_;
   Remembered subgoal_;
-  double subgoal_utility_ = 0.0;
   int robot_vertex_ = -1;
   int fallback_gateway_ = -1;
   std::vector<char> spent_gateways_;  // reached without finding local sub-goals: not chosen again

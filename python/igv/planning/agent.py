@@ -116,8 +116,12 @@ class MapState:
         self.igm = igm
         z_lo, z_hi = config.obstacle_band
         self.occupancy = core.OccupancyMap(self.grid, config.octree_resolution)
-        self.explored = core.ExploredMask(self.grid, config.explore_range, z_lo, 2.0)
-        self.vlm = core.VlmScoreMap(self.grid, z_lo, 2.0)
+        # A column without any return is open only up to the sensor's blind zone: NaN means "beyond
+        # range" but also "closer than min_depth", and a wall in the blind zone must not let the
+        # explored mask (or the VLM-SM) see through it.
+        blind = camera.min_depth
+        self.explored = core.ExploredMask(self.grid, config.explore_range, z_lo, 2.0, blind)
+        self.vlm = core.VlmScoreMap(self.grid, z_lo, 2.0, blind)
         self.navigable = np.zeros(self.grid.shape, dtype=np.uint8)
         self.projection = np.full(self.grid.shape, -1, dtype=np.int8)
         self._robot_disc = self._disc_offsets(config.robot_radius)

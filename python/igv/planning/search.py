@@ -71,8 +71,10 @@ def agent_grid(world_T, resolution: float, margin: float):
     )
 
 
-def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None):
-    """The IGV-RRT agent with the simulator's perception backends (caption scorer, sim detector)."""
+def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None, policy=None):
+    """The IGV-RRT agent with the simulator's perception backends (caption scorer, sim detector).
+
+    ``policy``: the exploration decision (default IGV-RRT); the benchmark passes its baselines here."""
     from igv.knowledge.embeddings import MiniLMEmbedder
     from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
     from igv.perception.caption import CaptionEmbeddingScorer
@@ -98,6 +100,7 @@ def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None):
         detector=SimDetector(setup.world_t, setup.camera),
         camera=setup.camera,
         config=config,
+        policy=policy,
         prior_locations=prior_locations,
     )
 

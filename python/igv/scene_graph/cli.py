@@ -32,7 +32,7 @@ def show(
 
 @prior_app.command("build")
 def build(
-    houses: Path = typer.Option(None, "--houses", help="ProcTHOR houses JSONL(.gz); default: the bundled sample."),
+    houses: Path = typer.Option(None, "--houses", help="ProcTHOR houses JSONL(.gz); default: bundled."),
     index: int = typer.Option(0, "--index", help="0-based house index in the file."),
     out: Path = typer.Option(..., "--out", help="Output scene graph JSON."),
     seed: int = typer.Option(0, "--seed", help="Seed of the tour's start pose and of the label noise."),
@@ -41,12 +41,12 @@ def build(
     label_dropout: float = typer.Option(0.0, "--label-dropout", help="P(a visible instance is unlabelled)."),
     label_noise: float = typer.Option(0.0, "--label-noise", help="P(a label names a look-alike category)."),
     score_jitter: float = typer.Option(0.0, "--score-jitter", help="Score = 1 - jitter * U(0, 1)."),
-    visibility_model: bool = typer.Option(False, "--visibility-model", help="SimDetector's area/distance recall."),
-    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored fraction of the navigable area."),
-    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget of the tour."),
+    visibility_model: bool = typer.Option(False, "--visibility-model", help="SimDetector recall model."),
+    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored navigable fraction."),
+    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget."),
     explore_range: float = typer.Option(1.5, "--explore-range", help="Range (m) of the tour's M_exp."),
-    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera mount height (m); robot: 0.88."),
-    label_range: float = typer.Option(4.0, "--label-range", help="Pixels farther than this (m) get no label."),
+    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera height (m); robot: 0.88."),
+    label_range: float = typer.Option(4.0, "--label-range", help="No labels beyond this depth (m)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     """Tour a house at time T, label and cluster its frames, and write the scene graph JSON."""
@@ -57,10 +57,12 @@ def build(
     path = houses or bundled_houses_path()
     try:
         config = PriorBuildConfig(
-            tour=TourConfig(coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed),
+            tour=TourConfig(coverage_target=coverage, max_steps=max_steps, explore_range=explore_range,
+                            seed=seed),
             noise=LabelNoise(dropout=label_dropout, confusion=label_noise, score_jitter=score_jitter,
                              visibility_model=visibility_model, seed=seed),
-            rooms=rooms, fusion=fusion, label_range=label_range, camera=CameraConfig(mount_height=camera_height))
+            rooms=rooms, fusion=fusion, label_range=label_range,
+            camera=CameraConfig(mount_height=camera_height))
         world = load_procthor(path, index=index)
     except (ValueError, IndexError, OSError) as exc:
         typer.echo(f"error: {exc}", err=True)
@@ -83,7 +85,7 @@ def build(
 def evaluate(
     graphs: list[Path] = typer.Argument(..., help="Scene graph JSON file(s) written by 'igv prior build'."),
     houses: Path = typer.Option(None, "--houses", help="The houses file the graphs were built from."),
-    index: int = typer.Option(None, "--index", help="House index (one graph; default: the graph's metadata)."),
+    index: int = typer.Option(None, "--index", help="House index (default: from metadata)."),
     igm: bool = typer.Option(False, "--igm/--no-igm", help="Also evaluate the IGM (P@1m, mode rank)."),
     temperature: float = typer.Option(1.0, "--temperature", help="IGM score temperature (1 = eq. 2)."),
     relocation_seed: int = typer.Option(0, "--relocation-seed", help="Seed of the relocation-1.0 check."),
@@ -92,8 +94,13 @@ def evaluate(
     """Instance precision / recall per group and centroid error against the world at T (and the IGM)."""
     import json
 
-    from igv.scene_graph.evaluate import GroupScore, evaluate_igm, evaluate_instances, small_object_targets, \
-        summarise_igm
+    from igv.scene_graph.evaluate import (
+        GroupScore,
+        evaluate_igm,
+        evaluate_instances,
+        small_object_targets,
+        summarise_igm,
+    )
     from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
     from igv.sim.procthor import bundled_houses_path, load_procthor
 

@@ -6,15 +6,16 @@ category* whose box centre lies within ``match_distance`` (0.5 m) of the anchor'
 0.88 m viewpoint (it sees tops and fronts). An anchor centroid inside the instance's box footprint also
 matches, with ``SURFACE_TOLERANCE`` (0.1 m: voxel centres sit up to half a 0.05 m voxel outside the
 surface they sample): the box centre of a large or L-shaped piece (a 3 m corner counter, a fridge seen
-only from the front) can lie far from the visible surfaces whose mean the anchor stores. Matching is one-to-one, minimising the total distance per
+only from the front) can lie far from the visible surfaces whose mean the anchor stores. Matching is
+one-to-one, minimising the total distance per
 category (Hungarian, ``scipy.optimize.linear_sum_assignment``) among the gated pairs. Precision = matched
 anchors / anchors, recall = matched instances / instances, centroid error = mean 2D and 3D distance of
 the matches. Groups follow the world's own notion: a *small object* rests on a receptacle (its
 ``parent`` is set), *furniture* stands on the floor; an unmatched anchor takes the group most instances
 of its category have in the world (the knowledge vocabulary's furniture list when the category is
 absent). ``seen`` recall counts only instances that showed at least ``min_seen_pixels`` pixels in some
-frame of the tour (``metadata.diagnostics.seen_pixels``): it separates "never in view" from "seen but
-not built".
+frame of the tour (``metadata.diagnostics.seen_pixels``; default 1: ever in view): it separates "never
+in view" from "seen but not built".
 
 IGM (``evaluate_igm``). For a target category with instances in the world: P@1m = IGM probability mass
 on cells within 1 m (2D, to the box footprint, the success radius) of any instance; the same for a
@@ -98,10 +99,17 @@ class GroupScore:
         def mean(v: list[float]) -> float | None:
             return round(float(np.mean(v)), 4) if v else None
 
-        return {"anchors": self.anchors, "instances": self.instances, "matched": self.matched,
-                "precision": _round(self.precision), "recall": _round(self.recall),
-                "seen_instances": self.seen_instances, "seen_recall": _round(self.seen_recall),
-                "centroid_error_2d": mean(self.error_2d), "centroid_error_3d": mean(self.error_3d)}
+        return {
+            "anchors": self.anchors,
+            "instances": self.instances,
+            "matched": self.matched,
+            "precision": _round(self.precision),
+            "recall": _round(self.recall),
+            "seen_instances": self.seen_instances,
+            "seen_recall": _round(self.seen_recall),
+            "centroid_error_2d": mean(self.error_2d),
+            "centroid_error_3d": mean(self.error_3d),
+        }
 
 
 @dataclass
@@ -120,8 +128,13 @@ class InstanceReport:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"house": self.house, **{g: s.to_dict() for g, s in self.groups.items()},
-                "all": self.total().to_dict(), "missed": self.missed, "false_positives": self.false_positives}
+        return {
+            "house": self.house,
+            **{g: s.to_dict() for g, s in self.groups.items()},
+            "all": self.total().to_dict(),
+            "missed": self.missed,
+            "false_positives": self.false_positives,
+        }
 
 
 def ground_truth_objects(world: World) -> list[Instance]:
@@ -129,8 +142,9 @@ def ground_truth_objects(world: World) -> list[Instance]:
     return [inst for inst in world.instances if not inst.is_structure]
 
 
-def evaluate_instances(graph: SceneGraph, world: World, match_distance: float = MATCH_DISTANCE,
-                       min_seen_pixels: int = 20) -> InstanceReport:
+def evaluate_instances(
+    graph: SceneGraph, world: World, match_distance: float = MATCH_DISTANCE, min_seen_pixels: int = 1
+) -> InstanceReport:
     """Precision / recall / centroid error per group (module docstring)."""
     if not match_distance > 0:
         raise ValueError(f"match_distance must be > 0 m, got {match_distance}")
@@ -158,16 +172,30 @@ def evaluate_instances(graph: SceneGraph, world: World, match_distance: float = 
                 g.matched += 1
                 g.seen_matched += is_seen
             else:
-                report.missed.append({"id": t.id, "category": category, "group": instance_group(t),
-                                      "seen_pixels": seen.get(t.id, 0), "position": _xy(t.boxes[0, :3])})
+                report.missed.append(
+                    {
+                        "id": t.id,
+                        "category": category,
+                        "group": instance_group(t),
+                        "seen_pixels": seen.get(t.id, 0),
+                        "position": _xy(t.boxes[0, :3]),
+                    }
+                )
         for i, a in enumerate(anchors):
             match = next((gts[j] for k, j in pairs if k == i), None)
             group = instance_group(match) if match is not None else category_group(world, category)
             groups[group].anchors += 1
             if i not in matched_a:
-                report.false_positives.append({"anchor": a.id, "category": category, "group": group,
-                                               "n_obs": a.n_obs, "confidence": round(a.confidence, 3),
-                                               "position": _xy(a.centroid)})
+                report.false_positives.append(
+                    {
+                        "anchor": a.id,
+                        "category": category,
+                        "group": group,
+                        "n_obs": a.n_obs,
+                        "confidence": round(a.confidence, 3),
+                        "position": _xy(a.centroid),
+                    }
+                )
     return report
 
 
@@ -178,7 +206,9 @@ def _match(pred: np.ndarray, truth: Sequence[Instance], gate: float) -> list[tup
         return []
     centres = np.array([t.boxes[0, :2] for t in truth])
     d = np.linalg.norm(pred[:, None, :2] - centres[None, :, :], axis=-1)
-    inside = np.stack([distance_to_footprint(t.boxes[0], pred[:, :2]) <= SURFACE_TOLERANCE for t in truth], axis=1)
+    inside = np.stack(
+        [distance_to_footprint(t.boxes[0], pred[:, :2]) <= SURFACE_TOLERANCE for t in truth], axis=1
+    )
     ok = (d <= gate) | inside
     rows, cols = linear_sum_assignment(np.where(ok, d, 1e6))
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True) if ok[r, c]]
@@ -216,7 +246,10 @@ def room_only_prior(world: World, target: str, embedder) -> tuple[np.ndarray, st
     types = sorted({r.room_type for r in world.rooms})
     if not types:
         return uniform_prior(world), "none"
-    sims = embedder.embed([normalise_category(t) for t in types]) @ embedder.embed([normalise_category(target)])[0]
+    sims = (
+        embedder.embed([normalise_category(t) for t in types])
+        @ embedder.embed([normalise_category(target)])[0]
+    )
     best = types[int(np.argmax(sims))]
     centres = world.cell_centres()
     mask = np.zeros(world.grid.shape, dtype=bool)
@@ -229,16 +262,18 @@ def room_only_prior(world: World, target: str, embedder) -> tuple[np.ndarray, st
     return mask / mask.sum(), best
 
 
-def igm_modes(mass: np.ndarray, resolution: float, mode_radius: float = 0.5,
-              mode_floor: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def igm_modes(
+    mass: np.ndarray, resolution: float, mode_radius: float = 0.5, mode_floor: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
     """Modes of a mass field: (M, 2) (row, col) local maxima and their masses within ``mode_radius``,
     strongest first (module docstring)."""
     if mass.max() <= 0:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
-    peaks = (mass == ndimage.maximum_filter(mass, size=3, mode="constant", cval=-1.0)) & \
-        (mass >= mode_floor * mass.max())
+    peaks = (mass == ndimage.maximum_filter(mass, size=3, mode="constant", cval=-1.0)) & (
+        mass >= mode_floor * mass.max()
+    )
     r = max(1, int(round(mode_radius / resolution)))
-    yy, xx = np.ogrid[-r:r + 1, -r:r + 1]
+    yy, xx = np.ogrid[-r : r + 1, -r : r + 1]
     disc = (yy**2 + xx**2 <= r * r).astype(np.float64)
     around = ndimage.convolve(mass, disc, mode="constant", cval=0.0)
     cells = np.argwhere(peaks)
@@ -279,8 +314,15 @@ class IgmScore:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
-def evaluate_igm(graph: SceneGraph, world: World, target: str, embedder, grid=None, params=None,
-                 relocation_seed: int | None = 0) -> IgmScore:
+def evaluate_igm(
+    graph: SceneGraph,
+    world: World,
+    target: str,
+    embedder,
+    grid=None,
+    params=None,
+    relocation_seed: int | None = 0,
+) -> IgmScore:
     """P@1m and mode rank of the IGM for one target (module docstring); with ``relocation_seed`` set,
     also the masses on the old and new locations after relocation level 1.0 (``sim.change.relocate``)."""
     from igv.scene_graph.igm import build_igm
@@ -295,10 +337,17 @@ def evaluate_igm(graph: SceneGraph, world: World, target: str, embedder, grid=No
     near = near_mask(world, instances)
     room_prior, room_type = room_only_prior(world, target, embedder)
     modes, _ = igm_modes(mass, grid.resolution)
-    score = IgmScore(house=world.name, target=target, instances=len(instances),
-                     p_igm=float(mass[near].sum()), p_uniform=float(uniform_prior(world)[near].sum()),
-                     p_room=float(room_prior[near].sum()), room_type=room_type, rank=mode_rank(modes, near),
-                     modes=len(modes))
+    score = IgmScore(
+        house=world.name,
+        target=target,
+        instances=len(instances),
+        p_igm=float(mass[near].sum()),
+        p_uniform=float(uniform_prior(world)[near].sum()),
+        p_room=float(room_prior[near].sum()),
+        room_type=room_type,
+        rank=mode_rank(modes, near),
+        modes=len(modes),
+    )
     if relocation_seed is not None:
         from igv.sim.change import relocate
 
@@ -354,6 +403,18 @@ def summarise_igm(scores: Sequence[IgmScore]) -> dict[str, Any]:
     return out
 
 
-__all__ = ["GROUPS", "GroupScore", "IgmScore", "InstanceReport", "evaluate_igm", "evaluate_instances",
-           "igm_modes", "mode_rank", "near_mask", "room_only_prior", "small_object_targets", "summarise_igm",
-           "uniform_prior"]
+__all__ = [
+    "GROUPS",
+    "GroupScore",
+    "IgmScore",
+    "InstanceReport",
+    "evaluate_igm",
+    "evaluate_instances",
+    "igm_modes",
+    "mode_rank",
+    "near_mask",
+    "room_only_prior",
+    "small_object_targets",
+    "summarise_igm",
+    "uniform_prior",
+]

@@ -73,8 +73,12 @@ class PriorComponents:
     scores: np.ndarray  # (K,) S(o_t, l_k), eq. 2
 
 
-def spatial_context(graph: SceneGraph, anchor: Anchor, supports: dict[int, Anchor] | None = None,
-                    rooms: dict[int, str] | None = None) -> str | None:
+def spatial_context(
+    graph: SceneGraph,
+    anchor: Anchor,
+    supports: dict[int, Anchor] | None = None,
+    rooms: dict[int, str] | None = None,
+) -> str | None:
     """The phrase whose embedding is v_space^(k), or None when the anchor has no context.
 
     ``supports`` (anchor id -> supporting anchor) and ``rooms`` (room id -> type) may be passed
@@ -123,8 +127,9 @@ def _embed_known(embedder: TextEmbedder, phrases: list[str]) -> tuple[np.ndarray
     return out, known
 
 
-def association_scores(graph: SceneGraph, target: str, embedder: TextEmbedder,
-                       temperature: float = 1.0) -> np.ndarray:
+def association_scores(
+    graph: SceneGraph, target: str, embedder: TextEmbedder, temperature: float = 1.0
+) -> np.ndarray:
     """S(o_t, l_k) for every anchor of the graph, in graph order (eq. 2; ``temperature`` 1 = eq. 2)."""
     if not graph.anchors:
         return np.zeros(0)
@@ -132,8 +137,10 @@ def association_scores(graph: SceneGraph, target: str, embedder: TextEmbedder,
     try:
         target_vec = embedder.embed([target_name])[0]
     except KeyError as exc:
-        raise ValueError(f"target {target!r} ({target_name!r}) is unknown to the embedder {embedder.name}: "
-                         f"no commonsense prior can be built for it") from exc
+        raise ValueError(
+            f"target {target!r} ({target_name!r}) is unknown to the embedder {embedder.name}: "
+            f"no commonsense prior can be built for it"
+        ) from exc
     categories, _ = _embed_known(embedder, [_natural(a.category) for a in graph.anchors])
     sim_cat = categories @ target_vec  # rows are L2-normalised: cosine similarity (eq. 1); unknown rows: 0
     supports, rooms = _context_maps(graph)

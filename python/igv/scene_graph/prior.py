@@ -81,7 +81,9 @@ class LabelNoise:
 
     @property
     def noiseless(self) -> bool:
-        return self.dropout == 0 and self.confusion == 0 and self.score_jitter == 0 and not self.visibility_model
+        return (
+            self.dropout == 0 and self.confusion == 0 and self.score_jitter == 0 and not self.visibility_model
+        )
 
 
 class SimSemanticLabeller:
@@ -95,8 +97,13 @@ class SimSemanticLabeller:
 
     name = "sim-labeller"
 
-    def __init__(self, world: World, camera: CameraConfig | None = None, noise: LabelNoise | None = None,
-                 max_range: float = 4.0) -> None:
+    def __init__(
+        self,
+        world: World,
+        camera: CameraConfig | None = None,
+        noise: LabelNoise | None = None,
+        max_range: float = 4.0,
+    ) -> None:
         if not (math.isfinite(max_range) and max_range > 0):
             raise ValueError(f"max_range must be a finite distance > 0 m, got {max_range}")
         self.world = world
@@ -106,7 +113,9 @@ class SimSemanticLabeller:
         self._structure = np.array([c in STRUCTURE_CATEGORIES for c in world.categories], dtype=bool)
         by_name = {normalise_category(c): i for i, c in enumerate(world.categories)}
         # Look-alikes that exist in this world's category list (ids), per category id.
-        self._lookalikes = [tuple(by_name[n] for n in confusable_with(c) if n in by_name) for c in world.categories]
+        self._lookalikes = [
+            tuple(by_name[n] for n in confusable_with(c) if n in by_name) for c in world.categories
+        ]
         if self.noise.visibility_model:
             from igv.perception.sim_detector import SimDetectorParams
 
@@ -115,8 +124,10 @@ class SimSemanticLabeller:
     def label(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         instance, category, depth = obs.instance, obs.category, obs.depth
         if instance.shape != depth.shape or category.shape != depth.shape or depth.ndim != 2:
-            raise ValueError(f"observation layers must share one (H, W) shape, got instance {instance.shape}, "
-                             f"category {category.shape}, depth {depth.shape}")
+            raise ValueError(
+                f"observation layers must share one (H, W) shape, got instance {instance.shape}, "
+                f"category {category.shape}, depth {depth.shape}"
+            )
         labels = np.full(depth.shape, -1, dtype=np.int32)
         scores = np.zeros(depth.shape, dtype=np.float32)
         in_range = np.isfinite(depth) & (depth <= self.max_range) & (instance >= 0)
@@ -129,14 +140,17 @@ class SimSemanticLabeller:
         rng = frame_rng(self.noise.seed, self.name, obs)
         draws = rng.random((len(ids), 4))  # fixed draws per instance: outcomes independent of each other
         image_pixels = depth.size
-        for iid, cid, count, (u_drop, u_confuse, u_pick, u_score) in zip(ids, cats, counts, draws, strict=True):
+        for iid, cid, count, (u_drop, u_confuse, u_pick, u_score) in zip(
+            ids, cats, counts, draws, strict=True
+        ):
             if self._structure[cid]:
                 continue
             mask = (instance == iid) & in_range
             p_keep = 1.0 - self.noise.dropout
             if self.noise.visibility_model:
                 p_keep *= self._detector.recall_max * self._detector.visibility_factor(
-                    count / image_pixels, float(np.median(depth[mask])))
+                    count / image_pixels, float(np.median(depth[mask]))
+                )
             if u_drop >= p_keep:
                 continue
             label = int(cid)
@@ -148,8 +162,9 @@ class SimSemanticLabeller:
         return labels, scores
 
 
-def labelled_points(obs: Observation, labels: np.ndarray, scores: np.ndarray,
-                    hfov: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def labelled_points(
+    obs: Observation, labels: np.ndarray, scores: np.ndarray, hfov: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World points (N, 3) float32, labels (N,) int32 and scores (N,) float32 of the labelled pixels
     with a depth return (row-major order, the order ``back_project`` uses)."""
     mask = (labels >= 0) & np.isfinite(obs.depth)
@@ -166,8 +181,8 @@ class TourConfig:
     """Greedy coverage tour settings.
 
     coverage_target: stop once this fraction of the navigable cells is explored; max_steps: step budget;
-    explore_range: the range (m) of the tour's M_exp (the planner uses 3.0); lookahead: the robot steers at the path
-    point this far ahead (m); give_up_steps: a goal cell still unexplored after this many steps is
+    explore_range: the range (m) of the tour's M_exp (the planner uses 3.0); lookahead: the robot steers at
+    the path point this far ahead (m); give_up_steps: a goal cell still unexplored after this many steps is
     blacklisted (with its neighbours within ``blacklist_radius``); seed: the start cell.
     """
 
@@ -206,8 +221,13 @@ class TourResult:
     coverage_curve: list[float] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
-        return {"steps": self.steps, "coverage": round(self.coverage, 4), "path_length": round(self.path_length, 3),
-                "collisions": self.collisions, "reached_coverage_target": self.reached_target}
+        return {
+            "steps": self.steps,
+            "coverage": round(self.coverage, 4),
+            "path_length": round(self.path_length, 3),
+            "collisions": self.collisions,
+            "reached_coverage_target": self.reached_target,
+        }
 
 
 def tour_start_cell(world: World, seed: int) -> np.ndarray:
@@ -221,7 +241,9 @@ def tour_start_cell(world: World, seed: int) -> np.ndarray:
     return np.array([rows[k], cols[k]], dtype=np.int64)
 
 
-def _exploration_env(world: World, camera: CameraConfig, start_xy: np.ndarray, start_yaw: float, max_steps: int):
+def _exploration_env(
+    world: World, camera: CameraConfig, start_xy: np.ndarray, start_yaw: float, max_steps: int
+):
     """The benchmark env on the snapshot (world_T = world_t). ObjectNavEnv needs an episode; the tour has
     no target, so the episode names the first present category whose goal is reachable (it only affects
     the episode's end-of-run metrics, which the tour ignores)."""
@@ -234,15 +256,20 @@ def _exploration_env(world: World, camera: CameraConfig, start_xy: np.ndarray, s
             counts[inst.category] = counts.get(inst.category, 0) + 1
     last_error: Exception | None = None
     for category in sorted(counts, key=lambda c: (-counts[c], c)):
-        episode = Episode(episode_id="prior-tour", house=world.name,
-                          start_position=[float(start_xy[0]), float(start_xy[1]), 0.0],
-                          start_rotation=yaw_quaternion(start_yaw), object_category=category)
+        episode = Episode(
+            episode_id="prior-tour",
+            house=world.name,
+            start_position=[float(start_xy[0]), float(start_xy[1]), 0.0],
+            start_rotation=yaw_quaternion(start_yaw),
+            object_category=category,
+        )
         try:
             return make_env(world, world, episode, camera, max_steps=max_steps + 1)
         except EpisodeError as exc:
             last_error = exc
-    raise ValueError(f"world {world.name!r}: cannot start the tour at ({start_xy[0]:.2f}, {start_xy[1]:.2f}): "
-                     f"{last_error}")
+    raise ValueError(
+        f"world {world.name!r}: cannot start the tour at ({start_xy[0]:.2f}, {start_xy[1]:.2f}): {last_error}"
+    )
 
 
 def _wrap(angle: float) -> float:
@@ -252,7 +279,9 @@ def _wrap(angle: float) -> float:
 class RoomTour:
     """Greedy coverage tour of one world (module docstring, stage 1)."""
 
-    def __init__(self, world: World, camera: CameraConfig | None = None, config: TourConfig | None = None) -> None:
+    def __init__(
+        self, world: World, camera: CameraConfig | None = None, config: TourConfig | None = None
+    ) -> None:
         from igv import native_core
 
         self.world = world
@@ -264,8 +293,9 @@ class RoomTour:
             raise ValueError(f"world {world.name!r} has no navigable cell")
         # An image column without any return is a wall inside the camera's near blind zone (a level camera
         # at 0.88 m always sees the floor within ~1.5 m), not open space: do not look through it.
-        self.explored = native_core().mapping.ExploredMask(world.grid, explore_range=self.config.explore_range,
-                                                           empty_column_range=self.camera.min_depth)
+        self.explored = native_core().mapping.ExploredMask(
+            world.grid, explore_range=self.config.explore_range, empty_column_range=self.camera.min_depth
+        )
         self._blacklist = np.zeros(self.navigable.shape, dtype=bool)
         self._centres = world.cell_centres()
 
@@ -273,7 +303,9 @@ class RoomTour:
         """Fraction of the navigable cells inside M_exp."""
         return float((self.explored.mask().astype(bool) & self.navigable).sum()) / self.num_navigable
 
-    def run(self, on_frame: Callable[[Observation], None] | None = None, progress: bool = False) -> TourResult:
+    def run(
+        self, on_frame: Callable[[Observation], None] | None = None, progress: bool = False
+    ) -> TourResult:
         """Drive until the coverage target or the step budget; ``on_frame`` sees every observation."""
         from igv.sim.env import MAX_FORWARD, MAX_TURN, Action
 
@@ -324,9 +356,15 @@ class RoomTour:
         finally:
             if bar is not None:
                 bar.close()
-        return TourResult(steps=env.steps, coverage=coverage, path_length=env.path_length, collisions=collisions,
-                          reached_target=coverage >= cfg.coverage_target, poses=np.array(poses),
-                          coverage_curve=curve)
+        return TourResult(
+            steps=env.steps,
+            coverage=coverage,
+            path_length=env.path_length,
+            collisions=collisions,
+            reached_target=coverage >= cfg.coverage_target,
+            poses=np.array(poses),
+            coverage_curve=curve,
+        )
 
     # --- goal selection and steering ---------------------------------------------------------------
     def _is_explored(self, cell: tuple[int, int]) -> bool:
@@ -334,7 +372,7 @@ class RoomTour:
 
     def _blacklist_around(self, cell: tuple[int, int]) -> None:
         r = int(math.ceil(self.config.blacklist_radius / self.world.grid.resolution))
-        rows, cols = np.ogrid[-r:r + 1, -r:r + 1]
+        rows, cols = np.ogrid[-r : r + 1, -r : r + 1]
         disc = rows**2 + cols**2 <= r * r
         h, w = self._blacklist.shape
         r0, c0 = cell[0] - r, cell[1] - r
@@ -354,7 +392,9 @@ class RoomTour:
         if not self.navigable[cell[0], cell[1]]:
             return None, None
         dist = self.world.geodesic_from_cells(cell[None, :])
-        candidates = self.navigable & ~self.explored.mask().astype(bool) & ~self._blacklist & np.isfinite(dist)
+        candidates = (
+            self.navigable & ~self.explored.mask().astype(bool) & ~self._blacklist & np.isfinite(dist)
+        )
         if not candidates.any():
             return None, None
         masked = np.where(candidates, dist, np.inf)
@@ -366,13 +406,17 @@ class RoomTour:
         return (int(goal[0]), int(goal[1])), path
 
     def _segment_free(self, start: np.ndarray, end: np.ndarray) -> bool:
-        """Whether the straight segment stays on navigable cells (sampled every half cell, as the env drives)."""
+        """Whether the straight segment stays on navigable cells (sampled every half cell, like the env)."""
         length = float(np.hypot(*(end - start)))
         n = max(1, math.ceil(length / (0.5 * self.world.grid.resolution)))
         samples = start + np.linspace(0.0, 1.0, n + 1)[1:, None] * (end - start)
         g = self.world.grid
-        inside = (samples[:, 0] >= g.origin_x) & (samples[:, 1] >= g.origin_y) & \
-            (samples[:, 0] < g.origin_x + g.width * g.resolution) & (samples[:, 1] < g.origin_y + g.height * g.resolution)
+        inside = (
+            (samples[:, 0] >= g.origin_x)
+            & (samples[:, 1] >= g.origin_y)
+            & (samples[:, 0] < g.origin_x + g.width * g.resolution)
+            & (samples[:, 1] < g.origin_y + g.height * g.resolution)
+        )
         if not inside.all():
             return False
         cells = self.world.world_to_cells(samples)
@@ -430,7 +474,7 @@ class VoxelLabelMap:
     mean_score = the mean vote score of its voxels and C_conf = ``observation_confidence``. Unlike
     frame-to-frame merging, partial views of a large object (a bed's top seen in one frame, its side in
     another) join because their voxels touch; the price is that same-category objects closer than the
-    cluster tolerance (0.1 m) become one anchor.
+    cluster tolerance (0.2 m in ``build_prior``) become one anchor.
     """
 
     def __init__(self, voxel_size: float = 0.05) -> None:
@@ -450,8 +494,10 @@ class VoxelLabelMap:
             return
         ijk = np.floor(points / self.voxel_size).astype(np.int64)
         if np.abs(ijk).max() >= 2**20:
-            raise ValueError(f"points lie too far from the origin for {self.voxel_size} m voxels "
-                             f"(|coordinate| >= {2**20 * self.voxel_size:.0f} m)")
+            raise ValueError(
+                f"points lie too far from the origin for {self.voxel_size} m voxels "
+                f"(|coordinate| >= {2**20 * self.voxel_size:.0f} m)"
+            )
         keys = ((ijk[:, 0] + 2**20) << 42) | ((ijk[:, 1] + 2**20) << 21) | (ijk[:, 2] + 2**20)
         # One vote per (voxel, label) in this frame, scored by the mean score of its points.
         pair = np.stack([keys, labels.astype(np.int64)], axis=1)
@@ -473,9 +519,16 @@ class VoxelLabelMap:
         """Anchor arrays in the layout of ``InstanceMerger.anchors()`` (see the class docstring)."""
         from igv.scene_graph.instances import ClusterParams, cluster_frame, observation_confidence
 
-        empty = {"id": np.zeros(0, np.int32), "category": np.zeros(0, np.int32), "confidence": np.zeros(0),
-                 "centroid": np.zeros((0, 3)), "box_min": np.zeros((0, 3)), "box_max": np.zeros((0, 3)),
-                 "num_points": np.zeros(0, np.int64), "n_obs": np.zeros(0, np.int32)}
+        empty = {
+            "id": np.zeros(0, np.int32),
+            "category": np.zeros(0, np.int32),
+            "confidence": np.zeros(0),
+            "centroid": np.zeros((0, 3)),
+            "box_min": np.zeros((0, 3)),
+            "box_max": np.zeros((0, 3)),
+            "num_points": np.zeros(0, np.int64),
+            "n_obs": np.zeros(0, np.int32),
+        }
         if not self._keys:
             return empty
         keys, labels = np.concatenate(self._keys), np.concatenate(self._labels)
@@ -496,16 +549,23 @@ class VoxelLabelMap:
         vox_score = np.bincount(inv, weights=scores) / np.bincount(inv)
         centres = self._centres(vox).astype(np.float32)
         params = cluster_params or ClusterParams()
-        params = ClusterParams(voxel_size=self.voxel_size, cluster_tolerance=params.cluster_tolerance,
-                               min_cluster_size=params.min_cluster_size, max_cluster_size=params.max_cluster_size,
-                               oriented_boxes=False, num_threads=params.num_threads)
+        params = ClusterParams(
+            voxel_size=self.voxel_size,
+            cluster_tolerance=params.cluster_tolerance,
+            min_cluster_size=params.min_cluster_size,
+            max_cluster_size=params.max_cluster_size,
+            oriented_boxes=False,
+            num_threads=params.num_threads,
+        )
         inst = cluster_frame(centres, vox_label, np.clip(vox_score, 0, 1).astype(np.float32), params)
         point_centres = self._centres(keys)
         pad = self.voxel_size
         out = {k: [] for k in empty}
         for k in range(len(inst["category"])):
             lo, hi = inst["box_min"][k] - pad, inst["box_max"][k] + pad
-            inside = (labels == inst["category"][k]) & np.all((point_centres >= lo) & (point_centres <= hi), axis=1)
+            inside = (labels == inst["category"][k]) & np.all(
+                (point_centres >= lo) & (point_centres <= hi), axis=1
+            )
             n_obs = len(np.unique(frames[inside]))
             mean_score = float(inst["mean_score"][k])
             out["id"].append(k)
@@ -516,7 +576,9 @@ class VoxelLabelMap:
             out["box_max"].append(inst["box_max"][k])
             out["num_points"].append(int(inst["num_points"][k]))
             out["n_obs"].append(n_obs)
-        return {k: np.asarray(v, dtype=empty[k].dtype).reshape((-1, *empty[k].shape[1:])) for k, v in out.items()}
+        return {
+            k: np.asarray(v, dtype=empty[k].dtype).reshape((-1, *empty[k].shape[1:])) for k, v in out.items()
+        }
 
 
 FUSION_MODES = ("map", "merger")
@@ -527,13 +589,22 @@ class SceneGraphBuilder:
 
     ``fusion="map"`` (default) fuses labelled voxels over all frames and clusters once
     (:class:`VoxelLabelMap`); ``fusion="merger"`` clusters every frame and merges the instances across frames
-    (``InstanceMerger``). Also accumulates the observed occupancy (for segmented rooms) and, for evaluation only, the most
-    pixels each ground-truth instance ever showed (``seen_pixels``: which objects were ever in view).
+    (``InstanceMerger``). Also accumulates the observed occupancy (for segmented rooms) and, for evaluation
+    only, the most pixels each ground-truth instance ever showed (``seen_pixels``: which objects were ever
+    in view).
     """
 
-    def __init__(self, world: World, labeller: SimSemanticLabeller, camera: CameraConfig | None = None,
-                 merge_params=None, cluster_params=None, track_occupancy: bool = False,
-                 frame_stride: int = 1, fusion: str = "map") -> None:
+    def __init__(
+        self,
+        world: World,
+        labeller: SimSemanticLabeller,
+        camera: CameraConfig | None = None,
+        merge_params=None,
+        cluster_params=None,
+        track_occupancy: bool = False,
+        frame_stride: int = 1,
+        fusion: str = "map",
+    ) -> None:
         from igv.scene_graph.instances import ClusterParams, InstanceMerger, MergeParams
 
         if frame_stride < 1:
@@ -580,11 +651,15 @@ class SceneGraphBuilder:
     def rooms(self, mode: str) -> list[Room]:
         """Dataset polygons (privileged) or rooms segmented from the observed free space."""
         if mode == "dataset":
-            return [Room(id=i, type=r.room_type, polygon=r.polygon, source="dataset")
-                    for i, r in enumerate(self.world.rooms)]
+            return [
+                Room(id=i, type=r.room_type, polygon=r.polygon, source="dataset")
+                for i, r in enumerate(self.world.rooms)
+            ]
         if mode == "segmented":
             if self.occupancy is None:
-                raise ValueError("segmented rooms need the observed occupancy: build with track_occupancy=True")
+                raise ValueError(
+                    "segmented rooms need the observed occupancy: build with track_occupancy=True"
+                )
             from igv.mapping.occupancy import FREE
             from igv.scene_graph.rooms import rooms_from_labels, segment_rooms
 
@@ -594,8 +669,12 @@ class SceneGraphBuilder:
             return rooms_from_labels(labels, grid.origin_x, grid.origin_y, grid.resolution)
         raise ValueError(f"room mode must be one of {ROOM_MODES}, got {mode!r}")
 
-    def graph(self, rooms: Sequence[Room], edge_params: EdgeParams | None = None,
-              metadata: dict[str, Any] | None = None) -> SceneGraph:
+    def graph(
+        self,
+        rooms: Sequence[Room],
+        edge_params: EdgeParams | None = None,
+        metadata: dict[str, Any] | None = None,
+    ) -> SceneGraph:
         if self.fusion == "merger":
             arrays = self.merger.anchors()
         else:
@@ -645,8 +724,13 @@ class PriorBuildConfig:
             raise ValueError(f"fusion must be one of {FUSION_MODES}, got {self.fusion!r}")
 
 
-def build_prior(world: World, config: PriorBuildConfig | None = None, progress: bool = False,
-                embedder=None, house_source: str = "") -> tuple[SceneGraph, TourResult]:
+def build_prior(
+    world: World,
+    config: PriorBuildConfig | None = None,
+    progress: bool = False,
+    embedder=None,
+    house_source: str = "",
+) -> tuple[SceneGraph, TourResult]:
     """Tour the world, label and cluster its frames, and assemble the scene graph (module docstring).
 
     ``embedder`` names segmented rooms (``infer_room_types``) when given; otherwise they stay "room".
@@ -655,9 +739,15 @@ def build_prior(world: World, config: PriorBuildConfig | None = None, progress: 
     labeller = SimSemanticLabeller(world, cfg.camera, cfg.noise, max_range=cfg.label_range)
     from igv.scene_graph.instances import ClusterParams
 
-    builder = SceneGraphBuilder(world, labeller, cfg.camera, track_occupancy=cfg.rooms == "segmented",
-                                frame_stride=cfg.frame_stride, fusion=cfg.fusion,
-                                cluster_params=ClusterParams(cluster_tolerance=cfg.cluster_tolerance))
+    builder = SceneGraphBuilder(
+        world,
+        labeller,
+        cfg.camera,
+        track_occupancy=cfg.rooms == "segmented",
+        frame_stride=cfg.frame_stride,
+        fusion=cfg.fusion,
+        cluster_params=ClusterParams(cluster_tolerance=cfg.cluster_tolerance),
+    )
     tour = RoomTour(world, cfg.camera, cfg.tour)
     result = tour.run(on_frame=builder.add, progress=progress)
     rooms = builder.rooms(cfg.rooms)
@@ -665,16 +755,22 @@ def build_prior(world: World, config: PriorBuildConfig | None = None, progress: 
         "house": world.name,
         "house_source": house_source or world.source,
         "seed": cfg.tour.seed,
-        "tour": {**result.summary(), "config": asdict(cfg.tour),
-                 "privileged": "navigation uses the ground-truth navigable grid and geodesic field"},
+        "tour": {
+            **result.summary(),
+            "config": asdict(cfg.tour),
+            "privileged": "navigation uses the ground-truth navigable grid and geodesic field",
+        },
         "coverage": round(result.coverage, 4),
         "steps": result.steps,
         "detector": labeller.name,
         "noise": asdict(cfg.noise),
         "label_range": cfg.label_range,
         "fusion": cfg.fusion,
-        "frames": {"seen": builder.frames_seen, "clustered": builder.frames_used,
-                   "labelled_points": builder.labelled_points},
+        "frames": {
+            "seen": builder.frames_seen,
+            "clustered": builder.frames_used,
+            "labelled_points": builder.labelled_points,
+        },
         "camera": asdict(cfg.camera),
         "rooms": {"mode": cfg.rooms, "privileged": cfg.rooms == "dataset"},
         "merge_params": _params_dict(builder.merger.merge_params),
@@ -690,5 +786,10 @@ def build_prior(world: World, config: PriorBuildConfig | None = None, progress: 
 
 
 def _params_dict(params) -> dict[str, Any]:
-    return {k: getattr(params, k) for k in dir(params) if not k.startswith("_") and
-            isinstance(getattr(params, k), (int, float, bool))}
+    """The numeric fields of a native params struct (float32 ones rounded to what was set)."""
+    out: dict[str, Any] = {}
+    for k in dir(params):
+        value = getattr(params, k)
+        if not k.startswith("_") and isinstance(value, (int, float, bool)):
+            out[k] = round(value, 6) if isinstance(value, float) else value
+    return out

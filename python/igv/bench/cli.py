@@ -1,0 +1,101 @@
+"""``igv bench`` and ``igv report``. Only typer is imported at module level; the work loads lazily."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+
+def _floats(text: str, option: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError as exc:
+        raise typer.BadParameter(
+            f"{text!r} is not a comma-separated list of numbers", param_hint=option
+        ) from exc
+    if not values:
+        raise typer.BadParameter("give at least one value", param_hint=option)
+    return values
+
+
+def bench(
+    houses: Path | None = typer.Option(
+        None, "--houses", help="ProcTHOR houses (.jsonl[.gz]); default: bundled."
+    ),
+    episodes: Path | None = typer.Option(None, "--episodes", help="Episodes JSON (igv sim episodes)."),
+    count: str = typer.Option(
+        "10", "--count", help="Episodes per relocation level (one value or one per level)."
+    ),
+    relocation: str = typer.Option(
+        "1.0", "--relocation", help="Relocation levels for --count, e.g. 0,0.5,1.0."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Episode-generation seed."),
+    max_houses: int | None = typer.Option(None, "--max-houses", min=1, help="Use only the first N houses."),
+    methods: str = typer.Option("all", "--methods", help="Comma-separated method names, or 'all'."),
+    workers: int = typer.Option(1, "--workers", min=0, help="Local worker processes (1 = in this process)."),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="Run on Ray: 'auto' or host:port."),
+    max_steps: int = typer.Option(500, "--max-steps", min=1, help="Step budget per episode."),
+    prior_tour_steps: int = typer.Option(1500, "--prior-tour-steps", min=1, help="Prior exploration length."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (results.jsonl, config.json, ...)."),
+    list_methods: bool = typer.Option(False, "--list-methods", help="List the methods and exit."),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    retry_errors: bool = typer.Option(False, "--retry-errors", help="Run pairs recorded as errors again."),
+) -> None:
+    """Run every (episode, method) pair; resumable (finished pairs in OUT/results.jsonl are skipped)."""
+    from igv.bench.methods import available_methods, parse_methods
+
+    if list_methods:
+        for m in available_methods():
+            flags = " [privileged]" if m.privileged else (" [prior]" if m.uses_prior else "")
+            typer.echo(f"{m.name:14s} {m.description}{flags}")
+        raise typer.Exit()
+    if out is None:
+        raise typer.BadParameter("--out is required", param_hint="--out")
+    from igv.bench.runner import BenchConfig, BenchError, run_bench
+    from igv.sim.episodes import EpisodeError
+
+    try:
+        counts = [int(c) for c in count.split(",") if c.strip()]
+    except ValueError as exc:
+        raise typer.BadParameter(f"{count!r} is not a list of integers", param_hint="--count") from exc
+    try:
+        config = BenchConfig(
+            houses=str(houses) if houses else "bundled",
+            episodes_file=str(episodes) if episodes else None,
+            count=counts,
+            relocation=_floats(relocation, "--relocation"),
+            episode_seed=seed,
+            max_houses=max_houses,
+            methods=parse_methods(methods),
+            workers=workers,
+            ray_address=ray_address,
+            max_steps=max_steps,
+            prior_tour_steps=prior_tour_steps,
+        )
+        summary = run_bench(config, out, progress=not no_progress, retry_errors=retry_errors)
+    except (BenchError, EpisodeError, KeyError, ValueError, FileNotFoundError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    typer.echo(
+        f"{summary['ran']} pairs run, {summary['skipped']} already done, {summary['pairs']} in all, "
+        f"{summary['wall_s']:.0f} s; results in {out / 'results.jsonl'}"
+    )
+
+
+def report(
+    out: Path = typer.Argument(..., help="A benchmark folder written by igv bench."),
+    reference: str = typer.Option("igv-rrt", "--reference", help="Method the paired tests compare against."),
+    resamples: int = typer.Option(10000, "--resamples", min=100, help="Bootstrap resamples."),
+    seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
+) -> None:
+    """Write OUT/report.md, OUT/summary.json and the plots from OUT/results.jsonl."""
+    from igv.bench.report import write_report
+    from igv.bench.runner import BenchError
+
+    try:
+        paths = write_report(out, reference=reference, resamples=resamples, seed=seed)
+    except (BenchError, FileNotFoundError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    typer.echo("wrote " + ", ".join(str(p) for p in paths))

@@ -1,0 +1,362 @@
+"""``igv report DIR``: statistics, tables and plots from a benchmark folder's results.jsonl.
+
+Per relocation level and method: SR and SPL (mean with a seeded 95% bootstrap interval), SoftSPL, mean
+path length, failure causes, planner latency and step cost; paired comparisons of every method against
+the reference (the full IGV-RRT) on the episodes both ran (paired bootstrap, ``stats.py``); the issue's
+targets checked against the data; plots (SR/SPL bars with intervals, success vs geodesic distance).
+
+A pair recorded as an error counts as a failed episode (success 0, SPL 0, cause "error"): dropping it
+would flatter the method that crashed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from igv.bench.methods import REFERENCE_METHOD, available_methods
+from igv.bench.runner import CONFIG_FILE, RESULTS_FILE, BenchError, latest_records, load_results
+from igv.bench.stats import bootstrap_ci, paired_bootstrap
+
+FAILURE_CAUSES = ("budget", "stuck", "wrong_stop", "error")
+DISTANCE_BINS = (0.0, 3.0, 6.0, 9.0, math.inf)  # metres of geodesic start -> goal region
+TABLE2 = ("igm-only", "igm+explored", "igm+vlm", "igv-rrt")
+
+
+def _method_order(names: set[str]) -> list[str]:
+    known = [m.name for m in available_methods() if m.name in names]
+    return known + sorted(names - set(known))
+
+
+def _level_key(level: float) -> str:
+    return f"{float(level):g}"
+
+
+def summarise(
+    records: list[dict[str, Any]], reference: str = REFERENCE_METHOD, resamples: int = 10000, seed: int = 0
+) -> dict[str, Any]:
+    """The summary.json content (see the module docstring) from result records."""
+    records = latest_records(records)
+    if not records:
+        raise BenchError("no results to report")
+    by_level: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in records:
+        by_level[_level_key(r["relocation"])][r["method"]].append(r)
+    summary: dict[str, Any] = {
+        "reference": reference,
+        "bootstrap": {"resamples": resamples, "seed": seed, "level": 0.95},
+        "pairs": len(records),
+        "errors": sum(1 for r in records if r.get("status") != "ok"),
+        "levels": {},
+    }
+    for level in sorted(by_level, key=float, reverse=True):
+        methods = by_level[level]
+        order = _method_order(set(methods))
+        entry = {"methods": {}, "paired": {}, "distance_bins": {}}
+        for name in order:
+            entry["methods"][name] = _method_stats(methods[name], resamples, seed)
+            entry["distance_bins"][name] = _distance_bins(methods[name])
+        if reference in methods:
+            ref = {r["episode_id"]: r for r in methods[reference]}
+            for name in order:
+                if name == reference:
+                    continue
+                other = {r["episode_id"]: r for r in methods[name]}
+                common = sorted(set(ref) & set(other))
+                entry["paired"][name] = {
+                    metric: paired_bootstrap(
+                        [_value(ref[e], metric) for e in common],
+                        [_value(other[e], metric) for e in common],
+                        resamples,
+                        seed,
+                    ).to_dict()
+                    for metric in ("success", "spl")
+                }
+        summary["levels"][level] = entry
+    summary["targets"] = check_targets(summary, reference)
+    return summary
+
+
+def _value(record: dict[str, Any], metric: str) -> float:
+    if record.get("status") != "ok":
+        return 0.0
+    return float(record[metric])
+
+
+def _method_stats(records: list[dict[str, Any]], resamples: int, seed: int) -> dict[str, Any]:
+    ok = [r for r in records if r.get("status") == "ok"]
+    causes = Counter(r.get("failure_cause", "error") for r in records)
+    latency_p50 = [r["metrics"]["planner_latency_ms"]["p50"] for r in ok if "metrics" in r]
+    latency_p90 = [r["metrics"]["planner_latency_ms"]["p90"] for r in ok if "metrics" in r]
+    timing = [r.get("timing", {}) for r in ok]
+    return {
+        "n": len(records),
+        "errors": len(records) - len(ok),
+        "sr": bootstrap_ci([_value(r, "success") for r in records], resamples, seed).to_dict(),
+        "spl": bootstrap_ci([_value(r, "spl") for r in records], resamples, seed).to_dict(),
+        "soft_spl": float(np.mean([_value(r, "soft_spl") for r in records])),
+        "path_length": float(np.mean([r["path_length"] for r in ok])) if ok else math.nan,
+        "steps": float(np.mean([r["steps"] for r in ok])) if ok else math.nan,
+        "failure_causes": {c: int(causes.get(c, 0)) for c in FAILURE_CAUSES},
+        "planner_latency_ms": {
+            "p50": float(np.median(latency_p50)) if latency_p50 else math.nan,
+            "p90": float(np.median(latency_p90)) if latency_p90 else math.nan,
+        },
+        "ms_per_step": float(np.mean([t["ms_per_step"] for t in timing if "ms_per_step" in t]))
+        if timing
+        else math.nan,
+        "pair_seconds": float(np.sum([t.get("total_s", 0.0) for t in timing])),
+        "stage_seconds": {
+            s: float(np.sum([t.get("stages_s", {}).get(s, 0.0) for t in timing]))
+            for s in ("perception", "mapping", "planning", "control")
+        }
+        | {
+            "env": float(np.sum([t.get("env_s", 0.0) for t in timing])),
+            "setup": float(np.sum([t.get("setup_s", 0.0) for t in timing])),
+        },
+    }
+
+
+def _distance_bins(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    bins = []
+    for lo, hi in zip(DISTANCE_BINS[:-1], DISTANCE_BINS[1:], strict=True):
+        inside = [r for r in records if lo <= r.get("geodesic_distance", math.nan) < hi]
+        sr = float(np.mean([_value(r, "success") for r in inside])) if inside else math.nan
+        bins.append({"lo": lo, "hi": hi, "n": len(inside), "sr": sr})
+    return bins
+
+
+def check_targets(summary: dict[str, Any], reference: str = REFERENCE_METHOD) -> list[dict[str, Any]]:
+    """The issue's result targets, each with pass/fail and the numbers behind it (None: not measurable)."""
+    targets: list[dict[str, Any]] = []
+    level = summary["levels"].get("1")
+    if level is None:
+        return [{"target": "relocation 1.0 results", "met": None, "detail": "no episodes at relocation 1.0"}]
+    stats = level["methods"]
+
+    def mean(name: str, metric: str) -> float | None:
+        return stats[name][metric]["mean"] if name in stats else None
+
+    for metric in ("sr", "spl"):
+        rivals = {n: mean(n, metric) for n in stats if n not in (reference, "oracle")}
+        ref = mean(reference, metric)
+        if ref is None or not rivals:
+            targets.append({"target": f"{reference} best {metric} (r=1.0)", "met": None, "detail": "missing"})
+            continue
+        best_rival = max(rivals, key=lambda n: rivals[n])
+        targets.append(
+            {
+                "target": f"{reference} has the best {metric.upper()} of the non-oracle methods (r=1.0)",
+                "met": bool(ref > rivals[best_rival]),
+                "detail": f"{reference} {ref:.3f}; best other: {best_rival} {rivals[best_rival]:.3f}",
+            }
+        )
+    if "vlfm" in level["paired"]:
+        for metric in ("success", "spl"):
+            test = level["paired"]["vlfm"][metric]
+            targets.append(
+                {
+                    "target": f"{reference} ahead of vlfm in {metric}, paired bootstrap p < 0.05 (r=1.0)",
+                    "met": bool(test["mean_diff"] > 0 and test["p_value"] < 0.05),
+                    "detail": f"diff {test['mean_diff']:+.3f}, p = {test['p_value']:.3f}, n = {test['n']}",
+                }
+            )
+    for lo, hi in (("igm-only", "igm+explored"), ("igm-only", "igm+vlm"), ("igm+vlm", "igv-rrt")):
+        for metric in ("sr", "spl"):
+            a, b = mean(lo, metric), mean(hi, metric)
+            if a is None or b is None:
+                continue
+            targets.append(
+                {
+                    "target": f"Table II order: {lo} < {hi} in {metric.upper()} (r=1.0)",
+                    "met": bool(a < b),
+                    "detail": f"{lo} {a:.3f} vs {hi} {b:.3f}",
+                }
+            )
+    zero = summary["levels"].get("0")
+    if zero is not None:
+        z = zero["methods"]
+        igm = [n for n in TABLE2 if n in z]
+        others = [n for n in z if n not in TABLE2 and n != "oracle"]
+        if igm and others:
+            worst_igm = min(igm, key=lambda n: z[n]["sr"]["mean"])
+            best_other = max(others, key=lambda n: z[n]["sr"]["mean"])
+            targets.append(
+                {
+                    "target": "relocation 0: every IGM-based method beats every non-prior baseline in SR",
+                    "met": bool(z[worst_igm]["sr"]["mean"] > z[best_other]["sr"]["mean"]),
+                    "detail": f"worst IGM-based {worst_igm} {z[worst_igm]['sr']['mean']:.3f}; "
+                    f"best baseline {best_other} {z[best_other]['sr']['mean']:.3f}",
+                }
+            )
+    return targets
+
+
+# ---------------------------------------------------------------------------------------------------
+# Markdown and plots
+# ---------------------------------------------------------------------------------------------------
+def _ci(entry: dict[str, float], scale: float = 100.0) -> str:
+    if entry["n"] == 0 or math.isnan(entry["mean"]):
+        return "-"
+    return f"{scale * entry['mean']:.1f} [{scale * entry['lo']:.1f}, {scale * entry['hi']:.1f}]"
+
+
+def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> str:
+    ref = summary["reference"]
+    boot = summary["bootstrap"]
+    lines = ["# Benchmark report", ""]
+    if config is not None:
+        c = config.get("config", {})
+        lines += [
+            f"Houses: `{c.get('houses')}`; episodes: {config.get('episodes')}; relocation levels "
+            f"{c.get('relocation')}; step budget {c.get('max_steps')}; prior tour "
+            f"{c.get('prior_tour_steps')} steps (seed {c.get('prior_seed')}); "
+            f"episode seed {c.get('episode_seed')}.",
+            "",
+        ]
+    lines += [
+        f"{summary['pairs']} pairs ({summary['errors']} errors, counted as failures). "
+        f"SR, SPL and SoftSPL in %; [95% percentile bootstrap interval, {boot['resamples']} resamples, "
+        f"seed {boot['seed']}]. Planner "
+        "latency: median over episodes of each episode's p50 / p90 decision time.",
+        "",
+    ]
+    for level, entry in summary["levels"].items():
+        lines += [f"## Relocation {level}", ""]
+        lines += [
+            "| Method | N | SR | SPL | SoftSPL | Path (m) | Steps | budget/stuck/wrong/err | "
+            "Planner p50/p90 (ms) | ms/step |",
+            "|---|---:|---|---|---:|---:|---:|---|---|---:|",
+        ]
+        for name, s in entry["methods"].items():
+            fc = s["failure_causes"]
+            lat = s["planner_latency_ms"]
+            lines.append(
+                f"| {name} | {s['n']} | {_ci(s['sr'])} | {_ci(s['spl'])} | {100 * s['soft_spl']:.1f} | "
+                f"{s['path_length']:.1f} | {s['steps']:.0f} | "
+                f"{fc['budget']}/{fc['stuck']}/{fc['wrong_stop']}/{fc['error']} | "
+                f"{lat['p50']:.2f} / {lat['p90']:.2f} | {s['ms_per_step']:.1f} |"
+            )
+        if entry["paired"]:
+            lines += [
+                "",
+                f"Paired against `{ref}` on the same episodes (difference = {ref} - method, in points; "
+                "two-sided paired bootstrap p):",
+                "",
+                "| Method | N | dSR [95% CI] | p | dSPL [95% CI] | p |",
+                "|---|---:|---|---:|---|---:|",
+            ]
+            for name, tests in entry["paired"].items():
+                s_, p_ = tests["success"], tests["spl"]
+                lines.append(
+                    f"| {name} | {s_['n']} | {100 * s_['mean_diff']:+.1f} [{100 * s_['lo']:+.1f}, "
+                    f"{100 * s_['hi']:+.1f}] | {s_['p_value']:.3f} | {100 * p_['mean_diff']:+.1f} "
+                    f"[{100 * p_['lo']:+.1f}, {100 * p_['hi']:+.1f}] | {p_['p_value']:.3f} |"
+                )
+        lines.append("")
+    lines += ["## Targets of the benchmark issue", "", "| Target | Met | Numbers |", "|---|---|---|"]
+    for t in summary["targets"]:
+        met = "n/a" if t["met"] is None else ("yes" if t["met"] else "**no**")
+        lines.append(f"| {t['target']} | {met} | {t['detail']} |")
+    lines += ["", "## Where the time goes", ""]
+    lines += ["| Method | pairs | total s | setup | perception | mapping | planning | control | env |"]
+    lines += ["|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    totals: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    counts: Counter = Counter()
+    for entry in summary["levels"].values():
+        for name, s in entry["methods"].items():
+            counts[name] += s["n"]
+            totals[name]["total"] += s["pair_seconds"]
+            for k, v in s["stage_seconds"].items():
+                totals[name][k] += v
+    for name, t in totals.items():
+        lines.append(
+            f"| {name} | {counts[name]} | {t['total']:.0f} | {t['setup']:.0f} | {t['perception']:.0f} | "
+            f"{t['mapping']:.0f} | {t['planning']:.0f} | {t['control']:.0f} | {t['env']:.0f} |"
+        )
+    lines += [
+        "",
+        "Seconds of worker time summed over pairs (env = rendering and stepping the simulator; "
+        "setup = world, IGM, prompts and policy construction). "
+        "Plots: `plots/sr_spl.png`, `plots/success_vs_distance.png`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    levels = list(summary["levels"])
+    fig, axes = plt.subplots(2, len(levels), figsize=(5.5 * len(levels), 7), squeeze=False)
+    for j, level in enumerate(levels):
+        methods = summary["levels"][level]["methods"]
+        names = list(methods)
+        x = np.arange(len(names))
+        for i, metric in enumerate(("sr", "spl")):
+            ax = axes[i, j]
+            means = np.array([100 * methods[n][metric]["mean"] for n in names])
+            lo = np.array([100 * methods[n][metric]["lo"] for n in names])
+            hi = np.array([100 * methods[n][metric]["hi"] for n in names])
+            colors = ["tab:red" if n == summary["reference"] else "tab:blue" for n in names]
+            ax.bar(x, means, color=colors, yerr=[means - lo, hi - means], capsize=3)
+            ax.set_xticks(x, names, rotation=45, ha="right", fontsize=8)
+            ax.set_ylabel(f"{metric.upper()} (%)")
+            ax.set_ylim(0, 100)
+            ax.set_title(f"relocation {level}: {metric.upper()} (95% CI)")
+    fig.tight_layout()
+    bars = folder / "sr_spl.png"
+    fig.savefig(bars, dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(levels), figsize=(5.5 * len(levels), 4), squeeze=False)
+    for j, level in enumerate(levels):
+        ax = axes[0, j]
+        for name, bins in summary["levels"][level]["distance_bins"].items():
+            centres = [0.5 * (b["lo"] + min(b["hi"], b["lo"] + 3.0)) for b in bins]
+            ax.plot(
+                centres,
+                [100 * b["sr"] for b in bins],
+                marker="o",
+                label=name,
+                linewidth=2.5 if name == summary["reference"] else 1.2,
+            )
+        edges = [b["lo"] for b in next(iter(summary["levels"][level]["distance_bins"].values()))]
+        ax.set_xticks([e + 1.5 for e in edges], [f"{e:g}-{e + 3:g}" if e < 9 else ">9" for e in edges])
+        ax.set_xlabel("geodesic distance start -> goal (m)")
+        ax.set_ylabel("SR (%)")
+        ax.set_ylim(-2, 102)
+        ax.set_title(f"relocation {level}: success vs distance")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    curve = folder / "success_vs_distance.png"
+    fig.savefig(curve, dpi=120)
+    plt.close(fig)
+    return [bars, curve]
+
+
+def write_report(
+    out: str | Path, reference: str = REFERENCE_METHOD, resamples: int = 10000, seed: int = 0
+) -> list[Path]:
+    """Writes DIR/summary.json, DIR/report.md and DIR/plots/*.png; returns their paths."""
+    out = Path(out)
+    if not (out / RESULTS_FILE).exists():
+        raise FileNotFoundError(f"{out / RESULTS_FILE} does not exist (run igv bench --out {out} first)")
+    summary = summarise(load_results(out), reference, resamples, seed)
+    cfg_path = out / CONFIG_FILE
+    config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.exists() else None
+    plots = plot_summary(summary, out / "plots")
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8")
+    report_path = out / "report.md"
+    report_path.write_text(render_markdown(summary, config), encoding="utf-8")
+    return [report_path, summary_path, *plots]

@@ -1,0 +1,74 @@
+"""Seeded bootstrap statistics for the benchmark report.
+
+* :func:`bootstrap_ci`: percentile interval of the mean over episodes resampled with replacement.
+* :func:`paired_bootstrap`: two methods on the *same* episodes; the per-episode differences d_i are
+  resampled and the two-sided p-value of "mean difference = 0" is the fraction of resampled means of the
+  centred differences (d_i - mean d) at least as far from 0 as the observed mean (Efron & Tibshirani
+  1993, sec. 16.4: bootstrap under the null by centring). p has the resolution 1 / (resamples + 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Interval:
+    mean: float
+    lo: float
+    hi: float
+    n: int
+
+    def to_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class PairedTest:
+    n: int
+    mean_diff: float  # mean of (reference - other)
+    lo: float  # 95% percentile interval of the mean difference
+    hi: float
+    p_value: float
+
+    def to_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+def _resample_means(values: np.ndarray, resamples: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(values), size=(resamples, len(values)))
+    return values[idx].mean(axis=1)
+
+
+def bootstrap_ci(values, resamples: int = 10000, seed: int = 0, level: float = 0.95) -> Interval:
+    """Mean of ``values`` with its percentile bootstrap interval; (nan, nan, nan, 0) when empty."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    if v.size == 0:
+        return Interval(float("nan"), float("nan"), float("nan"), 0)
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    means = _resample_means(v, resamples, seed)
+    alpha = 100.0 * (1.0 - level) / 2.0
+    lo, hi = np.percentile(means, [alpha, 100.0 - alpha])
+    return Interval(float(v.mean()), float(lo), float(hi), int(v.size))
+
+
+def paired_bootstrap(reference, other, resamples: int = 10000, seed: int = 0) -> PairedTest:
+    """Paired bootstrap of mean(reference - other) on the same episodes (arrays aligned by episode)."""
+    a = np.asarray(reference, dtype=np.float64).ravel()
+    b = np.asarray(other, dtype=np.float64).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples must align: reference has {a.size} values, other has {b.size}")
+    if a.size == 0:
+        return PairedTest(0, float("nan"), float("nan"), float("nan"), float("nan"))
+    d = a - b
+    observed = float(d.mean())
+    means = _resample_means(d, resamples, seed)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    centred = means - observed
+    # A tiny tolerance so that resampled means equal to the observed one in exact arithmetic count.
+    extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
+    return PairedTest(int(d.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1))

@@ -1,0 +1,127 @@
+"""``igv report``: statistics from constructed result records, checked against hand-computed numbers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from igv.bench.report import summarise, write_report
+from igv.bench.runner import RESULTS_FILE, append_result, load_results
+
+
+def _record(method: str, episode: int, success: bool, spl: float, level: float = 1.0, **extra) -> dict:
+    record = {
+        "key": f"r{level:g}/ep{episode}/{method}",
+        "episode_id": f"ep{episode}",
+        "relocation": level,
+        "method": method,
+        "status": "ok",
+        "success": success,
+        "spl": spl,
+        "soft_spl": spl if success else 0.1,
+        "path_length": 10.0 + episode,
+        "steps": 100,
+        "failure_cause": "none" if success else "budget",
+        "geodesic_distance": 2.0 + 3.0 * episode,
+        "metrics": {"planner_latency_ms": {"p50": 1.0 + episode, "p90": 5.0}},
+        "timing": {"total_s": 4.0, "ms_per_step": 20.0, "stages_s": {"mapping": 1.0}, "env_s": 0.5},
+    }
+    record.update(extra)
+    return record
+
+
+@pytest.fixture
+def records() -> list[dict]:
+    # Four episodes. igv-rrt: 3 successes; vlfm: 1 success; igm-only: 2 successes, one error.
+    rows = [
+        _record("igv-rrt", 0, True, 0.5),
+        _record("igv-rrt", 1, True, 0.7),
+        _record("igv-rrt", 2, True, 0.3),
+        _record("igv-rrt", 3, False, 0.0),
+        _record("vlfm", 0, True, 0.4),
+        _record("vlfm", 1, False, 0.0),
+        _record("vlfm", 2, False, 0.0, failure_cause="wrong_stop"),
+        _record("vlfm", 3, False, 0.0, failure_cause="stuck"),
+        _record("igm-only", 0, True, 0.6),
+        _record("igm-only", 1, True, 0.2),
+        _record("igm-only", 2, False, 0.0, status="error", failure_cause="error", error="Traceback ..."),
+    ]
+    return rows
+
+
+def test_summary_numbers_match_hand_computation(records):
+    summary = summarise(records, resamples=2000, seed=0)
+    level = summary["levels"]["1"]
+    ref = level["methods"]["igv-rrt"]
+    assert ref["n"] == 4
+    assert ref["sr"]["mean"] == pytest.approx(0.75)
+    assert ref["spl"]["mean"] == pytest.approx((0.5 + 0.7 + 0.3) / 4)
+    assert ref["soft_spl"] == pytest.approx((0.5 + 0.7 + 0.3 + 0.1) / 4)
+    assert ref["path_length"] == pytest.approx(np.mean([10, 11, 12, 13]))
+    assert ref["planner_latency_ms"]["p50"] == pytest.approx(2.5)  # median of 1, 2, 3, 4
+    vlfm = level["methods"]["vlfm"]
+    assert vlfm["failure_causes"] == {"budget": 1, "stuck": 1, "wrong_stop": 1, "error": 0}
+    # The error counts as a failed episode: 2 successes out of 3 records.
+    igm = level["methods"]["igm-only"]
+    assert igm["n"] == 3 and igm["errors"] == 1
+    assert igm["sr"]["mean"] == pytest.approx(2 / 3)
+    assert igm["failure_causes"]["error"] == 1
+    for stats in level["methods"].values():
+        assert stats["sr"]["lo"] <= stats["sr"]["mean"] <= stats["sr"]["hi"]
+
+
+def test_paired_comparison_uses_only_common_episodes(records):
+    summary = summarise(records, resamples=2000, seed=0)
+    paired = summary["levels"]["1"]["paired"]
+    assert paired["vlfm"]["success"]["n"] == 4
+    assert paired["vlfm"]["success"]["mean_diff"] == pytest.approx(0.5)  # 3/4 - 1/4
+    assert paired["vlfm"]["spl"]["mean_diff"] == pytest.approx((0.1 + 0.7 + 0.3 + 0.0) / 4)
+    # igm-only ran episodes 0-2: diffs (0.5-0.6, 0.7-0.2, 0.3-0 [error counts 0]) for SPL, 0, 0, 1 for SR.
+    assert paired["igm-only"]["success"]["n"] == 3
+    assert paired["igm-only"]["success"]["mean_diff"] == pytest.approx(1 / 3)
+    assert paired["igm-only"]["spl"]["mean_diff"] == pytest.approx((-0.1 + 0.5 + 0.3) / 3)
+
+
+def test_targets_are_checked_against_the_numbers(records):
+    targets = {t["target"]: t for t in summarise(records, resamples=500)["targets"]}
+    best_sr = targets["igv-rrt has the best SR of the non-oracle methods (r=1.0)"]
+    assert best_sr["met"] is True and "igm-only 0.667" in best_sr["detail"]
+    vs_vlfm = targets["igv-rrt ahead of vlfm in success, paired bootstrap p < 0.05 (r=1.0)"]
+    assert vs_vlfm["met"] is False  # n = 4 cannot reach p < 0.05 here
+
+
+def test_latest_record_per_pair_wins(records):
+    retried = _record("igm-only", 2, True, 0.9)  # the error of episode 2 was rerun with --retry-errors
+    summary = summarise([*records, retried], resamples=500)
+    igm = summary["levels"]["1"]["methods"]["igm-only"]
+    assert igm["errors"] == 0 and igm["sr"]["mean"] == pytest.approx(1.0)
+
+
+def test_write_report_files(tmp_path, records):
+    for r in records + [
+        _record("igv-rrt", 0, False, 0.0, level=0.0),
+        _record("vlfm", 0, True, 0.8, level=0.0),
+    ]:
+        append_result(tmp_path, r)
+    paths = write_report(tmp_path, resamples=500)
+    assert [p.name for p in paths] == ["report.md", "summary.json", "sr_spl.png", "success_vs_distance.png"]
+    for p in paths:
+        assert p.stat().st_size > 0
+    text = (tmp_path / "report.md").read_text()
+    assert "## Relocation 1" in text and "## Relocation 0" in text
+    assert "| igv-rrt | 4 | 75.0 [" in text
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["levels"]["0"]["methods"]["vlfm"]["sr"]["mean"] == 1.0
+
+
+def test_partial_last_line_is_ignored_and_repaired(tmp_path, records):
+    for r in records[:3]:
+        append_result(tmp_path, r)
+    with open(tmp_path / RESULTS_FILE, "a") as f:
+        f.write('{"key": "r1/ep9/igv-rrt", "succ')  # killed mid-write
+    assert [r["key"] for r in load_results(tmp_path)] == [r["key"] for r in records[:3]]
+    load_results(tmp_path, repair=True)
+    append_result(tmp_path, records[3])
+    assert len(load_results(tmp_path)) == 4
