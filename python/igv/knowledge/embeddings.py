@@ -210,6 +210,11 @@ class MiniLMEmbedder(TextEmbedder):
 
     ``device="cpu"`` by default so results do not depend on the machine; ``"cuda"`` is honoured only
     when a GPU is present (otherwise a clear RuntimeError).
+
+    ``cpu_threads`` sets torch's process-wide CPU thread count (None leaves it alone). The default 1
+    is deliberate: the robot loop embeds a few short captions per step, which gain nothing from
+    intra-op parallelism, while OpenMP threads competing with other work on a busy CPU made one
+    call 20x slower here (24 ms with 1 thread vs 556 ms with 2 on a loaded 2-core machine).
     """
 
     def __init__(
@@ -218,8 +223,15 @@ class MiniLMEmbedder(TextEmbedder):
         device: str = "cpu",
         batch_size: int = 64,
         cache_dir: str | Path | None = None,
+        cpu_threads: int | None = 1,
     ) -> None:
         super().__init__(cache_dir=cache_dir)
+        if cpu_threads is not None:
+            if cpu_threads < 1:
+                raise ValueError(f"cpu_threads must be >= 1 or None, got {cpu_threads}")
+            import torch
+
+            torch.set_num_threads(cpu_threads)
         self.model_dir = Path(model_dir).resolve() if model_dir is not None else bundled_minilm_dir()
         check_model_dir(self.model_dir)
         if batch_size < 1:

@@ -1,0 +1,153 @@
+"""The benchmark runner: resume after a kill, crash isolation, config checks, the process pool and Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from igv.bench.methods import Method, register_method
+from igv.bench.report import summarise
+from igv.bench.runner import (
+    RESULTS_FILE,
+    BenchConfig,
+    BenchError,
+    build_prior_task,
+    init_worker,
+    load_results,
+    make_tasks,
+    prepare,
+    run_bench,
+)
+
+STEPS = 40
+TOUR = 200
+
+
+def _config(methods: list[str], **kw) -> BenchConfig:
+    return BenchConfig(
+        count=[1], relocation=[1.0], methods=methods, max_steps=STEPS, prior_tour_steps=TOUR, **kw
+    )
+
+
+@pytest.fixture(scope="module")
+def priors(tmp_path_factory) -> Path:
+    """A folder with the bundled episode's prior (built once; each test copies it into its own run)."""
+    init_worker(1)
+    out = tmp_path_factory.mktemp("bench-template")
+    config = _config(["random"])
+    episodes = prepare(config, out)
+    task = make_tasks(config, out, episodes)[0]
+    result = build_prior_task(None, episodes[0]["house"], task.prior_path, 0, TOUR)
+    assert result["error"] is None, result["error"]
+    return out / "priors"
+
+
+def _run_dir(tmp_path: Path, priors: Path) -> Path:
+    out = tmp_path / "run"
+    shutil.copytree(priors, out / "priors")
+    return out
+
+
+class _RaisingPolicy:
+    def reset(self) -> None:
+        pass
+
+    def decide(self, obs, maps):
+        raise RuntimeError(f"boom at step {obs.step}")
+
+
+register_method(
+    Method("test-raises", "raises in decide (test only)", lambda ctx: _RaisingPolicy(), uses_prior=False),
+    replace=True,
+)
+
+
+def test_resume_after_kill_completes_without_duplicates(tmp_path, priors):
+    out = _run_dir(tmp_path, priors)
+    methods = ["random", "oracle", "frontier"]
+    cmd = [sys.executable, "-m", "igv", "bench", "--count", "1", "--relocation", "1.0"]
+    cmd += ["--methods", ",".join(methods), "--max-steps", str(STEPS), "--prior-tour-steps", str(TOUR)]
+    cmd += ["--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    results = out / RESULTS_FILE
+    deadline = time.monotonic() + 180
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.exists() and results.read_bytes().count(b"\n") >= 1:
+                proc.send_signal(signal.SIGKILL)
+                break
+            time.sleep(0.05)
+    finally:
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()[-2000:]
+    before = load_results(out)
+    assert 1 <= len(before) < len(methods)
+    summary = run_bench(_config(methods), out, progress=False)
+    assert summary == summary | {"pairs": 3, "skipped": len(before), "ran": 3 - len(before)}
+    after = load_results(out)
+    keys = [r["key"] for r in after]
+    assert len(keys) == len(set(keys)) == 3
+    assert sorted(r["method"] for r in after) == sorted(methods)
+    assert after[: len(before)] == before  # finished pairs were not rerun
+    # A third run has nothing left to do.
+    assert run_bench(_config(methods), out, progress=False)["ran"] == 0
+
+
+def test_a_crashing_method_is_recorded_and_the_run_goes_on(tmp_path, priors):
+    out = _run_dir(tmp_path, priors)
+    run_bench(_config(["test-raises", "random"]), out, progress=False)
+    records = {r["method"]: r for r in load_results(out)}
+    crashed = records["test-raises"]
+    assert crashed["status"] == "error" and crashed["failure_cause"] == "error" and not crashed["success"]
+    assert "Traceback" in crashed["error"] and "RuntimeError: boom at step 12" in crashed["error"]
+    assert records["random"]["status"] == "ok"
+    level = summarise(list(records.values()), reference="random", resamples=100)["levels"]["1"]
+    assert level["methods"]["test-raises"]["failure_causes"]["error"] == 1
+    # --retry-errors runs it again (and it fails again, recorded as the latest record for that pair).
+    assert run_bench(_config(["test-raises", "random"]), out, progress=False, retry_errors=True)["ran"] == 1
+
+
+def test_config_of_an_existing_run_must_match(tmp_path, priors):
+    out = _run_dir(tmp_path, priors)
+    prepare(_config(["random"]), out)
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["config"]["max_steps"] == STEPS and set(saved["methods"]) == {"random"}
+    prepare(_config(["random", "vlfm"], workers=2), out)  # methods and workers may change
+    with pytest.raises(BenchError, match="max_steps differ"):
+        prepare(BenchConfig(count=[1], methods=["random"], max_steps=STEPS + 1, prior_tour_steps=TOUR), out)
+    with pytest.raises(BenchError, match="other settings|episodes made from"):
+        prepare(_config(["random"], episode_seed=5), out)
+
+
+def test_process_pool_runs_every_pair_in_workers(tmp_path, priors):
+    out = _run_dir(tmp_path, priors)
+    summary = run_bench(_config(["random", "oracle"], workers=2), out, progress=False)
+    assert summary["ran"] == 2
+    records = load_results(out)
+    assert sorted(r["method"] for r in records) == ["oracle", "random"]
+    assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
+    assert all(not r["worker"].endswith(f":{os.getpid()}") for r in records)
+    assert sorted(p.name for p in (out / "embeddings").iterdir()) <= ["slot0", "slot1"]
+
+
+def test_ray_local_cluster(tmp_path, priors):
+    ray = pytest.importorskip("ray", reason="ray is an optional extra: pip install 'igv[ray]'")
+    out = _run_dir(tmp_path, priors)
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        summary = run_bench(_config(["random", "oracle"], ray_address="auto"), out, progress=False)
+    finally:
+        ray.shutdown()
+    assert summary["ran"] == 2
+    records = load_results(out)
+    assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
+    assert {r["method"] for r in records} == {"random", "oracle"}
+    assert all(not r["worker"].endswith(f":{os.getpid()}") for r in records)
