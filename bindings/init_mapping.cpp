@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "igv/mapping/grid2d.hpp"
 #include "igv/mapping/explored_mask.hpp"
+#include "igv/mapping/grid2d.hpp"
 #include "igv/mapping/info_gain_map.hpp"
 #include "igv/mapping/occupancy_map.hpp"
 #include "igv/mapping/visible_wedge.hpp"
@@ -20,11 +20,11 @@
 namespace py = pybind11;
 using igv::bindings::CArray;
 using igv::bindings::require_shape;
-using igv::mapping::Grid2D;
 using igv::mapping::CameraPose;
 using igv::mapping::DepthView;
 using igv::mapping::ExploredMask;
 using igv::mapping::GaussianAnchor;
+using igv::mapping::Grid2D;
 using igv::mapping::InfoGainMap;
 using igv::mapping::VlmScoreMap;
 using igv::mapping::WedgeOptions;
@@ -131,6 +131,15 @@ py::array readonly_grid_view(const py::object& owner, const T* data, const Grid2
   return view;
 }
 
+// A bound method returning a zero-copy read-only view of one of the owner's (H, W) layers.
+template <typename Owner, typename T>
+auto grid_view_of(const T* (Owner::*data)() const) {
+  return [data](py::object self) {
+    const auto& owner = self.cast<const Owner&>();
+    return readonly_grid_view(self, (owner.*data)(), owner.grid());
+  };
+}
+
 const double* points_xy(const CArray<double>& points) {
   require_shape(points, "points", {-1, 2}, "(N, 2) float64 world (x, y)");
   return points.data();
@@ -174,13 +183,7 @@ void bind_explored_mask(py::module_& m) {
           },
           py::arg("points"),
           "(N, 2) world points -> (N,) bool; points outside the grid or non-finite are False.")
-      .def(
-          "mask",
-          [](py::object self) {
-            const auto& mask = self.cast<const ExploredMask&>();
-            return readonly_grid_view(self, mask.data(), mask.grid());
-          },
-          "Zero-copy read-only (H, W) uint8 view, 1 = explored.")
+      .def("mask", grid_view_of(&ExploredMask::data), "Zero-copy read-only (H, W) uint8 view, 1 = explored.")
       .def("explored_count", &ExploredMask::explored_count)
       .def("clear", &ExploredMask::clear);
 }
@@ -207,20 +210,9 @@ void bind_vlm_score_map(py::module_& m) {
           py::arg("pose"), py::arg("depth"), py::arg("v_obs"), py::arg("hfov"), py::arg("max_range"),
           "Fuses v_obs into the visible wedge up to max_range (eqs. 8-9); returns the number of cells "
           "changed.")
-      .def(
-          "confidence",
-          [](py::object self) {
-            const auto& map = self.cast<const VlmScoreMap&>();
-            return readonly_grid_view(self, map.confidence_data(), map.grid());
-          },
-          "Zero-copy read-only (H, W) float32 view of C_t.")
-      .def(
-          "value",
-          [](py::object self) {
-            const auto& map = self.cast<const VlmScoreMap&>();
-            return readonly_grid_view(self, map.value_data(), map.grid());
-          },
-          "Zero-copy read-only (H, W) float32 view of V_t.")
+      .def("confidence", grid_view_of(&VlmScoreMap::confidence_data),
+           "Zero-copy read-only (H, W) float32 view of C_t.")
+      .def("value", grid_view_of(&VlmScoreMap::value_data), "Zero-copy read-only (H, W) float32 view of V_t.")
       .def("clear", &VlmScoreMap::clear);
 }
 
@@ -297,20 +289,10 @@ void bind_info_gain_map(py::module_& m) {
           },
           "(x, y) of the unexplored cell with the most nearby unexplored mass, or None when there is none.")
       .def("unexplored_mass", &InfoGainMap::unexplored_mass)
-      .def(
-          "mass",
-          [](py::object self) {
-            const auto& igm = self.cast<const InfoGainMap&>();
-            return readonly_grid_view(self, igm.mass_data(), igm.grid());
-          },
-          "Zero-copy read-only (H, W) float64 view of the probability mass per cell (sums to 1).")
-      .def(
-          "entropy",
-          [](py::object self) {
-            const auto& igm = self.cast<const InfoGainMap&>();
-            return readonly_grid_view(self, igm.entropy_data(), igm.grid());
-          },
-          "Zero-copy read-only (H, W) float64 view of -P log2 P.");
+      .def("mass", grid_view_of(&InfoGainMap::mass_data),
+           "Zero-copy read-only (H, W) float64 view of the probability mass per cell (sums to 1).")
+      .def("entropy", grid_view_of(&InfoGainMap::entropy_data),
+           "Zero-copy read-only (H, W) float64 view of -P log2 P.");
 }
 
 void bind_layers(py::module_& m) {
@@ -329,17 +311,6 @@ py::array_t<T> owned_array(std::vector<T>&& values, std::initializer_list<py::ss
   return py::array_t<T>(std::vector<py::ssize_t>(shape), owner->data(), free_owner);
 }
 
-// Depth for the occupancy map must be floating point metres: an integer image (e.g. uint16
-// millimetres) would silently be off by 1000x after forcecast.
-CArray<float> occupancy_depth(const py::array& depth) {
-  if (depth.dtype().kind() != 'f') {
-    throw std::invalid_argument("depth must be (H, W) float32 metres, got dtype " +
-                                py::str(depth.dtype()).cast<std::string>());
-  }
-  CArray<float> metres = CArray<float>::ensure(depth);
-  if (!metres) throw std::invalid_argument("depth could not be converted to float32");
-  return metres;
-}
 
 // File errors (std::runtime_error from the core) surface as OSError, not a generic RuntimeError.
 template <typename F>
@@ -380,7 +351,7 @@ void bind_occupancy(py::module_& m) {
           "insert_depth",
           [](OccupancyMap& self, const py::array& depth, const CArray<double>& pose, double hfov,
              double max_range, double min_range, bool clear_no_return) {
-            const CArray<float> metres = occupancy_depth(depth);
+            const CArray<float> metres = layer_metric_depth(depth);
             const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
             py::gil_scoped_release release;
