@@ -257,6 +257,8 @@ void bind_info_gain_map(py::module_& m) {
           },
           py::arg("mu"), py::arg("sigma"), py::arg("phi"),
           "mu (K, 2), sigma (K, 2, 2) SPD, phi (K,) >= 0 not all zero: rebuilds mass and entropy (eq. 3).")
+      .def("set_uniform", &InfoGainMap::set_uniform,
+           "Uniform prior (no anchors): mass 1/N per cell, entropy -(1/N) log2(1/N); has_anchors -> False.")
       .def(
           "refresh",
           [](InfoGainMap& self, const ExploredMask& explored, const VlmScoreMap& vlm) {

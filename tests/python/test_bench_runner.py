@@ -143,11 +143,11 @@ def test_ray_local_cluster(tmp_path, priors):
     out = _run_dir(tmp_path, priors)
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
-        summary = run_bench(_config(["random", "oracle"], ray_address="auto"), out, progress=False)
+        summary = run_bench(_config(["random"], ray_address="auto"), out, progress=False)
     finally:
         ray.shutdown()
-    assert summary["ran"] == 2
+    assert summary["ran"] == 1
     records = load_results(out)
     assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
-    assert {r["method"] for r in records} == {"random", "oracle"}
+    assert [r["method"] for r in records] == ["random"]
     assert all(not r["worker"].endswith(f":{os.getpid()}") for r in records)

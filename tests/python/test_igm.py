@@ -166,3 +166,15 @@ def test_higher_scoring_anchor_holds_the_igm_peak(embedder):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a normal build warns about nothing
         build_igm(g, "vase", grid, embedder)
+
+
+def test_set_uniform_binding_replaces_a_gmm():
+    grid = native_core().mapping.Grid2D.covering(0.0, 0.0, 3.0, 2.0, 0.1)
+    igm = native_core().mapping.InfoGainMap(grid)
+    igm.set_anchors(np.array([[1.0, 1.0]]), np.eye(2)[None] * 0.1, np.array([1.0]))
+    assert igm.has_anchors and igm.best_unexplored_mode() is not None
+    igm.set_uniform()
+    n = grid.height * grid.width
+    assert not igm.has_anchors and igm.best_unexplored_mode() is None
+    np.testing.assert_allclose(np.array(igm.mass()), 1.0 / n)
+    assert np.array(igm.entropy()).sum() == pytest.approx(math.log2(n))  # entropy of a uniform law

@@ -152,6 +152,15 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
   rebuild_best_mode();
 }
 
+void InfoGainMap::set_uniform() {
+  const double p = 1.0 / static_cast<double>(grid_.size());
+  std::fill(mass_.begin(), mass_.end(), p);
+  std::fill(entropy_.begin(), entropy_.end(), -p * std::log2(p));
+  has_anchors_ = false;
+  rebuild_query_sums();
+  rebuild_best_mode();  // clears the mode: rebuild_best_mode() keeps none without anchors
+}
+
 void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm) {
   if (!(explored.grid() == grid_))
     throw std::invalid_argument("explored_mask grid differs from the IGM grid");

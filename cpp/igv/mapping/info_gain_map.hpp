@@ -62,6 +62,11 @@ class InfoGainMap {
   // empty list, non-finite values, non-SPD or asymmetric covariance, negative weights, all-zero weights, or
   // anchors that put no mass on any cell centre of the grid. On error the previous field is kept.
   void set_anchors(const std::vector<GaussianAnchor>& anchors);
+  // The uninformative prior: mass 1/N on each of the N grid cells and entropy -(1/N) log2(1/N) (eq. 11).
+  // Used when a scene graph carries no usable anchor (none, or all association scores of eq. 2 are zero):
+  // E(v) then only counts unexplored cells. has_anchors() becomes false and best_unexplored_mode() stays
+  // empty, since a uniform field has no mode for the distance term of eq. (10).
+  void set_uniform();
   // Takes the current M_exp and V_t (same grid, else std::invalid_argument) and rebuilds the query sums.
   void refresh(const ExploredMask& explored, const VlmScoreMap& vlm);
 

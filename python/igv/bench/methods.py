@@ -42,6 +42,7 @@ class Method:
     build: Callable[[MethodContext], Any]
     uses_prior: bool
     privileged: bool = False
+    uses_detector: bool = True  # False: the agent gets no detections (the oracle STOPs by the success test)
     planner_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -107,13 +108,13 @@ def _oracle(ctx: MethodContext):
 def _frontier(ctx: MethodContext):
     from igv.planning.baselines import NearestFrontierPolicy
 
-    return NearestFrontierPolicy()
+    return NearestFrontierPolicy(seed=ctx.seed)
 
 
 def _vlfm(ctx: MethodContext):
     from igv.planning.baselines import ValueFrontierPolicy
 
-    return ValueFrontierPolicy()
+    return ValueFrontierPolicy(seed=ctx.seed)
 
 
 def _register_defaults() -> None:
@@ -133,6 +134,7 @@ def _register_defaults() -> None:
             _oracle,
             uses_prior=False,
             privileged=True,
+            uses_detector=False,
         )
     )
     register_method(

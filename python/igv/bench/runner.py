@@ -187,6 +187,14 @@ def _world(houses: str | None, name: str):
     return worlds[key]
 
 
+class NoDetections:
+    """The detector of a method that does not search by sight (the oracle knows where the target is and
+    STOPs by the success predicate): every frame yields no detection, so the shared goal logic stays idle."""
+
+    def detect(self, obs, target: str) -> list:
+        return []
+
+
 def build_prior_task(houses: str | None, house: str, path: str, seed: int, tour_steps: int) -> dict[str, Any]:
     """Builds and saves the prior scene graph of one house (the exploration at time T)."""
     from igv.scene_graph.prior import PriorBuildConfig, TourConfig, build_prior
@@ -275,6 +283,8 @@ def _run_pair_body(task: PairTask, start: float) -> dict[str, Any]:
         eye_height=setup.camera.mount_height,
     )
     agent = build_agent(setup, graph, config, embedder=_embedder(task.embed_cache), policy=method.build(ctx))
+    if not method.uses_detector:
+        agent.detector = NoDetections()
     setup_s = time.perf_counter() - start
     metrics = run_episode(setup, agent, max_steps=task.max_steps)
     metrics.pop("trajectory", None)  # ~10 kB per pair; the figure tools rerun an episode when needed

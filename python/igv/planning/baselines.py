@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from igv.planning.agent import MapState, lookahead_point, steer_towards
+from igv.planning.agent import MapState
 from igv.sim.env import MAX_FORWARD, MAX_TURN, STOP, Action
 from igv.sim.geodesic import geodesic_distance
 from igv.sim.observation import Observation
@@ -72,6 +72,38 @@ def shortcut_waypoint(free: np.ndarray, path: np.ndarray, max_index: int) -> np.
         if segment_free(free, path[0], path[k]):
             return path[k]
     return best
+
+
+def aligned_step(pose: np.ndarray, target: np.ndarray) -> Action:
+    """Turn towards ``target``; drive only when the whole turn fits in one step, then exactly along the
+    line to it. Unlike ``steer_towards`` (which drives with up to 30 degrees of residual heading error) the
+    motion stays on the segment that was checked for collisions, so a path that grazes a corner cannot
+    make the robot hit the same wall step after step."""
+    dx, dy = float(target[0] - pose[0]), float(target[1] - pose[1])
+    error = math.atan2(math.sin(math.atan2(dy, dx) - pose[2]), math.cos(math.atan2(dy, dx) - pose[2]))
+    if abs(error) > MAX_TURN:
+        return Action(turn=math.copysign(MAX_TURN, error))
+    return Action(turn=error, forward=min(MAX_FORWARD, math.hypot(dx, dy)))
+
+
+def segment_free_world(grid, free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the straight world segment a-b stays on ``free`` cells, sampled every half cell (as the
+    simulator checks motion)."""
+    n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * grid.resolution))) + 1)
+    pts = a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
+    cells = grid.world_to_cell(np.ascontiguousarray(pts, dtype=np.float64))
+    h, w = free.shape
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+    return bool(inside.all() and free[cells[:, 0], cells[:, 1]].all())
+
+
+def farthest_visible(grid, free: np.ndarray, position: np.ndarray, path: np.ndarray, max_index: int):
+    """The farthest of ``path[:max_index + 1]`` (world points) joined to ``position`` by a free segment,
+    else the first path point (the robot then at least heads along the path)."""
+    for k in range(min(max_index, len(path) - 1), -1, -1):
+        if segment_free_world(grid, free, position, path[k]):
+            return path[k]
+    return path[0]
 
 
 def window_min(field: np.ndarray, cells: np.ndarray, radius_cells: int) -> tuple[np.ndarray, np.ndarray]:
@@ -144,9 +176,12 @@ class OraclePolicy:
 
     Privileged: it is given the world at t, its ground-truth navigable grid and the goal distance field
     (``igv.sim.metrics.goal_distance_field``), i.e. exactly what SPL's shortest path l is measured on.
-    It runs inside the same agent loop, so a detection on the way still hands control to the shared goal
-    logic (approach, verify, STOP); otherwise it STOPs as soon as the success predicate holds at its pose.
-    Its SPL is below 1 only because of the unicycle motion and of the goal logic's approach point.
+    It runs inside the same agent loop (same mapping and step budget) and STOPs as soon as the success
+    predicate holds at its pose. The benchmark's ``oracle`` method gives its agent no detections
+    (``Method.uses_detector``), so the shared goal logic never takes over and the oracle measures the path
+    ceiling, not the detector; with a detector, a detection on the way would hand control to the goal
+    logic (approach, verify, STOP). Its SPL is below 1 only because of the unicycle motion (turns cost
+    steps, not path) and the grid path's discretisation.
     """
 
     def __init__(self, world_t, category: str, eye_height: float, lookahead_cells: int = 8) -> None:
@@ -172,9 +207,10 @@ class OraclePolicy:
         path = descend(self.field, cell, max_cells=4 * self.lookahead_cells)
         if len(path) < 2:
             return Action(turn=MAX_TURN), "oracle-idle"
-        target_cell = shortcut_waypoint(self.free, path, self.lookahead_cells)
-        target = self.world_t.grid.cell_to_world(np.asarray(target_cell, dtype=np.int32)[None, :])[0]
-        return steer_towards(pose, target), "oracle"
+        grid = self.world_t.grid
+        points = grid.cell_to_world(np.ascontiguousarray(path[1:], dtype=np.int32))
+        target = farthest_visible(grid, self.free, pose[:2], points, self.lookahead_cells)
+        return aligned_step(pose, target), "oracle"
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -204,6 +240,9 @@ class FrontierPolicyBase:
         progress_window: int = 12,
         progress_distance: float = 0.15,
         blacklist_radius: float = 0.5,
+        idle_reset: int = 12,
+        wander_steps: int = 10,
+        seed: int = 0,
     ) -> None:
         self.replan_every = replan_every
         self.min_frontier_cells = min_frontier_cells
@@ -213,6 +252,9 @@ class FrontierPolicyBase:
         self.progress_window = progress_window
         self.progress_distance = progress_distance
         self.blacklist_radius = blacklist_radius
+        self.idle_reset = idle_reset
+        self.wander_steps = wander_steps
+        self.fallback = RandomWalkPolicy(seed)
         self.reset()
 
     def reset(self) -> None:
@@ -222,6 +264,10 @@ class FrontierPolicyBase:
         self.recent: deque[np.ndarray] = deque(maxlen=self.progress_window)
         self.blacklist: list[np.ndarray] = []
         self.replans = 0
+        self.idle = 0
+        self.wander = 0
+        if hasattr(self, "fallback"):
+            self.fallback.reset()
 
     # -- to specialise --------------------------------------------------------------------------------
     def score(self, frontiers: list[Frontier], maps: MapState) -> None:
@@ -242,20 +288,26 @@ class FrontierPolicyBase:
         if count == 0:
             return [], field
         radius = int(math.ceil((maps.config.robot_radius + 2 * maps.grid.resolution) / maps.grid.resolution))
+        # Distance from the robot to the nearest navigable cell around each cell (frontier cells are free
+        # but the robot disc rarely fits next to unknown space).
+        near = ndimage.minimum_filter(np.where(np.isfinite(field), field, np.inf), size=2 * radius + 1)
         found: list[Frontier] = []
         for index, cells in enumerate(ndimage.find_objects(labels), start=1):
             rows, cols = np.nonzero(labels[cells] == index)
             if len(rows) < self.min_frontier_cells:
                 continue
             comp = np.column_stack([rows + cells[0].start, cols + cells[1].start])
-            # Representative: the component cell nearest its mean (VLFM's frontier midpoint).
-            rep = comp[int(np.argmin(np.linalg.norm(comp - comp.mean(axis=0), axis=1)))]
-            values, where = window_min(field, rep[None, :], radius)
-            if not np.isfinite(values[0]) or values[0] < self.min_distance:
+            reach = near[comp[:, 0], comp[:, 1]]
+            ok = np.isfinite(reach) & (reach >= self.min_distance)
+            if not ok.any():
                 continue
+            # Representative: the reachable component cell nearest the mean (VLFM's frontier midpoint).
+            cand = comp[ok]
+            rep = cand[int(np.argmin(np.linalg.norm(cand - comp.mean(axis=0), axis=1)))]
             xy = maps.grid.cell_to_world(rep[None, :].astype(np.int32))[0]
             if any(np.linalg.norm(xy - b) < self.blacklist_radius for b in self.blacklist):
                 continue
+            values, where = window_min(field, rep[None, :], radius)
             found.append(Frontier(cell=rep, goal=where[0], distance=float(values[0]), size=len(comp)))
         return found, field
 
@@ -294,21 +346,27 @@ class FrontierPolicyBase:
         if self._needs_replan(pose, maps):
             self._plan(pose, maps)
         self.age += 1
+        if self.wander > 0:
+            self.wander -= 1
+            action, _ = self.fallback.decide(obs, maps)
+            return action, f"{self.mode}-wander"
         if self.target is None or len(self.path) == 0:
+            self.idle += 1
+            self.age = self.replan_every  # look for frontiers again next step
+            if self.idle >= self.idle_reset:
+                # A full look around found no reachable frontier (the known navigable map around the robot
+                # can be cut off by inflation or unseen floor): forget the blacklist and wander a little.
+                self.blacklist.clear()
+                self.idle = 0
+                self.wander = self.wander_steps
             return Action(turn=MAX_TURN), f"{self.mode}-idle"
-        # Drop the path points already passed, then steer at a straight-line-reachable point ahead.
+        self.idle = 0
+        # Drop the path points already passed, then head for the farthest point ahead in straight sight.
         nearest = int(np.argmin(np.linalg.norm(self.path - pose[None, :2], axis=1)))
         self.path = self.path[nearest:]
-        ahead = lookahead_point(self.path, pose[:2], maps.config.lookahead)
-        path_cells = maps.grid.world_to_cell(np.ascontiguousarray(self.path))
-        robot_cell = maps.cell_of(pose[:2]).astype(np.int64)
-        cells = np.vstack([robot_cell[None, :], path_cells])
-        free = maps.navigable > 0
-        waypoint_cell = shortcut_waypoint(free, cells, self.lookahead_cells)
-        waypoint = maps.grid.cell_to_world(np.asarray(waypoint_cell, dtype=np.int32)[None, :])[0]
-        if np.linalg.norm(waypoint - pose[:2]) < 1e-6:
-            waypoint = ahead
-        return steer_towards(pose, waypoint), self.mode
+        ahead = self.path[1:] if len(self.path) > 1 else self.path
+        waypoint = farthest_visible(maps.grid, maps.navigable > 0, pose[:2], ahead, self.lookahead_cells)
+        return aligned_step(pose, waypoint), self.mode
 
 
 class NearestFrontierPolicy(FrontierPolicyBase):
