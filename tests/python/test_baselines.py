@@ -125,9 +125,9 @@ def short_tasks(tmp_path_factory):
 
 EXPECTED_MODES = {
     "random": {"random", "random-turn"},
-    "oracle": {"oracle", "oracle-stop", "goal"},
-    "frontier": {"frontier", "frontier-idle"},
-    "vlfm": {"vlfm", "vlfm-idle", "goal"},
+    "oracle": {"oracle", "oracle-stop", "oracle-idle"},  # no detector: the shared goal logic never runs
+    "frontier": {"frontier", "frontier-idle", "frontier-wander", "goal"},
+    "vlfm": {"vlfm", "vlfm-idle", "vlfm-wander", "goal"},
 }
 
 

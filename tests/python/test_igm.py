@@ -81,7 +81,7 @@ def test_association_scores_equal_eq2_by_hand(embedder):
             0.5 * math.exp(0.0 + 0.0),  # bed in the bedroom
         ]
     )
-    np.testing.assert_allclose(association_scores(g, "Vase", embedder), expected, rtol=1e-5)
+    np.testing.assert_allclose(association_scores(g, "Vase", embedder, temperature=1.0), expected, rtol=1e-5)
 
 
 def test_temperature_divides_the_exponent(embedder):
@@ -151,7 +151,7 @@ def test_unknown_anchor_category_counts_as_zero_similarity(embedder):
     g = house_graph()
     g.anchors[2].category = "Hammock"  # no Numberbatch row, no known word
     with pytest.warns(UserWarning, match="hammock"):
-        scores = association_scores(g, "vase", embedder)
+        scores = association_scores(g, "vase", embedder, temperature=1.0)
     assert scores[2] == pytest.approx(0.5 * math.exp(0.0 + 0.0))  # sim_cat = 0, context "bedroom" = 0
     assert scores[0] == pytest.approx(0.9 * math.exp(0.6 + 0.8), rel=1e-5)
 

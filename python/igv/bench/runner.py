@@ -346,6 +346,7 @@ def prepare(config: BenchConfig, out: Path) -> list[dict[str, Any]]:
                 "methods": {m: get_method(m).description for m in config.methods},
                 "planner_overrides": {m: get_method(m).planner_overrides for m in config.methods},
                 "episodes": len(episodes),
+                "code": _code_version(),
                 "written_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             },
             indent=2,
@@ -353,6 +354,28 @@ def prepare(config: BenchConfig, out: Path) -> list[dict[str, Any]]:
         encoding="utf-8",
     )
     return episodes
+
+
+def _code_version() -> dict[str, Any]:
+    """The git commit of the code that ran (and whether the tree had local changes), when available."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[3]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit, "dirty": bool(status.strip())}
 
 
 def _episodes(config: BenchConfig, out: Path) -> list[dict[str, Any]]:

@@ -205,9 +205,13 @@ class OraclePolicy:
             return STOP, "oracle-stop"
         cell = self.world_t.world_to_cells(pose[:2])[0]
         path = descend(self.field, cell, max_cells=4 * self.lookahead_cells)
-        if len(path) < 2:
-            return Action(turn=MAX_TURN), "oracle-idle"
         grid = self.world_t.grid
+        if len(path) == 1:
+            # The cell's centre is in the goal region but the exact pose is not: step to the centre.
+            centre = grid.cell_to_world(np.ascontiguousarray(path, dtype=np.int32))[0]
+            return aligned_step(pose, centre), "oracle"
+        if len(path) == 0:
+            return Action(turn=MAX_TURN), "oracle-idle"
         points = grid.cell_to_world(np.ascontiguousarray(path[1:], dtype=np.int32))
         target = farthest_visible(grid, self.free, pose[:2], points, self.lookahead_cells)
         return aligned_step(pose, target), "oracle"

@@ -57,12 +57,21 @@ def build(
     path = houses or bundled_houses_path()
     try:
         config = PriorBuildConfig(
-            tour=TourConfig(coverage_target=coverage, max_steps=max_steps, explore_range=explore_range,
-                            seed=seed),
-            noise=LabelNoise(dropout=label_dropout, confusion=label_noise, score_jitter=score_jitter,
-                             visibility_model=visibility_model, seed=seed),
-            rooms=rooms, fusion=fusion, label_range=label_range,
-            camera=CameraConfig(mount_height=camera_height))
+            tour=TourConfig(
+                coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
+            ),
+            noise=LabelNoise(
+                dropout=label_dropout,
+                confusion=label_noise,
+                score_jitter=score_jitter,
+                visibility_model=visibility_model,
+                seed=seed,
+            ),
+            rooms=rooms,
+            fusion=fusion,
+            label_range=label_range,
+            camera=CameraConfig(mount_height=camera_height),
+        )
         world = load_procthor(path, index=index)
     except (ValueError, IndexError, OSError) as exc:
         typer.echo(f"error: {exc}", err=True)
@@ -72,13 +81,16 @@ def build(
         from igv.knowledge.embeddings import MiniLMEmbedder
 
         embedder = MiniLMEmbedder()
-    graph, tour = build_prior(world, config, progress=progress, embedder=embedder,
-                              house_source=f"{path}#{index}")
+    graph, tour = build_prior(
+        world, config, progress=progress, embedder=embedder, house_source=f"{path}#{index}"
+    )
     graph.metadata["house_index"] = index
     graph.save(out)
     status = "" if tour.reached_target else f" (coverage target {coverage} NOT reached)"
-    typer.echo(f"wrote {out}: {world.name}, {len(graph.anchors)} anchors, {len(graph.rooms)} rooms, "
-               f"coverage {tour.coverage:.3f} after {tour.steps} steps{status}")
+    typer.echo(
+        f"wrote {out}: {world.name}, {len(graph.anchors)} anchors, {len(graph.rooms)} rooms, "
+        f"coverage {tour.coverage:.3f} after {tour.steps} steps{status}"
+    )
 
 
 @prior_app.command("eval")
@@ -87,7 +99,9 @@ def evaluate(
     houses: Path = typer.Option(None, "--houses", help="The houses file the graphs were built from."),
     index: int = typer.Option(None, "--index", help="House index (default: from metadata)."),
     igm: bool = typer.Option(False, "--igm/--no-igm", help="Also evaluate the IGM (P@1m, mode rank)."),
-    temperature: float = typer.Option(1.0, "--temperature", help="IGM score temperature (1 = eq. 2)."),
+    temperature: float = typer.Option(
+        0.25, "--temperature", help="IGM score temperature (1 = eq. 2 exactly; 0.25 = the MiniLM default)."
+    ),
     relocation_seed: int = typer.Option(0, "--relocation-seed", help="Seed of the relocation-1.0 check."),
     json_out: Path = typer.Option(None, "--json", help="Write the full report as JSON."),
 ) -> None:
@@ -129,8 +143,11 @@ def evaluate(
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from exc
         if graph.metadata.get("house") not in (None, world.name):
-            typer.echo(f"error: {graph_path} was built for {graph.metadata['house']}, index {house_index} of "
-                       f"{path} is {world.name}", err=True)
+            typer.echo(
+                f"error: {graph_path} was built for {graph.metadata['house']}, index {house_index} of "
+                f"{path} is {world.name}",
+                err=True,
+            )
             raise typer.Exit(2)
         report = evaluate_instances(graph, world)
         for g, score in report.groups.items():
@@ -143,8 +160,11 @@ def evaluate(
 
                 embedder = MiniLMEmbedder()
             for target in small_object_targets(world):
-                igm_scores.append(evaluate_igm(graph, world, target, embedder, params=params,
-                                               relocation_seed=relocation_seed))
+                igm_scores.append(
+                    evaluate_igm(
+                        graph, world, target, embedder, params=params, relocation_seed=relocation_seed
+                    )
+                )
     if len(graphs) > 1:
         typer.echo(_instance_line("ALL", totals))
     summary = {"instances": {g: s.to_dict() for g, s in totals.items()}, "houses": reports}
@@ -162,6 +182,8 @@ def _instance_line(name: str, groups) -> str:
     parts = [name]
     for g, s in groups.items():
         d = s.to_dict()
-        parts.append(f"{g}: P={d['precision']} R={d['recall']} (seen R={d['seen_recall']}, "
-                     f"{s.matched}/{s.instances}) err2d={d['centroid_error_2d']}")
+        parts.append(
+            f"{g}: P={d['precision']} R={d['recall']} (seen R={d['seen_recall']}, "
+            f"{s.matched}/{s.instances}) err2d={d['centroid_error_2d']}"
+        )
     return " | ".join(parts)

@@ -17,10 +17,13 @@ For a target category o_t and each anchor l_k of the graph:
 A graph with no anchors, or whose scores are all zero, carries no prior knowledge: the IGM is
 then uniform over the grid and a warning says so.
 
-Extension (off by default): ``IgmParams.temperature`` tau divides the exponent,
+Similarity scale: ``IgmParams.temperature`` tau divides the exponent,
 S = C_conf * exp((sim_cat + sim_space) / tau); tau = 1 is eq. 2 exactly. Sentence embeddings put
-unrelated names at cosine 0.1-0.3 rather than Numberbatch's ~0, so eq. 2's contrast between the best
-and an unrelated anchor is at most e^2 and often ~2-3x; tau < 1 sharpens it (docs/prior.md compares).
+unrelated names at cosine 0.1-0.3 rather than Numberbatch's ~0, so with MiniLM eq. 2's contrast
+between the best and an unrelated anchor is at most e^2 and often ~2-3x. The default tau = 0.25
+rescales MiniLM's compressed similarities; it was selected on ProcTHOR *train* houses 0-7 (P@1m 2.67x
+uniform at tau 1, 3.16x at 0.5, 5.03x at 0.25, 10.2x at 0.1 with the prior collapsing onto ~4 modes),
+never on the dev houses the results are reported on. Use tau = 1 with Numberbatch (the paper's setup).
 
 Unknown words: an embedder that cannot embed a phrase (``NumberbatchEmbedder`` raises KeyError for a
 phrase none of whose words it knows) makes the target an error (ValueError naming it: there is no
@@ -47,13 +50,16 @@ def _natural(name: str) -> str:
     return normalise_category(name)
 
 
+DEFAULT_TEMPERATURE = 0.25  # MiniLM similarity scale, selected on train houses (module docstring)
+
+
 @dataclass(frozen=True)
 class IgmParams:
     """How anchors become Gaussian components (eq. 5)."""
 
     target_spread: float = 0.4  # sigma_t (m): how far a target strays from its anchor
     truncation_sigmas: float = 4.0
-    temperature: float = 1.0  # tau of the exponent (module docstring); 1 = eq. 2
+    temperature: float = DEFAULT_TEMPERATURE  # tau of the exponent (module docstring); 1 = eq. 2 exactly
 
     def __post_init__(self) -> None:
         if not self.target_spread > 0:
@@ -128,7 +134,7 @@ def _embed_known(embedder: TextEmbedder, phrases: list[str]) -> tuple[np.ndarray
 
 
 def association_scores(
-    graph: SceneGraph, target: str, embedder: TextEmbedder, temperature: float = 1.0
+    graph: SceneGraph, target: str, embedder: TextEmbedder, temperature: float = DEFAULT_TEMPERATURE
 ) -> np.ndarray:
     """S(o_t, l_k) for every anchor of the graph, in graph order (eq. 2; ``temperature`` 1 = eq. 2)."""
     if not graph.anchors:
