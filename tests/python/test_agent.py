@@ -148,3 +148,31 @@ def test_igv_search_cli_writes_metrics_and_figure(tmp_path):
     np.testing.assert_allclose(saved["trajectory"][0], start, atol=1e-3)
     assert (tmp_path / "episode.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "config.json").read_text())["agent"]["robot_radius"] == 0.18
+
+
+def test_blocked_forward_move_marks_the_cells_ahead_not_navigable(open_maps):
+    pose = np.array([2.0, 2.0, 0.0])
+    open_maps.record_bump(pose)
+    ahead = open_maps.cell_of(np.array([2.0 + open_maps.config.robot_radius + 0.05, 2.0]))
+    behind = open_maps.cell_of(np.array([1.6, 2.0]))
+    here = open_maps.cell_of(pose[:2])
+    assert open_maps.navigable[tuple(ahead)] == 0
+    assert open_maps.navigable[tuple(behind)] == 1
+    assert open_maps.navigable[tuple(here)] == 1  # the robot is never walled in where it stands
+
+
+def test_goal_without_progress_is_rejected(open_maps):
+    cfg = open_maps.config
+    goals = GoalTracker(open_maps, cfg)
+    goals.observe([_detection((5.0, 2.0))])
+    pose = np.array([1.0, 2.0, 0.0])  # the robot never gets closer (e.g. blocked by what it cannot see)
+    for _ in range(cfg.goal_patience_steps + 2):
+        goals.act(pose, seen_now=False)
+    assert goals.goal is None and len(goals.blacklist) == 1
+
+
+def test_a_weak_close_range_detection_does_not_confirm_the_goal(open_maps):
+    goals = GoalTracker(open_maps, open_maps.config)
+    goals.observe([_detection((4.0, 2.0), score=0.9)])
+    assert not goals.observe([_detection((4.0, 2.0), score=open_maps.config.verify_score - 0.1)])
+    assert goals.observe([_detection((4.0, 2.0), score=open_maps.config.verify_score)])

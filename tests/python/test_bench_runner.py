@@ -151,3 +151,28 @@ def test_ray_local_cluster(tmp_path, priors):
     assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
     assert [r["method"] for r in records] == ["random"]
     assert all(not r["worker"].endswith(f":{os.getpid()}") for r in records)
+
+
+def test_cli_lists_methods_and_reports_missing_results(tmp_path):
+    from typer.testing import CliRunner
+
+    from igv.cli import app
+
+    runner = CliRunner()
+    listed = runner.invoke(app, ["bench", "--list-methods"])
+    assert listed.exit_code == 0
+    names = [line.split()[0] for line in listed.output.splitlines() if line.strip()]
+    assert names[:8] == [
+        "random",
+        "oracle",
+        "frontier",
+        "vlfm",
+        "igm-only",
+        "igm+explored",
+        "igm+vlm",
+        "igv-rrt",
+    ]
+    missing = runner.invoke(app, ["report", str(tmp_path / "nothing")])
+    assert missing.exit_code == 2 and "results.jsonl does not exist" in missing.output
+    bad = runner.invoke(app, ["bench", "--methods", "random,nope", "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "unknown method 'nope'" in bad.output

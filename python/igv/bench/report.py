@@ -344,6 +344,17 @@ def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
     return [bars, curve]
 
 
+def _strict_json(value: Any) -> Any:
+    """NaN/inf (a method without runs in a bin, an empty bin) -> null, so summary.json is strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict_json(v) for v in value]
+    return value
+
+
 def write_report(
     out: str | Path, reference: str = REFERENCE_METHOD, resamples: int = 10000, seed: int = 0
 ) -> list[Path]:
@@ -356,7 +367,7 @@ def write_report(
     config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.exists() else None
     plots = plot_summary(summary, out / "plots")
     summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(summary, indent=2, allow_nan=True), encoding="utf-8")
+    summary_path.write_text(json.dumps(_strict_json(summary), indent=2, allow_nan=False), encoding="utf-8")
     report_path = out / "report.md"
     report_path.write_text(render_markdown(summary, config), encoding="utf-8")
     return [report_path, summary_path, *plots]

@@ -48,9 +48,16 @@ class AgentConfig(BaseModel):
     goal_match_radius: float = Field(0.6, gt=0, description="a detection within this of the goal confirms it")
     blacklist_radius: float = Field(0.6, gt=0)
     min_detection_score: float = Field(0.3, ge=0, le=1)
+    verify_score: float = Field(
+        0.6, ge=0, le=1, description="re-verification at close range needs a detection this confident"
+    )
     absence_radius: float = Field(1.0, gt=0)
     lookahead: float = Field(0.35, gt=0)
     approach_replan_steps: int = Field(4, ge=1)
+    bump_radius: float = Field(
+        0.12, gt=0, description="obstacle disc assumed where a forward move was blocked"
+    )
+    goal_patience_steps: int = Field(40, ge=1, description="steps without getting 0.1 m closer -> reject")
 
 
 @dataclass
@@ -67,6 +74,8 @@ class Goal:
     score: float
     trustworthy: bool
     unseen_frames: int = 0
+    best_distance: float = math.inf
+    stalled_steps: int = 0
 
 
 @dataclass
@@ -125,6 +134,10 @@ class MapState:
         self.navigable = np.zeros(self.grid.shape, dtype=np.uint8)
         self.projection = np.full(self.grid.shape, -1, dtype=np.int8)
         self._robot_disc = self._disc_offsets(config.robot_radius)
+        # Cells where the robot's centre cannot go because a forward move was blocked there: what
+        # the camera missed (grazing views of low furniture tops, the 0.5 m blind zone) still blocks.
+        self.bumped = np.zeros(self.grid.shape, dtype=bool)
+        self._bump_disc = self._disc_offsets(config.robot_radius + config.bump_radius)
 
     def _disc_offsets(self, radius: float) -> np.ndarray:
         r = int(math.ceil(radius / self.grid.resolution))
@@ -139,18 +152,32 @@ class MapState:
         self.projection = self.occupancy.project(z_lo, z_hi)
         self.navigable = self.occupancy.navigable(cfg.robot_radius, z_lo, z_hi)
         self._mark_footprint_free(obs.pose)
+        self.navigable[self.bumped] = 0
         self.explored.update(obs.depth, obs.camera, cam.hfov)
         self.vlm.update(obs.camera, obs.depth, v_obs, cam.hfov, cfg.vlm_range)  # eqs. 7-9
         self.igm.refresh(self.explored, self.vlm)
 
-    def _mark_footprint_free(self, pose: np.ndarray) -> None:
-        """The robot stands here, so its own footprint is traversable even where the camera is blind."""
-        centre = self.grid.world_to_cell(np.asarray(pose[:2], dtype=np.float64)[None, :])[0]
-        cells = self._robot_disc + centre
+    def _disc_cells(self, xy: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        cells = offsets + self.cell_of(xy)
         inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0)
         inside &= (cells[:, 0] < self.grid.height) & (cells[:, 1] < self.grid.width)
-        cells = cells[inside]
+        return cells[inside]
+
+    def _mark_footprint_free(self, pose: np.ndarray) -> None:
+        """The robot stands here, so its own footprint is traversable even where the camera is blind."""
+        cells = self._disc_cells(pose[:2], self._robot_disc)
         self.navigable[cells[:, 0], cells[:, 1]] = 1
+
+    def record_bump(self, pose: np.ndarray) -> None:
+        """A forward move from ``pose`` was blocked: an obstacle touches the robot's front."""
+        ahead = pose[:2] + (self.config.robot_radius + 0.5 * self.config.bump_radius) * np.array(
+            [math.cos(pose[2]), math.sin(pose[2])]
+        )
+        cells = self._disc_cells(ahead, self._bump_disc)
+        self.bumped[cells[:, 0], cells[:, 1]] = True
+        mine = self._disc_cells(pose[:2], self._robot_disc)  # never wall the robot in where it stands
+        self.bumped[mine[:, 0], mine[:, 1]] = False
+        self.navigable[self.bumped] = 0
 
     def cell_of(self, xy: np.ndarray) -> np.ndarray:
         return self.grid.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(1, 2))[0]
@@ -184,7 +211,8 @@ class GoalTracker:
                 self.goal is not None
                 and np.linalg.norm(xy - self.goal.position) < self.config.goal_match_radius
             ):
-                seen = True
+                # Close up the detector is at its best, so confirming a goal takes a stricter score.
+                seen = seen or det.score >= self.config.verify_score
                 if det.trustworthy or not self.goal.trustworthy:
                     self.goal.position = xy  # refine with a better view
                     self.goal.trustworthy = det.trustworthy
@@ -210,6 +238,13 @@ class GoalTracker:
         goal = self.goal
         assert goal is not None
         distance = float(np.linalg.norm(goal.position - pose[:2]))
+        if distance < goal.best_distance - 0.1:
+            goal.best_distance, goal.stalled_steps = distance, 0
+        else:
+            goal.stalled_steps += 1
+        if goal.stalled_steps > self.config.goal_patience_steps:
+            self.reject()  # no progress for too long: unreachable from here, or a phantom
+            return Action(turn=MAX_TURN)
         if distance <= self.config.approach_radius:
             facing = abs(wrap_angle(math.atan2(*(goal.position - pose[:2])[::-1]) - pose[2]))
             if facing > math.radians(15.0):
@@ -259,6 +294,7 @@ class GoalTracker:
                 return None
             passable = maps.navigable.copy()
             passable[maps.projection < 0] = 1  # optimistic about unknown cells near the goal
+            passable[row, col] = 1
             field = geodesic_distance(passable, np.array([[row, col]], dtype=np.int32), maps.grid.resolution)
             return field if np.isfinite(field).any() else None
         return geodesic_distance(maps.navigable, sources, maps.grid.resolution)
@@ -349,11 +385,21 @@ class IGVAgent:
         self._absent = np.zeros(len(self.prior_locations), dtype=bool)
         self.trace = AgentTrace()
         self.steps = 0
+        self._last: tuple[np.ndarray, Action] | None = None
 
     def reset(self) -> None:
         self.policy.reset()
         self.trace = AgentTrace()
         self.steps = 0
+        self._last = None
+
+    def _check_bump(self, pose: np.ndarray) -> None:
+        """Odometry says a commanded forward move did not happen: remember an obstacle ahead."""
+        if self._last is None:
+            return
+        previous, action = self._last
+        if action.forward > 0.05 and np.linalg.norm(pose[:2] - previous[:2]) < 0.3 * action.forward:
+            self.maps.record_bump(np.array([previous[0], previous[1], pose[2]]))
 
     def act(self, obs: Observation) -> Action:
         timing = StepTiming()
@@ -362,6 +408,7 @@ class IGVAgent:
         detections = self.detector.detect(obs, self.target)
         t1 = time.perf_counter()
         self.maps.update(obs, v_obs)
+        self._check_bump(obs.pose)
         t2 = time.perf_counter()
         seen = self.goals.observe(detections)
         self._record_absences(detections)
@@ -377,6 +424,7 @@ class IGVAgent:
         self.trace.timings.append(timing)
         self.trace.v_obs.append(v_obs)
         self.steps += 1
+        self._last = (obs.pose.copy(), action)
         return action
 
     def _decide(self, obs: Observation, seen: bool) -> tuple[Action, str]:

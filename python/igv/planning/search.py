@@ -17,9 +17,8 @@ import numpy as np
 from igv.planning.agent import AgentConfig, IGVAgent
 from igv.sim.observation import CameraConfig
 
-
 # The bundled default of `igv demo` / `make demo`: one episode at full relocation (the prior is stale).
-DEMO_EPISODE = {"index": 1, "target": "HousePlant", "relocation": 1.0, "seed": 0}
+DEMO_EPISODE = {"index": 2, "target": "Laptop", "relocation": 1.0, "seed": 0}
 
 
 @dataclass
@@ -158,7 +157,7 @@ def run_search(
     progress: bool = True,
     max_steps: int = 500,
 ) -> dict:
-    """Builds or loads the prior, runs one episode, writes ``metrics.json``, ``config.json``, ``episode.png``."""
+    """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png."""
     from igv.viz.episode_figure import episode_figure
 
     out = Path(out)
