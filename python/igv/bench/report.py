@@ -286,6 +286,10 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
         "Plots: `plots/sr_spl.png`, `plots/success_vs_distance.png`.",
         "",
     ]
+    if "prior_builds" in summary:
+        pb = summary["prior_builds"]
+        lines += [f"Prior scene graphs: {pb['houses']} houses built in {pb['seconds']:.0f} s of worker time."]
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -363,6 +367,10 @@ def write_report(
     if not (out / RESULTS_FILE).exists():
         raise FileNotFoundError(f"{out / RESULTS_FILE} does not exist (run igv bench --out {out} first)")
     summary = summarise(load_results(out), reference, resamples, seed)
+    builds = out / "priors" / "builds.jsonl"
+    if builds.exists():
+        rows = [json.loads(line) for line in builds.read_text(encoding="utf-8").splitlines() if line.strip()]
+        summary["prior_builds"] = {"houses": len(rows), "seconds": round(sum(r["seconds"] for r in rows), 1)}
     cfg_path = out / CONFIG_FILE
     config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.exists() else None
     plots = plot_summary(summary, out / "plots")

@@ -496,16 +496,21 @@ def run_bench(
         append_result(out, record)
         bar.update(record)
 
+    def on_prior(result: dict[str, Any]) -> None:
+        (out / "priors").mkdir(parents=True, exist_ok=True)
+        with open(out / "priors" / "builds.jsonl", "a", encoding="utf-8") as f:
+            f.write(json.dumps(result, sort_keys=True) + "\n")
+
     try:
         priors = _missing_priors(config, out, pending)
         if config.ray_address is not None:
-            _run_ray(config, priors, pending, on_result)
+            _run_ray(config, priors, pending, on_result, on_prior)
         elif config.workers > 1:
-            _run_pool(config, priors, pending, on_result)
+            _run_pool(config, priors, pending, on_result, on_prior)
         else:
             init_worker(config.torch_threads)
             for args in priors:
-                build_prior_task(*args)
+                on_prior(build_prior_task(*args))
             for task in pending:
                 on_result(run_pair(task))
     finally:
@@ -552,7 +557,11 @@ def _failed_record(task: PairTask, message: str) -> dict[str, Any]:
 
 
 def _run_pool(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: Callable[[dict], None]
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: Callable[[dict], None],
+    on_prior: Callable[[dict], None],
 ) -> None:
     """Spawn-based pool (no fork after torch/OpenMP threads exist). A worker that dies breaks the pool:
     the pool is rebuilt and its in-flight pairs are retried once, then recorded as errors."""
@@ -574,7 +583,7 @@ def _run_pool(
             try:
                 jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
                 for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
-                    fut.result()
+                    on_prior(fut.result())
                 futures = {pool.submit(run_pair, t): t for t in queue}
                 remaining = set(futures)
                 while remaining:
@@ -592,7 +601,11 @@ def _run_pool(
 
 
 def _run_ray(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: Callable[[dict], None]
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: Callable[[dict], None],
+    on_prior: Callable[[dict], None],
 ) -> None:
     """The same tasks as Ray tasks (one CPU each) on the cluster at ``ray_address``."""
     try:
@@ -612,7 +625,8 @@ def _run_ray(
         init_worker(config.torch_threads)
         return run_pair(task)
 
-    ray.get([remote_prior.remote(args) for args in priors])
+    for result in ray.get([remote_prior.remote(args) for args in priors]):
+        on_prior(result)
     refs = {remote_pair.remote(t): t for t in pending}
     waiting = list(refs)
     while waiting:

@@ -47,14 +47,16 @@ def success_mask(
         idx = np.flatnonzero(near & ~ok)
         if len(idx) == 0:
             continue
-        eyes = np.column_stack([points[idx], np.full(len(idx), eye_height)])
-        centre = np.broadcast_to(target.boxes[0, :3], eyes.shape)
-        visible = world.box_world.line_of_sight_many(
-            np.ascontiguousarray(eyes),
-            np.ascontiguousarray(centre),
-            np.full(len(idx), target.id, dtype=np.int32),
-        )
-        ok[idx[np.asarray(visible, dtype=bool)]] = True
+        eyes = np.ascontiguousarray(np.column_stack([points[idx], np.full(len(idx), eye_height)]))
+        ignore = np.full(len(idx), target.id, dtype=np.int32)
+        # Seeing the object means seeing its centre or, for an object standing on furniture whose
+        # front edge hides its lower half, the middle of its top face (1 cm below the top).
+        box = target.boxes[0]
+        visible = np.zeros(len(idx), dtype=bool)
+        for z in (box[2], box[2] + 0.5 * box[5] - 0.01):
+            aim = np.ascontiguousarray(np.broadcast_to([box[0], box[1], z], eyes.shape))
+            visible |= np.asarray(world.box_world.line_of_sight_many(eyes, aim, ignore), dtype=bool)
+        ok[idx[visible]] = True
     return ok
 
 
