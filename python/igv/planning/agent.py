@@ -151,8 +151,8 @@ class MapState:
         z_lo, z_hi = cfg.obstacle_band
         self.projection = self.occupancy.project(z_lo, z_hi)
         self.navigable = self.occupancy.navigable(cfg.robot_radius, z_lo, z_hi)
-        self._mark_footprint_free(obs.pose)
         self.navigable[self.bumped] = 0
+        self._mark_footprint_free(obs.pose)  # last: the robot's own cells are free whatever was bumped
         self.explored.update(obs.depth, obs.camera, cam.hfov)
         self.vlm.update(obs.camera, obs.depth, v_obs, cam.hfov, cfg.vlm_range)  # eqs. 7-9
         self.igm.refresh(self.explored, self.vlm)

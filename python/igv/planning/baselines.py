@@ -15,6 +15,7 @@ follow the stored path in between.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections import deque
 from dataclasses import dataclass
 
@@ -229,7 +230,7 @@ class Frontier:
     score: float = 0.0
 
 
-class FrontierPolicyBase:
+class FrontierPolicyBase(ABC):
     """Shared frontier machinery: extraction, clustering, reachability, path following, replanning."""
 
     mode = "frontier"
@@ -274,9 +275,9 @@ class FrontierPolicyBase:
             self.fallback.reset()
 
     # -- to specialise --------------------------------------------------------------------------------
+    @abstractmethod
     def score(self, frontiers: list[Frontier], maps: MapState) -> None:
         """Fill ``Frontier.score`` (higher is better)."""
-        raise NotImplementedError
 
     def choose(self, frontiers: list[Frontier], resolution: float) -> Frontier:
         """The frontier to go to (``resolution``: metres per cell of the frontier cells)."""
@@ -287,7 +288,10 @@ class FrontierPolicyBase:
         """Frontier components reachable on the agent's navigable map, with the field from the robot."""
         z_lo, z_hi = maps.config.obstacle_band
         mask = maps.occupancy.frontier_mask(z_lo, z_hi) > 0
-        field = geodesic_distance(maps.navigable, robot_cell[None, :], maps.grid.resolution)
+        free = maps.navigable.copy()
+        # The robot stands on its cell, whatever the map says (e.g. a bump marked just in front of it).
+        free[robot_cell[0], robot_cell[1]] = 1
+        field = geodesic_distance(free, robot_cell[None, :], maps.grid.resolution)
         labels, count = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
         if count == 0:
             return [], field
