@@ -70,7 +70,10 @@ def main() -> None:
     all_sim = np.median([r["sim_step_ms"]["median"] for r in rows])
     projected = 500 * (all_agent + all_sim) / 1e3
     verdict = "meets" if all_agent <= 15.0 else "misses"
-    print(f"agent step median {all_agent:.2f} ms ({verdict} <= 15 ms); projected 500-step episode {projected:.1f} s")
+    print(
+        f"agent step median {all_agent:.2f} ms ({verdict} <= 15 ms); "
+        f"projected 500-step episode {projected:.1f} s"
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         summary = {"agent_step_median_ms": all_agent, "projected_episode_s": projected}

@@ -55,8 +55,8 @@ def demo(
 def _echo_outcome(metrics: dict, out: Path) -> None:
     outcome = "success" if metrics["success"] else f"failure ({metrics['failure_cause']})"
     typer.echo(
-        f"{outcome}: SPL {metrics['spl']:.3f}, {metrics['steps']} steps, path {metrics['path_length']:.2f} m, "
-        f"planner p50 {metrics['planner_latency_ms']['p50']:.2f} ms"
+        f"{outcome}: SPL {metrics['spl']:.3f}, {metrics['steps']} steps, "
+        f"path {metrics['path_length']:.2f} m, planner p50 {metrics['planner_latency_ms']['p50']:.2f} ms"
     )
     typer.echo(f"wrote {out / 'metrics.json'} and the figure {out / 'episode.png'}")
 

@@ -1,4 +1,4 @@
-"""The closed search loop: steering, the goal logic (approach, verify, STOP, blacklist), absences, igv search."""
+"""The closed search loop: steering, goal logic (approach, verify, STOP, blacklist), absences, igv search."""
 
 from __future__ import annotations
 

@@ -1,9 +1,10 @@
 import subprocess
 import sys
 
-import igv
 import numpy as np
 import pytest
+
+import igv
 
 
 def test_version_cli_reports_native_core():

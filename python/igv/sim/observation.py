@@ -29,7 +29,9 @@ class CameraConfig:
         if not 0.0 < self.hfov_deg < 180.0:
             raise ValueError(f"camera hfov_deg must be in (0, 180), got {self.hfov_deg}")
         if not 0.0 <= self.min_depth < self.max_depth:
-            raise ValueError(f"camera depth range must satisfy 0 <= min < max, got {self.min_depth}..{self.max_depth}")
+            raise ValueError(
+                f"camera depth range must satisfy 0 <= min < max, got {self.min_depth}..{self.max_depth}"
+            )
 
 
 @dataclass

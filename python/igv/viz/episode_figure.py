@@ -68,7 +68,7 @@ def episode_figure(setup, agent, metrics: dict, path: Path) -> Path:
     ax.imshow(occ_rgb, origin="lower", extent=extent)
     explored = np.ma.masked_where(np.asarray(maps.explored.mask()) == 0, np.ones(maps.grid.shape))
     ax.imshow(explored, origin="lower", extent=extent, cmap="Blues", alpha=0.35, vmin=0, vmax=1.5)
-    for step, p in agent.trace.absences:
+    for _step, p in agent.trace.absences:
         ax.plot(*p, "s", mfc="none", mec="tab:purple", ms=10, mew=2)
     if agent.trace.absences:
         ax.plot([], [], "s", mfc="none", mec="tab:purple", label="prior location seen empty")
