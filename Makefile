@@ -44,7 +44,7 @@ venv: $(VENV)/.build-tools
 # same build also compiles the gtest suite for ctest. flock serialises parallel builds.
 install: apt venv
 	@mkdir -p $(BUILD_DIR)
-	flock $(BUILD_DIR)/.lock $(PY) -m pip install -q --no-build-isolation -e ".[models,test,dev]" \
+	flock $(BUILD_DIR)/.lock $(PY) -m pip install -q --no-build-isolation -e ".[models,test,dev,ray]" \
 	  -C build-dir=$(BUILD_DIR) -C cmake.define.BUILD_TESTING=ON
 
 lint: venv

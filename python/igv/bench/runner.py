@@ -236,17 +236,7 @@ def _load_prior(path: str):
 def run_pair(task: PairTask) -> dict[str, Any]:
     """Runs one pair and returns its record; never raises for a failure inside the pair."""
     start = time.perf_counter()
-    record: dict[str, Any] = {
-        "key": task.key,
-        "episode_id": task.episode["episode_id"],
-        "house": task.episode["house"],
-        "relocation": float(task.episode["relocation_level"]),
-        "category": task.episode["object_category"],
-        "geodesic_distance": float(task.episode.get("info", {}).get("geodesic_distance", math.nan)),
-        "method": task.method,
-        "seed": task.seed,
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
-    }
+    record = {**_record_header(task), "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
         record.update(_run_pair_body(task, start))
         record["status"] = "ok"
@@ -535,7 +525,8 @@ def _missing_priors(config: BenchConfig, out: Path, pending: Iterable[PairTask])
     return needed
 
 
-def _failed_record(task: PairTask, message: str) -> dict[str, Any]:
+def _record_header(task: PairTask) -> dict[str, Any]:
+    """The fields that identify a pair in results.jsonl."""
     return {
         "key": task.key,
         "episode_id": task.episode["episode_id"],
@@ -545,6 +536,12 @@ def _failed_record(task: PairTask, message: str) -> dict[str, Any]:
         "geodesic_distance": float(task.episode.get("info", {}).get("geodesic_distance", math.nan)),
         "method": task.method,
         "seed": task.seed,
+    }
+
+
+def _failed_record(task: PairTask, message: str) -> dict[str, Any]:
+    return {
+        **_record_header(task),
         "status": "error",
         "success": False,
         "spl": 0.0,
