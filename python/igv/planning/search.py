@@ -18,7 +18,7 @@ from igv.planning.agent import AgentConfig, IGVAgent
 from igv.sim.observation import CameraConfig
 
 # The bundled default of `igv demo` / `make demo`: one episode at full relocation (the prior is stale).
-DEMO_EPISODE = {"index": 2, "target": "Laptop", "relocation": 1.0, "seed": 0}
+DEMO_EPISODE = {"index": 0, "target": "Book", "relocation": 1.0, "seed": 0}
 
 
 @dataclass
