@@ -1,4 +1,5 @@
-"""Fuzz every binding of ``igv._core.mapping`` with wrong shapes, dtypes, strides and values.
+"""Fuzz every binding of ``igv._core`` (mapping, sim, planning, scene_graph) with wrong shapes, dtypes,
+strides and values.
 
 The bindings are discovered from the module (classes, their constructors, methods and static methods, with
 arguments read from pybind11's signatures), so a binding added later is fuzzed too. Property: a call either
@@ -20,7 +21,9 @@ from hypothesis import strategies as st
 
 import igv
 
-mapping = igv.native_core().mapping
+CORE = igv.native_core()
+mapping = CORE.mapping
+MODULES = [CORE.mapping, CORE.sim, CORE.planning, CORE.scene_graph]
 
 ALLOWED = (ValueError, TypeError)
 SETTINGS = settings(
@@ -61,18 +64,24 @@ def _parameters(func: Any) -> list[tuple[str, str, bool]] | None:
     return out
 
 
-def _bindings() -> list[tuple[type, str, bool]]:
-    """(class, method name, is_static) for every public callable of every class in the module."""
+def _bindings() -> list[tuple[Any, str, bool]]:
+    """(owner, name, is_static) for every public callable of every class of every submodule, plus the
+    submodules' free functions (owner = the module, is_static = True)."""
     found = []
-    for cls_name in dir(mapping):
-        cls = getattr(mapping, cls_name)
-        if not isinstance(cls, type):
-            continue
-        for name, attr in vars(cls).items():
-            if name.startswith("_") and name not in ("__init__", "__eq__", "__repr__"):
+    for module in MODULES:
+        for attr_name in dir(module):
+            cls = getattr(module, attr_name)
+            if attr_name.startswith("_"):
                 continue
-            if isinstance(attr, staticmethod) or callable(attr):
-                found.append((cls, name, isinstance(attr, staticmethod)))
+            if not isinstance(cls, type):
+                if callable(cls):
+                    found.append((module, attr_name, True))
+                continue
+            for name, attr in vars(cls).items():
+                if name.startswith("_") and name not in ("__init__", "__eq__", "__repr__"):
+                    continue
+                if isinstance(attr, staticmethod) or callable(attr):
+                    found.append((cls, name, isinstance(attr, staticmethod)))
     return found
 
 
@@ -121,10 +130,26 @@ def small_grid() -> Any:
     return mapping.Grid2D(-0.5, -0.5, 0.05, 20, 20)
 
 
+def _factories() -> dict[type, Callable[[], Any]]:
+    """Valid instances of the classes that are not built from a grid."""
+    box = np.array([[0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0]])
+    ids = np.array([1], dtype=np.int32)
+    return {
+        mapping.Grid2D: small_grid,
+        CORE.sim.BoxWorld: lambda: CORE.sim.BoxWorld(box, ids, ids),
+        CORE.planning.PlannerConfig: CORE.planning.PlannerConfig,
+        CORE.planning.IgvPlanner: lambda: CORE.planning.IgvPlanner(CORE.planning.PlannerConfig()),
+        CORE.scene_graph.ClusterParams: CORE.scene_graph.ClusterParams,
+        CORE.scene_graph.MergeParams: CORE.scene_graph.MergeParams,
+        CORE.scene_graph.InstanceMerger: CORE.scene_graph.InstanceMerger,
+    }
+
+
 def instance_of(cls: type) -> Any | None:
-    """A valid instance on a small grid, or None when the class cannot be built from a grid alone."""
-    if cls is mapping.Grid2D:
-        return small_grid()
+    """A valid instance (on a small grid where it needs one), or None when the class cannot be built."""
+    factory = _factories().get(cls)
+    if factory is not None:
+        return factory()
     try:
         return cls(small_grid())
     except TypeError:
@@ -142,9 +167,9 @@ def strategy_for(kind: str, tmp_dir: Path) -> st.SearchStrategy:
         return st.one_of(INTS, FLOATS)
     if kind == "bool":
         return st.one_of(st.booleans(), INTS)
-    match = re.search(r"igv\._core\.mapping\.(\w+)", kind)
+    match = re.search(r"igv\._core\.(\w+)\.(\w+)", kind)
     if match:
-        other = getattr(mapping, match.group(1))
+        other = getattr(getattr(CORE, match.group(1)), match.group(2))
         return st.one_of(
             st.builds(lambda: instance_of(other)),
             st.builds(lambda: mapping.Grid2D(0.0, 0.0, 0.1, 5, 7)),  # wrong class or a different grid
@@ -170,6 +195,11 @@ def test_every_layer_is_discovered() -> None:
         ("InfoGainMap", "set_anchors"),
         ("InfoGainMap", "query"),
         ("InfoGainMap", "refresh"),
+        ("BoxWorld", "render"),
+        ("igv._core.sim", "geodesic_distance"),
+        ("IgvPlanner", "plan"),
+        ("InstanceMerger", "add_frame"),
+        ("igv._core.scene_graph", "cluster_frame"),
     ]:
         assert expected in names
 
@@ -178,7 +208,7 @@ def test_every_layer_is_discovered() -> None:
 @pytest.mark.parametrize(
     ("cls", "name", "is_static"), BINDINGS, ids=[f"{c.__name__}.{n}" for c, n, _ in BINDINGS]
 )
-def test_binding_survives_bad_arguments(cls: type, name: str, is_static: bool, tmp_dir: Path) -> None:
+def test_binding_survives_bad_arguments(cls: Any, name: str, is_static: bool, tmp_dir: Path) -> None:
     func = getattr(cls, name)
     params = _parameters(func)
     if params is None:
@@ -188,7 +218,7 @@ def test_binding_survives_bad_arguments(cls: type, name: str, is_static: bool, t
     path_method = any("PathLike" in kind for _, kind, _ in params)
     allowed = (*ALLOWED, OSError) if path_method else ALLOWED
     if name != "__init__" and not is_static and instance_of(cls) is None:
-        pytest.skip(f"{cls.__name__} cannot be constructed from a grid alone")
+        pytest.skip(f"{cls.__name__} has no valid instance to call methods on (not constructible here)")
     strategies = [strategy_for(kind, tmp_dir) for _, kind, _ in params]
     n_required = sum(not has_default for _, _, has_default in params)
 
