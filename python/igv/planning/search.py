@@ -78,18 +78,23 @@ def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None, p
     from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
     from igv.perception.caption import CaptionEmbeddingScorer
     from igv.perception.sim_detector import SimDetector
-    from igv.scene_graph.igm import build_igm, prior_components
+    from igv.scene_graph.igm import build_igm, igm_from_components, prior_components
 
     target = setup.episode.object_category
     embedder = embedder or MiniLMEmbedder()
     grid = agent_grid(setup.world_T, config.map_resolution, config.map_margin)
-    igm = build_igm(graph, target, grid, embedder)
+    components = prior_components(graph, target, embedder)
+    # No usable prior: build_igm warns and falls back to a uniform IGM (no prior locations to check).
+    igm = (
+        build_igm(graph, target, grid, embedder)
+        if components is None
+        else igm_from_components(components, grid)
+    )
     knowledge = derive_offline_knowledge(target, embedder)
     prompts = build_prompt_set(target, knowledge, source=f"offline:{embedder.name}")
-    components = prior_components(graph, target, embedder)
     prior_locations = None
     if components is not None:
-        top = np.argsort(-components.phi)[:8]
+        top = np.argsort(-components.phi)[:8]  # the strongest components: where the prior predicts the target
         prior_locations = components.mu[top]
     return IGVAgent(
         target=target,

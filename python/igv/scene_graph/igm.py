@@ -195,10 +195,7 @@ def prior_components(
 
 def build_igm(graph: SceneGraph, target: str, grid, embedder: TextEmbedder, params: IgmParams | None = None):
     """The IGM for ``target`` on ``grid`` (an ``igv._core.mapping.Grid2D``): an ``InfoGainMap``."""
-    from igv import native_core
-
     params = params or IgmParams()
-    igm = native_core().mapping.InfoGainMap(grid, truncation_sigmas=params.truncation_sigmas)
     components = prior_components(graph, target, embedder, params)
     if components is None:
         warnings.warn(
@@ -206,7 +203,17 @@ def build_igm(graph: SceneGraph, target: str, grid, embedder: TextEmbedder, para
             f"({len(graph.anchors)} anchors): using a uniform prior",
             stacklevel=2,
         )
+    return igm_from_components(components, grid, params)
+
+
+def igm_from_components(components: PriorComponents | None, grid, params: IgmParams | None = None):
+    """Rasterise eq. 3 for already computed components; None (no usable prior) gives a uniform IGM."""
+    from igv import native_core
+
+    params = params or IgmParams()
+    igm = native_core().mapping.InfoGainMap(grid, truncation_sigmas=params.truncation_sigmas)
+    if components is None:
         igm.set_uniform()
-        return igm
-    igm.set_anchors(components.mu, components.sigma, components.phi)
+    else:
+        igm.set_anchors(components.mu, components.sigma, components.phi)
     return igm
