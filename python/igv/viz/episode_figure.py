@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 
 
 def _extent(grid) -> list[float]:
@@ -84,15 +85,15 @@ def episode_figure(setup, agent, metrics: dict, path: Path) -> Path:
         return _finish(fig, setup, metrics, path)
     tree = planner.tree()
     nodes, parents = np.asarray(tree["pose"])[:, :2], np.asarray(tree["parent"])
-    for i, p in enumerate(parents):
-        if p >= 0:
-            ax.plot([nodes[i, 0], nodes[p, 0]], [nodes[i, 1], nodes[p, 1]], "-", color="tab:cyan", lw=0.5)
+    child = np.flatnonzero(parents >= 0)
+    # One artist per layer, not one per edge: a 2,000-node tree draws in milliseconds.
+    ax.add_collection(
+        LineCollection(np.stack([nodes[child], nodes[parents[child]]], axis=1), colors="tab:cyan", lw=0.5)
+    )
     graph = planner.graph()
     vertices, edges = np.asarray(graph["vertices"]), np.asarray(graph["edges"]).reshape(-1, 2)
-    for a, b in edges:
-        ax.plot(
-            [vertices[a, 0], vertices[b, 0]], [vertices[a, 1], vertices[b, 1]], "-", color="tab:blue", lw=1.0
-        )
+    if len(edges):
+        ax.add_collection(LineCollection(vertices[edges], colors="tab:blue", lw=1.0))
     if len(vertices):
         ax.plot(vertices[:, 0], vertices[:, 1], ".", color="tab:blue", ms=4, label="global graph")
     ax.plot([], [], "-", color="tab:cyan", label="RRT tree")
