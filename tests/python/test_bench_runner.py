@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from igv.bench.methods import Method, register_method
+from igv.bench.methods import Method, available_methods, register_method
 from igv.bench.report import summarise
 from igv.bench.runner import (
     RESULTS_FILE,
@@ -162,16 +162,8 @@ def test_cli_lists_methods_and_reports_missing_results(tmp_path):
     listed = runner.invoke(app, ["bench", "--list-methods"])
     assert listed.exit_code == 0
     names = [line.split()[0] for line in listed.output.splitlines() if line.strip()]
-    assert names[:8] == [
-        "random",
-        "oracle",
-        "frontier",
-        "vlfm",
-        "igm-only",
-        "igm+explored",
-        "igm+vlm",
-        "igv-rrt",
-    ]
+    # The registry itself is checked against the paper's list in test_baselines.py.
+    assert names == [m.name for m in available_methods()]
     missing = runner.invoke(app, ["report", str(tmp_path / "nothing")])
     assert missing.exit_code == 2 and "results.jsonl does not exist" in missing.output
     bad = runner.invoke(app, ["bench", "--methods", "random,nope", "--out", str(tmp_path / "x")])
