@@ -83,3 +83,24 @@ def test_cli_episodes_and_render(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     result = runner.invoke(app, ["sim", "render", "--index", "1", "--episode", str(out), "--out", str(png)])
     assert result.exit_code == 1 and "no episode for house 'procthor-dev-57'" in result.output
+
+
+def test_a_house_that_cannot_host_an_episode_is_skipped_with_a_warning(worlds):
+    only_in_second = sorted(
+        {i.category for i in worlds[1].instances} - {i.category for i in worlds[0].instances}
+    )
+    category = next(c for c in only_in_second if _hosts(worlds[1], c))
+    with pytest.warns(UserWarning, match=rf"{worlds[0].name}.*none of the target categories"):
+        episodes = generate_episodes(worlds, 3, relocation=0.0, seed=1, categories=[category])
+    assert [e.house for e in episodes] == [worlds[1].name] * 3
+    assert {e.object_category for e in episodes} == {category}
+    with pytest.raises(EpisodeError, match="no house can host an episode"), pytest.warns(UserWarning):
+        generate_episodes(worlds[:1], 1, relocation=0.0, seed=1, categories=[category])
+
+
+def _hosts(world, category: str) -> bool:
+    try:
+        generate_episodes([world], 1, relocation=0.0, seed=1, categories=[category])
+    except EpisodeError:
+        return False
+    return True

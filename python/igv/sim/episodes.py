@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -164,60 +165,89 @@ def generate_episodes(
     rules: PlacementRules | None = None,
     max_tries: int = 20,
 ) -> list[Episode]:
-    """``count`` episodes spread round-robin over the worlds; episode k draws from seed (seed, k)."""
+    """``count`` episodes spread round-robin over the worlds; episode k draws from seed (seed, k).
+
+    A house that cannot host an episode (no target category, or no start with a reachable target in
+    ``max_tries`` draws) is dropped with a warning and its slot goes to the next house in the cycle,
+    so one odd house does not stop a 300-episode benchmark. EpisodeError only when no house is usable.
+    """
     if count < 0:
         raise ValueError(f"count must be >= 0, got {count}")
     if not worlds:
         raise ValueError("generate_episodes: no worlds")
     camera = camera or CameraConfig()
     rules = rules or PlacementRules.load()
+    unusable: dict[int, str] = {}
     episodes = []
     for k in range(count):
-        world = worlds[k % len(worlds)]
-        rng = np.random.default_rng([seed, k])
-        present = [c for c in categories if world.instances_of(c)]
-        if not present:
-            raise EpisodeError(f"house {world.name!r} has none of the target categories {list(categories)}")
-        for _ in range(max_tries):
-            category = present[int(rng.integers(len(present)))]
-            change_seed = int(rng.integers(2**31))
-            world_t, moves = relocate(world, category, relocation, change_seed, model, rules)
-            field_t = goal_distance_field(world_t, category, camera.mount_height)
-            candidates = np.argwhere(np.isfinite(field_t) & (field_t >= MIN_GEODESIC) & world_t.navigable)
-            if len(candidates) == 0:
+        episode = None
+        for w in (k + i for i in range(len(worlds))):
+            if w % len(worlds) in unusable:
                 continue
-            row, col = candidates[int(rng.integers(len(candidates)))]
-            xy = world_t.grid.cell_to_world(np.array([[row, col]], dtype=np.int32))[0]
-            yaw = float(rng.uniform(-math.pi, math.pi))
-            targets = world_t.instances_of(category)
-            episodes.append(
-                Episode(
-                    episode_id=f"{world.name}-{seed}-{k}",
-                    house=world.name,
-                    start_position=[float(xy[0]), float(xy[1]), 0.0],
-                    start_rotation=yaw_quaternion(yaw),
-                    object_category=category,
-                    relocation_level=float(relocation),
-                    seed=change_seed,
-                    relocations=[m.to_dict() for m in moves],
-                    info={
-                        "geodesic_distance": float(field_t[row, col]),
-                        "euclidean_distance": float(
-                            min(distance_to_footprint(t.boxes[0], xy[None, :])[0] for t in targets)
-                        ),
-                        "start_room": world_t.room_at(xy),
-                        "target_instances": [t.id for t in targets],
-                        "relocated_targets": sum(1 for m in moves if not m.distractor),
-                        "distractor_moves": sum(1 for m in moves if m.distractor),
-                    },
-                )
-            )
-            break
-        else:
-            raise EpisodeError(
-                f"house {world.name!r}: no start with a reachable target after {max_tries} tries"
-            )
+            world = worlds[w % len(worlds)]
+            episode, why = _draw_episode(world, k, relocation, seed, categories, camera, model, rules, max_tries)
+            if episode is not None:
+                break
+            unusable[w % len(worlds)] = why
+            warnings.warn(f"{why}; house skipped", stacklevel=2)
+        if episode is None:
+            raise EpisodeError("no house can host an episode: " + "; ".join(unusable.values()))
+        episodes.append(episode)
     return episodes
+
+
+def _draw_episode(
+    world: World,
+    k: int,
+    relocation: float,
+    seed: int,
+    categories: Sequence[str],
+    camera: CameraConfig,
+    model: ChangeModel | None,
+    rules: PlacementRules,
+    max_tries: int,
+) -> tuple[Episode | None, str]:
+    """Episode k in this house, or (None, why not)."""
+    rng = np.random.default_rng([seed, k])
+    present = [c for c in categories if world.instances_of(c)]
+    if not present:
+        return None, f"house {world.name!r} has none of the target categories {list(categories)}"
+    for _ in range(max_tries):
+        category = present[int(rng.integers(len(present)))]
+        change_seed = int(rng.integers(2**31))
+        world_t, moves = relocate(world, category, relocation, change_seed, model, rules)
+        field_t = goal_distance_field(world_t, category, camera.mount_height)
+        candidates = np.argwhere(np.isfinite(field_t) & (field_t >= MIN_GEODESIC) & world_t.navigable)
+        if len(candidates) == 0:
+            continue
+        row, col = candidates[int(rng.integers(len(candidates)))]
+        xy = world_t.grid.cell_to_world(np.array([[row, col]], dtype=np.int32))[0]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        targets = world_t.instances_of(category)
+        return (
+            Episode(
+                episode_id=f"{world.name}-{seed}-{k}",
+                house=world.name,
+                start_position=[float(xy[0]), float(xy[1]), 0.0],
+                start_rotation=yaw_quaternion(yaw),
+                object_category=category,
+                relocation_level=float(relocation),
+                seed=change_seed,
+                relocations=[m.to_dict() for m in moves],
+                info={
+                    "geodesic_distance": float(field_t[row, col]),
+                    "euclidean_distance": float(
+                        min(distance_to_footprint(t.boxes[0], xy[None, :])[0] for t in targets)
+                    ),
+                    "start_room": world_t.room_at(xy),
+                    "target_instances": [t.id for t in targets],
+                    "relocated_targets": sum(1 for m in moves if not m.distractor),
+                    "distractor_moves": sum(1 for m in moves if m.distractor),
+                },
+            ),
+            "",
+        )
+    return None, f"house {world.name!r}: no start with a reachable target after {max_tries} tries"
 
 
 def save_episodes(episodes: Sequence[Episode], path: str | Path, houses: str = "") -> Path:
