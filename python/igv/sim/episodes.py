@@ -181,14 +181,14 @@ def generate_episodes(
     episodes = []
     for k in range(count):
         episode = None
-        for w in (k + i for i in range(len(worlds))):
-            if w % len(worlds) in unusable:
+        for i in (w % len(worlds) for w in range(k, k + len(worlds))):
+            if i in unusable:
                 continue
-            world = worlds[w % len(worlds)]
-            episode, why = _draw_episode(world, k, relocation, seed, categories, camera, model, rules, max_tries)
+            draw = (k, relocation, seed, categories, camera, model, rules, max_tries)
+            episode, why = _draw_episode(worlds[i], *draw)
             if episode is not None:
                 break
-            unusable[w % len(worlds)] = why
+            unusable[i] = why
             warnings.warn(f"{why}; house skipped", stacklevel=2)
         if episode is None:
             raise EpisodeError("no house can host an episode: " + "; ".join(unusable.values()))
