@@ -4,6 +4,10 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 BUILD_DIR ?= build/dev
 APT_PACKAGES := build-essential libeigen3-dev liboctomap-dev libompl-dev libpcl-dev libgtest-dev
+# ROS 1 (Debian's Noetic-era packages, for the system Python 3.11): `igv ros`, its tests and roslaunch.
+APT_PACKAGES += python3-rospy python3-roslaunch ros-core python3-sensor-msgs python3-nav-msgs \
+  python3-geometry-msgs python3-visualization-msgs python3-std-msgs python3-tf2-ros python3-rosbag \
+  python3-message-filters
 # Nothing downloads model weights at run time; the MiniLM weights ship in a wheel.
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
@@ -44,7 +48,7 @@ venv: $(VENV)/.build-tools
 # same build also compiles the gtest suite for ctest. flock serialises parallel builds.
 install: apt venv
 	@mkdir -p $(BUILD_DIR)
-	flock $(BUILD_DIR)/.lock $(PY) -m pip install -q --no-build-isolation -e ".[models,test,dev,ray]" \
+	flock $(BUILD_DIR)/.lock $(PY) -m pip install -q --no-build-isolation -e ".[models,test,dev,ray,ros,viz]" \
 	  -C build-dir=$(BUILD_DIR) -C cmake.define.BUILD_TESTING=ON
 
 lint: venv

@@ -73,17 +73,99 @@ def search(
     ),
     seed: int = typer.Option(0, help="Seed of the episode, the change model and the prior exploration."),
     out: Path = typer.Option(Path("outputs/search"), help="Output folder (metrics.json, episode.png)."),
+    rerun: Path | None = typer.Option(
+        None, "--rerun", help="Also log every step to this rerun recording (FILE.rrd; needs igv[viz])."
+    ),
 ) -> None:
     """Run one IGV-RRT search episode and write metrics.json and episode.png."""
     from igv.planning.search import run_search
     from igv.sim.episodes import EpisodeError
 
+    logger = _rerun_logger(rerun, "igv-search")
     try:
-        metrics = run_search(str(houses) if houses else None, index, target, relocation, seed, out)
+        on_step = logger.log_step if logger is not None else None
+        houses_path = str(houses) if houses else None
+        metrics = run_search(houses_path, index, target, relocation, seed, out, on_step=on_step)
     except (EpisodeError, ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
+    finally:
+        if logger is not None:
+            logger.close()
     _echo_outcome(metrics, out)
+    if rerun is not None:
+        typer.echo(f"wrote the rerun recording {rerun} (open with: rerun {rerun})")
+
+
+def _rerun_logger(path: Path | None, application_id: str):
+    """A RerunLogger for ``--rerun FILE.rrd``, or None; a clear error when rerun-sdk is missing."""
+    if path is None:
+        return None
+    try:
+        from igv.viz.rerun_log import RerunLogger
+
+        return RerunLogger(path, application_id=application_id)
+    except ImportError as exc:
+        typer.echo(f"error: --rerun needs the rerun SDK (pip install 'igv[viz]'): {exc}", err=True)
+        raise typer.Exit(3) from exc
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+
+
+@app.command()
+def replay(
+    bag: Path = typer.Argument(..., help="ROS 1 .bag, or ROS 2 bag directory / .db3 / .mcap."),
+    prior: Path = typer.Option(..., help="Scene graph JSON of time T (e.g. the prior_*.json of a search)."),
+    target: str | None = typer.Option(None, help="Object category; default: the bag's /igv/target."),
+    out: Path = typer.Option(Path("outputs/replay"), help="Output folder (maps.npz, replay.json/png)."),
+    scorer: str = typer.Option("auto", help="VLM scorer: auto, caption, oracle (simulated), blip2, none."),
+    detector: str = typer.Option("auto", help="Detector: auto, sim (simulated), grounded-sam, none."),
+    blip2_model: Path | None = typer.Option(None, help="Local BLIP-2 directory (scorer blip2)."),
+    grounding_model: Path | None = typer.Option(None, help="Local GroundingDINO directory."),
+    sam_model: Path | None = typer.Option(None, help="Local SAM / MobileSAM directory."),
+    device: str = typer.Option("auto", help="Device of the real models: auto, cpu, cuda[:N]."),
+    houses: Path | None = typer.Option(None, help="Simulated backends: ProcTHOR houses (default: bag's)."),
+    index: int | None = typer.Option(None, help="Simulated backends: house index (default: the bag's)."),
+    relocation: float | None = typer.Option(None, help="Simulated backends: relocation (default: bag's)."),
+    seed: int | None = typer.Option(None, help="Simulated backends: episode seed (default: the bag's)."),
+    tolerance: float = typer.Option(0.05, help="Seconds the images and the pose of one frame may differ."),
+    rerun: Path | None = typer.Option(
+        None, "--rerun", help="Also log the replay to a rerun recording (.rrd)."
+    ),
+) -> None:
+    """Replay recorded RGB-D + pose through mapping and perception; write the map layers and a figure."""
+    try:
+        from igv.replay import ModelPaths, replay_bag
+    except ImportError as exc:  # rosbags is the optional extra `igv[ros]`
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(3) from exc
+
+    sim = {"houses": str(houses) if houses else None, "index": index, "relocation": relocation, "seed": seed}
+    models = ModelPaths(blip2_model, grounding_model, sam_model, device)
+    try:
+        result = replay_bag(
+            bag,
+            prior,
+            out,
+            target=target,
+            scorer=scorer,
+            detector=detector,
+            sim=sim,
+            models=models,
+            tolerance_s=tolerance,
+            rerun=rerun,
+            progress=True,
+        )
+    except (ValueError, FileNotFoundError, ImportError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    typer.echo(
+        f"replayed {result.frames} frames of {bag} (target {result.target}, scorer {result.scorer}, "
+        f"detector {result.detector}): {len(result.detections)} detections, "
+        f"dropped {result.dropped or 'none'}"
+    )
+    typer.echo("wrote " + ", ".join(str(p) for p in result.outputs.values()))
 
 
 def _add_prompts_app() -> None:
@@ -125,6 +207,16 @@ def _add_bench_commands() -> None:
 
 
 _add_bench_commands()
+
+
+def _add_ros_app() -> None:
+    # igv.ros.cli imports only typer at module level; rospy (Debian's ROS 1) loads inside its commands.
+    from igv.ros.cli import ros_app
+
+    app.add_typer(ros_app, name="ros")
+
+
+_add_ros_app()
 
 
 def main() -> None:

@@ -149,6 +149,31 @@ def test_build_prior_finds_the_objects():
     assert meta["coverage"] >= 0.9 and meta["detector"] == "sim-labeller" and meta["fusion"] == "map"
 
 
+def test_free_fraction_reads_the_observed_occupancy():
+    w = room_world()  # bed box x 2.8..4.8, y 0.2..1.8, z 0..0.5
+    builder = SceneGraphBuilder(w, SimSemanticLabeller(w), track_occupancy=True)
+    builder.add(frame(w, 1.5, 1.0, 0.0))  # looking +x at the bed from 1.3 m
+    # The air between the robot and the bed, below the bed's top, was seen through: free.
+    assert builder.free_fraction(np.array([2.2, 0.8]), np.array([2.5, 1.2]), 0.2, 0.45) == 1.0
+    # Behind the bed's near face (inside the bed, occluded): never free.
+    assert builder.free_fraction(np.array([3.5, 0.8]), np.array([4.5, 1.2]), 0.1, 0.4) == 0.0
+    with pytest.raises(ValueError, match="track_occupancy"):
+        SceneGraphBuilder(w, SimSemanticLabeller(w)).free_fraction(np.zeros(2), np.ones(2), 0.0, 1.0)
+
+
+def test_build_config_split_merge_and_cluster_size():
+    assert PriorBuildConfig().effective_min_cluster_size == 1
+    assert PriorBuildConfig(fusion="merger").effective_min_cluster_size == 3
+    assert PriorBuildConfig(min_cluster_size=4).effective_min_cluster_size == 4
+    with pytest.raises(ValueError, match="min_cluster_size"):
+        PriorBuildConfig(min_cluster_size=0)
+    w = room_world()
+    graph, _ = build_prior(w, PriorBuildConfig(tour=TourConfig(max_steps=60, seed=2)))
+    assert graph.metadata["split_merge"]["max_gap"] == 1.0
+    assert graph.metadata["cluster_params"]["min_cluster_size"] == 1
+    assert sorted(a.id for a in graph.anchors) == list(range(len(graph.anchors)))
+
+
 def test_merger_fusion_and_segmented_rooms():
     w = room_world()
     graph, _ = build_prior(

@@ -66,6 +66,22 @@ def test_matching_groups_gates_and_one_to_one():
     assert (f.seen_instances, f.seen_matched) == (1, 0)
 
 
+def test_visible_recall_threshold_k_keeps_every_instance_in_the_headline():
+    w = room_world()  # Table 5 showed 100 pixels, Vase 6 40 pixels, Bed 7 none
+    g = SceneGraph(
+        anchors=[anchor(0, "Vase", [1.0, 3.2, 0.85]), anchor(1, "Table", [1.0, 3.2, 0.5])],
+        metadata={"diagnostics": {"seen_pixels": {"5": 100, "6": 40}}},
+    )
+    r1, r50 = evaluate_instances(g, w, min_seen_pixels=1), evaluate_instances(g, w, min_seen_pixels=50)
+    for r in (r1, r50):  # the headline counts all instances whatever k is
+        assert (r.groups["furniture"].instances, r.groups["furniture"].matched) == (2, 1)
+        assert (r.groups["small"].instances, r.groups["small"].matched) == (1, 1)
+    assert r1.groups["small"].seen_instances == 1 and r50.groups["small"].seen_instances == 0  # 40 < 50
+    assert r50.groups["furniture"].seen_recall == 1.0  # the table (100 px) is the only visible one
+    with pytest.raises(ValueError, match="min_seen_pixels"):
+        evaluate_instances(g, w, min_seen_pixels=0)
+
+
 def test_near_mask_is_the_success_radius_around_footprints():
     w = room_world()
     near = near_mask(w, [w.instance(6)], radius=1.0)  # vase footprint 0.2 x 0.2 at (1.0, 3.2)

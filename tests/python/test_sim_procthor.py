@@ -174,3 +174,30 @@ def test_door_holes_are_measured_from_the_walls_first_vertex():
                 area = make_box(mid[0], mid[1], 0.5, s1 - s0, 1.2, 1.0, math.atan2(u[1], u[0]))
                 in_doorway[key] += sum(footprints_overlap(area, o.box) for o in objects)
     assert in_doorway["first"] * 4 < in_doorway["last"]
+
+
+def _inside_box(points: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Points (N, 3) strictly inside an oriented box (cx, cy, cz, sx, sy, sz, yaw)."""
+    c, s = math.cos(box[6]), math.sin(box[6])
+    d = points - box[:3]
+    local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+    return np.all(np.abs(local) < 0.5 * box[3:6] - 1e-6, axis=1)
+
+
+def test_paintings_hang_in_front_of_the_wall_boxes_not_inside_them():
+    """ProcTHOR hangs paintings 0.5-4 cm in front of a wall plane; a 0.1 m wall box must not swallow them."""
+    grid = np.stack(np.meshgrid(*[np.linspace(-0.45, 0.45, 7)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    paintings = 0
+    for i in range(10):
+        world = load_procthor(index=i)
+        panels = np.concatenate([w.boxes for w in world.instances if w.category == WALL])
+        for inst in world.instances_of("Painting"):
+            box = inst.boxes[0]
+            c, s = math.cos(box[6]), math.sin(box[6])
+            local = grid * box[3:6]
+            points = box[:3] + np.stack(
+                [c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]], axis=1
+            )
+            assert not any(_inside_box(points, p).any() for p in panels), (world.name, inst.id)
+            paintings += 1
+    assert paintings >= 30

@@ -386,11 +386,18 @@ class IGVAgent:
         self.trace = AgentTrace()
         self.steps = 0
         self._last: tuple[np.ndarray, Action] | None = None
+        self.last_detections: list = []
 
     def reset(self) -> None:
         self.policy.reset()
         self.trace = AgentTrace()
         self.steps = 0
+        self._last = None
+        self.last_detections = []
+
+    def forget_last_action(self) -> None:
+        """The last command may not have been executed (a camera gap, a pose jump, a skipped frame):
+        the next pose must not be read as a blocked move, so no bump is inferred from it."""
         self._last = None
 
     def _check_bump(self, pose: np.ndarray) -> None:
@@ -406,6 +413,7 @@ class IGVAgent:
         t0 = time.perf_counter()
         v_obs = float(self.prompts.fuse(self.scorer.scores(obs, self.prompts.prompts)))  # eq. 6
         detections = self.detector.detect(obs, self.target)
+        self.last_detections = detections  # for loggers and the ROS markers
         t1 = time.perf_counter()
         self.maps.update(obs, v_obs)
         self._check_bump(obs.pose)

@@ -62,9 +62,14 @@ def load_or_build_prior(setup: SearchSetup, cache: Path, seed: int, progress: bo
 
 def agent_grid(world_T, resolution: float, margin: float):
     """The robot's map grid: the prior map's extent (it has been in this house before) plus a margin."""
+    return grid_covering(world_T.bounds(), resolution, margin)
+
+
+def grid_covering(bounds: tuple[float, float, float, float], resolution: float, margin: float):
+    """A ``Grid2D`` over (x_min, y_min, x_max, y_max) grown by ``margin`` on every side."""
     from igv import native_core
 
-    x0, y0, x1, y1 = world_T.bounds()
+    x0, y0, x1, y1 = bounds
     return native_core().mapping.Grid2D.covering(
         x0 - margin, y0 - margin, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin, resolution
     )
@@ -75,14 +80,42 @@ def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None, p
 
     ``policy``: the exploration decision (default IGV-RRT); the benchmark passes its baselines here."""
     from igv.knowledge.embeddings import MiniLMEmbedder
-    from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
     from igv.perception.caption import CaptionEmbeddingScorer
     from igv.perception.sim_detector import SimDetector
+
+    embedder = embedder or MiniLMEmbedder()
+    return agent_from_prior(
+        target=setup.episode.object_category,
+        graph=graph,
+        grid=agent_grid(setup.world_T, config.map_resolution, config.map_margin),
+        embedder=embedder,
+        scorer=CaptionEmbeddingScorer(setup.world_t, embedder),
+        detector=SimDetector(setup.world_t, setup.camera),
+        camera=setup.camera,
+        config=config,
+        policy=policy,
+    )
+
+
+def agent_from_prior(
+    target: str,
+    graph,
+    grid,
+    embedder,
+    scorer,
+    detector,
+    camera: CameraConfig,
+    config: AgentConfig,
+    policy=None,
+) -> IGVAgent:
+    """The agent for ``target`` from a scene graph of time T on ``grid``, with any perception backends.
+
+    Shared by the simulator (``build_agent``) and the ROS node: IGM from the prior (eqs. 1-5), offline
+    prompts (eq. 6) from ``embedder``, and the prior's strongest components as the locations whose
+    absence the agent records."""
+    from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
     from igv.scene_graph.igm import build_igm, igm_from_components, prior_components
 
-    target = setup.episode.object_category
-    embedder = embedder or MiniLMEmbedder()
-    grid = agent_grid(setup.world_T, config.map_resolution, config.map_margin)
     components = prior_components(graph, target, embedder)
     # No usable prior: build_igm warns and falls back to a uniform IGM (no prior locations to check).
     igm = (
@@ -99,18 +132,23 @@ def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None, p
     return IGVAgent(
         target=target,
         igm=igm,
-        scorer=CaptionEmbeddingScorer(setup.world_t, embedder),
+        scorer=scorer,
         prompts=prompts,
-        detector=SimDetector(setup.world_t, setup.camera),
-        camera=setup.camera,
+        detector=detector,
+        camera=camera,
         config=config,
         policy=policy,
         prior_locations=prior_locations,
     )
 
 
-def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False, max_steps: int = 500) -> dict:
-    """Runs the episode to STOP or the step budget; returns the metrics dict (env + planner latency)."""
+def run_episode(
+    setup: SearchSetup, agent: IGVAgent, progress: bool = False, max_steps: int = 500, on_step=None
+) -> dict:
+    """Runs the episode to STOP or the step budget; returns the metrics dict (env + planner latency).
+
+    ``on_step(step, obs, agent, action)``, when given, is called after the agent acted on each frame
+    (e.g. ``RerunLogger.log_step``)."""
     from tqdm import tqdm
 
     from igv.sim.env import make_env
@@ -123,7 +161,10 @@ def run_episode(setup: SearchSetup, agent: IGVAgent, progress: bool = False, max
     with tqdm(total=env.max_steps, desc="search", disable=not progress, leave=False) as bar:
         done = False
         while not done:
-            obs, done, info = env.step(agent.act(obs))
+            action = agent.act(obs)
+            if on_step is not None:
+                on_step(obs.step, obs, agent, action)
+            obs, done, info = env.step(action)
             bar.update(1)
     wall = time.perf_counter() - start
     metrics = dict(info["metrics"])
@@ -161,8 +202,11 @@ def run_search(
     config: AgentConfig | None = None,
     progress: bool = True,
     max_steps: int = 500,
+    on_step=None,
 ) -> dict:
-    """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png."""
+    """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png.
+
+    ``on_step``: per-step hook passed to :func:`run_episode` (``igv search --rerun`` logs with it)."""
     from igv.viz.episode_figure import episode_figure
 
     out = Path(out)
@@ -171,7 +215,7 @@ def run_search(
     setup = make_setup(houses, index, target, relocation, seed)
     graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
     agent = build_agent(setup, graph, config)
-    metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps)
+    metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps, on_step=on_step)
     metrics["episode"] = setup.episode.to_dict()
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     (out / "config.json").write_text(

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import typer
 
+from igv.scene_graph.igm import DEFAULT_TEMPERATURE
+
 prior_app = typer.Typer(help="Prior knowledge at time T: scene graph and IGM.", no_args_is_help=True)
 
 
@@ -100,9 +102,14 @@ def evaluate(
     index: int = typer.Option(None, "--index", help="House index (default: from metadata)."),
     igm: bool = typer.Option(False, "--igm/--no-igm", help="Also evaluate the IGM (P@1m, mode rank)."),
     temperature: float = typer.Option(
-        0.25, "--temperature", help="IGM score temperature (1 = eq. 2 exactly; 0.25 = the MiniLM default)."
+        DEFAULT_TEMPERATURE,
+        "--temperature",
+        help=f"IGM score temperature (1 = eq. 2 exactly; {DEFAULT_TEMPERATURE} = the MiniLM default).",
     ),
     relocation_seed: int = typer.Option(0, "--relocation-seed", help="Seed of the relocation-1.0 check."),
+    min_visible_pixels: int = typer.Option(
+        1, "--min-visible-pixels", help="k: 'visible' recall counts instances with >= k pixels in a frame."
+    ),
     json_out: Path = typer.Option(None, "--json", help="Write the full report as JSON."),
 ) -> None:
     """Instance precision / recall per group and centroid error against the world at T (and the IGM)."""
@@ -149,7 +156,11 @@ def evaluate(
                 err=True,
             )
             raise typer.Exit(2)
-        report = evaluate_instances(graph, world)
+        try:
+            report = evaluate_instances(graph, world, min_seen_pixels=min_visible_pixels)
+        except ValueError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from exc
         for g, score in report.groups.items():
             totals[g].merge(score)
         reports.append(report.to_dict())
@@ -167,7 +178,13 @@ def evaluate(
                 )
     if len(graphs) > 1:
         typer.echo(_instance_line("ALL", totals))
-    summary = {"instances": {g: s.to_dict() for g, s in totals.items()}, "houses": reports}
+    summary = {
+        "instances": {g: s.to_dict() for g, s in totals.items()},
+        "min_visible_pixels": min_visible_pixels,
+        # Every instance stays in the headline recall; this says which misses were never visible.
+        "missed_not_visible": _missed_not_visible(reports, min_visible_pixels),
+        "houses": reports,
+    }
     if igm:
         summary["igm"] = {"temperature": temperature, **summarise_igm(igm_scores)}
         summary["igm_pairs"] = [s.to_dict() for s in igm_scores]
@@ -178,12 +195,23 @@ def evaluate(
         typer.echo(f"wrote {json_out}")
 
 
+def _missed_not_visible(reports: list[dict], k: int) -> dict[str, dict[str, int]]:
+    """Per group, per category: missed instances that showed fewer than k pixels in every frame."""
+    out: dict[str, dict[str, int]] = {}
+    for report in reports:
+        for m in report["missed"]:
+            if m["seen_pixels"] < k:
+                group = out.setdefault(m["group"], {})
+                group[m["category"]] = group.get(m["category"], 0) + 1
+    return {g: dict(sorted(c.items(), key=lambda kv: -kv[1])) for g, c in sorted(out.items())}
+
+
 def _instance_line(name: str, groups) -> str:
     parts = [name]
     for g, s in groups.items():
         d = s.to_dict()
         parts.append(
-            f"{g}: P={d['precision']} R={d['recall']} (seen R={d['seen_recall']}, "
+            f"{g}: P={d['precision']} R={d['recall']} (visible R={d['seen_recall']}, "
             f"{s.matched}/{s.instances}) err2d={d['centroid_error_2d']}"
         )
     return " | ".join(parts)

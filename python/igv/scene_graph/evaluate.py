@@ -148,6 +148,8 @@ def evaluate_instances(
     """Precision / recall / centroid error per group (module docstring)."""
     if not match_distance > 0:
         raise ValueError(f"match_distance must be > 0 m, got {match_distance}")
+    if min_seen_pixels < 1:
+        raise ValueError(f"min_seen_pixels must be >= 1, got {min_seen_pixels}")
     seen = {int(k): int(v) for k, v in graph.metadata.get("diagnostics", {}).get("seen_pixels", {}).items()}
     truth = ground_truth_objects(world)
     groups = {g: GroupScore() for g in GROUPS}

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -335,6 +335,162 @@ def build_scene_graph(
     meta = dict(metadata or {})
     meta.setdefault("edge_params", (params or EdgeParams()).model_dump())
     return SceneGraph(rooms=rooms, anchors=anchors, edges=edges, metadata=meta)
+
+
+# ---------------------------------------------------------------------------------------------
+# Split anchors: one object seen in pieces
+
+
+class SplitMergeParams(BaseModel):
+    """Thresholds of :func:`merge_split_anchors` (metres unless stated; tuned on the train houses)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    # Largest horizontal gap between two pieces' boxes: an occluded stretch of a counter or sofa front.
+    max_gap: float = Field(1.0, ge=0)
+    # The union's (long, short, height) may exceed the category's size prior by this fraction plus
+    # ``size_margin`` (box corners are voxel centres: up to half a voxel inside the true surface).
+    size_tolerance: float = Field(0.1, ge=0)
+    size_margin: float = Field(0.05, ge=0)
+    # A piece whose footprint (long, short) reaches the category's smallest object's footprint minus
+    # ``whole_margin`` is a whole object: two such pieces are two objects (two beds side by side).
+    whole_margin: float = Field(0.1, ge=0)
+    # With free-space evidence: a gap region whose cells were observed free over more than this fraction
+    # separates the pieces.
+    max_free_fraction: float = Field(0.3, ge=0, le=1)
+
+
+FreeFraction = Callable[[np.ndarray, np.ndarray, float, float], float]
+
+
+def _xy_gap(a: Anchor, b: Anchor) -> float:
+    """Largest per-axis horizontal separation of two boxes (0 when they overlap or touch)."""
+    sep = np.maximum(np.maximum(a.box_min - b.box_max, b.box_min - a.box_max), 0.0)
+    return float(sep[:2].max())
+
+
+def _gap_region(a: Anchor, b: Anchor) -> tuple[np.ndarray, np.ndarray]:
+    """XY box between two boxes: per axis the overlap of their intervals, or the gap between them."""
+    lo = np.minimum(np.maximum(a.box_min[:2], b.box_min[:2]), np.minimum(a.box_max[:2], b.box_max[:2]))
+    hi = np.maximum(np.maximum(a.box_min[:2], b.box_min[:2]), np.minimum(a.box_max[:2], b.box_max[:2]))
+    return lo, hi
+
+
+def union_fits_size(a: Anchor, b: Anchor, size: tuple[float, float, float], params: SplitMergeParams) -> bool:
+    """Whether the union box of two anchors fits the category's (long, short, height) size prior."""
+    ext = np.maximum(a.box_max, b.box_max) - np.minimum(a.box_min, b.box_min)
+    dims = np.array([max(ext[0], ext[1]), min(ext[0], ext[1]), ext[2]])
+    return bool(np.all(dims <= np.asarray(size) * (1.0 + params.size_tolerance) + params.size_margin))
+
+
+def is_whole(a: Anchor, min_size: tuple[float, float, float], params: SplitMergeParams) -> bool:
+    """Whether an anchor's footprint is as large as the category's smallest object (minus a margin)."""
+    ext = a.box_max[:2] - a.box_min[:2]
+    dims = np.array([ext.max(), ext.min()])
+    return bool(np.all(dims >= np.asarray(min_size[:2]) - params.whole_margin))
+
+
+def _separated(
+    a: Anchor,
+    b: Anchor,
+    others: Sequence[Anchor],
+    params: SplitMergeParams,
+    free_fraction: FreeFraction | None,
+) -> bool:
+    """Evidence that the space between two pieces is not the object: it was seen free, or another
+    object stands in it (a night stand between two beds)."""
+    if _xy_gap(a, b) <= 0.0:
+        return False  # touching boxes leave no room for anything between them
+    lo, hi = _gap_region(a, b)
+    z0 = max(a.box_min[2], b.box_min[2])
+    z1 = min(a.box_max[2], b.box_max[2])
+    for o in others:
+        if o.id in (a.id, b.id):
+            continue
+        stands_in_band = o.box_min[2] < 0.5 * (z0 + z1) and o.box_max[2] > z0
+        if stands_in_band and np.all(o.box_max[:2] > lo) and np.all(o.box_min[:2] < hi):
+            return True
+    return free_fraction is not None and free_fraction(lo, hi, z0, z1) > params.max_free_fraction
+
+
+def _union(a: Anchor, b: Anchor, new_id: int) -> Anchor:
+    """One anchor from two pieces: centroid weighted by voxel count, union box, summed points. C_conf
+    and n_obs are the larger of the two (the pieces were mostly seen in the same frames; summing would
+    count those frames twice)."""
+    wa, wb = max(a.num_points, 1), max(b.num_points, 1)
+    return Anchor(
+        id=new_id,
+        category=a.category,
+        confidence=max(a.confidence, b.confidence),
+        centroid=(a.centroid * wa + b.centroid * wb) / (wa + wb),
+        box_min=np.minimum(a.box_min, b.box_min),
+        box_max=np.maximum(a.box_max, b.box_max),
+        num_points=a.num_points + b.num_points,
+        n_obs=max(a.n_obs, b.n_obs),
+        room_id=a.room_id,
+    )
+
+
+def merge_split_anchors(
+    anchors: Sequence[Anchor],
+    params: SplitMergeParams | None = None,
+    size_prior: Mapping[str, tuple[float, float, float]] | None = None,
+    free_fraction: FreeFraction | None = None,
+    min_size_prior: Mapping[str, tuple[float, float, float]] | None = None,
+) -> list[Anchor]:
+    """Join anchors that are pieces of one object (a counter whose middle a stool hides, a bed seen as
+    its foot face and its far side).
+
+    Rule: two anchors of the same category merge when (1) their boxes are at most ``max_gap`` apart
+    horizontally and overlap in height, (2) their union fits the category's largest size
+    (``sizes.CATEGORY_SIZES``: two chairs side by side make a box no single chair has), (3) they are
+    not both whole objects (each footprint at least the category's smallest footprint,
+    ``sizes.CATEGORY_MIN_SIZES``: two twin beds side by side fit a king bed's box, but each is a whole
+    bed; a piece of an occluded object is a face or a fragment), and (4) nothing says the space between
+    them is empty: no other anchor stands in it (a night stand between two beds) and, when
+    ``free_fraction(lo_xy, hi_xy, z0, z1)`` is given, the gap's cells were not observed free over the
+    height band (off by default: chairs, TVs and fridges have open space between their visible parts,
+    and on the train houses the test blocked more true merges than it prevented; docs/prior.md).
+    Pairs are merged closest first, and
+    the merged anchor is tested again, so a counter in five pieces becomes one. Categories without a
+    size prior are never merged. This extends the box-overlap association of frame-to-frame mergers
+    (``InstanceMerger``; Hydra/Kimera-style same-label box overlap) to pieces that an occlusion keeps
+    apart, which overlap tests cannot join (docs/prior.md: every furniture false positive was such a
+    piece). Returns new anchors with ids 0..M-1 (input order of the surviving pieces).
+    """
+    from igv.scene_graph.sizes import CATEGORY_MIN_SIZES, CATEGORY_SIZES
+
+    p = params or SplitMergeParams()
+    prior = CATEGORY_SIZES if size_prior is None else size_prior
+    smallest = CATEGORY_MIN_SIZES if min_size_prior is None else min_size_prior
+    pool = list(anchors)
+    while True:
+        best: tuple[float, int, int] | None = None
+        for i, a in enumerate(pool):
+            size = prior.get(a.category)
+            if size is None:
+                continue
+            for j in range(i + 1, len(pool)):
+                b = pool[j]
+                if b.category != a.category:
+                    continue
+                gap = _xy_gap(a, b)
+                z_overlap = min(a.box_max[2], b.box_max[2]) - max(a.box_min[2], b.box_min[2])
+                if gap > p.max_gap or z_overlap < -p.size_margin or (best is not None and gap >= best[0]):
+                    continue
+                small = smallest.get(a.category)
+                if small is not None and is_whole(a, small, p) and is_whole(b, small, p):
+                    continue
+                if union_fits_size(a, b, size, p) and not _separated(a, b, pool, p, free_fraction):
+                    best = (gap, i, j)
+        if best is None:
+            break
+        _, i, j = best
+        merged = _union(pool[i], pool[j], pool[i].id)
+        pool = [merged if k == i else x for k, x in enumerate(pool) if k != j]
+    for k, a in enumerate(pool):
+        a.id = k
+    return pool
 
 
 def anchors_from_merger(

@@ -20,10 +20,11 @@ then uniform over the grid and a warning says so.
 Similarity scale: ``IgmParams.temperature`` tau divides the exponent,
 S = C_conf * exp((sim_cat + sim_space) / tau); tau = 1 is eq. 2 exactly. Sentence embeddings put
 unrelated names at cosine 0.1-0.3 rather than Numberbatch's ~0, so with MiniLM eq. 2's contrast
-between the best and an unrelated anchor is at most e^2 and often ~2-3x. The default tau = 0.25
-rescales MiniLM's compressed similarities; it was selected on ProcTHOR *train* houses 0-7 (P@1m 2.67x
-uniform at tau 1, 3.16x at 0.5, 5.03x at 0.25, 10.2x at 0.1 with the prior collapsing onto ~4 modes),
-never on the dev houses the results are reported on. Use tau = 1 with Numberbatch (the paper's setup).
+between the best and an unrelated anchor is at most e^2 and often ~2-3x. The default tau = 0.2
+rescales MiniLM's compressed similarities. It is the largest tau that reaches 5x uniform P@1m on
+ProcTHOR *train* houses 0-7 while keeping ~12 modes (4.71x at 0.25, 5.96x at 0.2 with 12.4 modes, 7.9x at
+0.15, 9.9x at 0.1 with the prior collapsing onto ~4 modes; docs/prior.md), never chosen on the dev houses
+the results are reported on. Use tau = 1 with Numberbatch (the paper's setup).
 
 Unknown words: an embedder that cannot embed a phrase (``NumberbatchEmbedder`` raises KeyError for a
 phrase none of whose words it knows) makes the target an error (ValueError naming it: there is no
@@ -50,7 +51,7 @@ def _natural(name: str) -> str:
     return normalise_category(name)
 
 
-DEFAULT_TEMPERATURE = 0.25  # MiniLM similarity scale, selected on train houses (module docstring)
+DEFAULT_TEMPERATURE = 0.2  # MiniLM similarity scale, selected on train houses (module docstring)
 
 
 @dataclass(frozen=True)

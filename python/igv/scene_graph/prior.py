@@ -44,7 +44,15 @@ from igv.knowledge.categories import normalise_category
 from igv.perception.confusion import confusable_with
 from igv.perception.frames import frame_rng
 from igv.perception.geometry import back_project
-from igv.scene_graph.graph import EdgeParams, Room, SceneGraph, anchors_from_merger, build_scene_graph
+from igv.scene_graph.graph import (
+    EdgeParams,
+    Room,
+    SceneGraph,
+    SplitMergeParams,
+    anchors_from_merger,
+    build_scene_graph,
+    merge_split_anchors,
+)
 from igv.sim.observation import CameraConfig, Observation
 from igv.sim.world import STRUCTURE_CATEGORIES, World
 
@@ -604,6 +612,7 @@ class SceneGraphBuilder:
         track_occupancy: bool = False,
         frame_stride: int = 1,
         fusion: str = "map",
+        split_merge: SplitMergeParams | None = None,
     ) -> None:
         from igv.scene_graph.instances import ClusterParams, InstanceMerger, MergeParams
 
@@ -612,6 +621,7 @@ class SceneGraphBuilder:
         if fusion not in FUSION_MODES:
             raise ValueError(f"fusion must be one of {FUSION_MODES}, got {fusion!r}")
         self.fusion = fusion
+        self.split_merge = split_merge
         self.voxels = VoxelLabelMap((cluster_params or ClusterParams()).voxel_size)
         self.world = world
         self.labeller = labeller
@@ -680,7 +690,30 @@ class SceneGraphBuilder:
         else:
             arrays = self.voxels.anchors(self.merger.cluster_params, self.merger.merge_params.n0)
         anchors = anchors_from_merger(arrays, self.world.categories)
+        if self.split_merge is not None:
+            free = self.free_fraction if self.occupancy is not None else None
+            anchors = merge_split_anchors(anchors, self.split_merge, free_fraction=free)
         return build_scene_graph(anchors, rooms, edge_params, metadata)
+
+    def free_fraction(self, lo: np.ndarray, hi: np.ndarray, z0: float, z1: float) -> float:
+        """Fraction of the grid cells of the XY box [lo, hi] (widened by half a cell, so a zero-width gap
+        is one cell wide) that the observed occupancy map holds as free over the height band [z0, z1]
+        (at least one octree voxel thick): evidence that a gap between two pieces is empty space."""
+        from igv.mapping.occupancy import FREE
+
+        if self.occupancy is None:
+            raise ValueError("free_fraction needs the observed occupancy: build with track_occupancy=True")
+        half = 0.5 * self.occupancy.octree_resolution
+        mid = 0.5 * (z0 + z1)
+        band = self.occupancy.project(min(z0, mid - half), max(z1, mid + half))
+        g = self.world.grid
+        origin = np.array([g.origin_x, g.origin_y])
+        c0 = np.ceil((lo - origin) / g.resolution - 1.0).astype(int)  # cells whose centre is within
+        c1 = np.floor((hi - origin) / g.resolution).astype(int)  # half a cell of the box
+        c0 = np.clip(c0, 0, [g.width - 1, g.height - 1])
+        c1 = np.clip(c1, 0, [g.width - 1, g.height - 1])
+        cells = band[c0[1] : c1[1] + 1, c0[0] : c1[0] + 1]
+        return float((cells == FREE).mean()) if cells.size else 0.0
 
 
 def infer_room_types(graph: SceneGraph, embedder, room_types: Sequence[str] | None = None) -> None:
@@ -715,13 +748,32 @@ class PriorBuildConfig:
     # on its receptacle's top (which splits the top at 0.1 m) at the price of joining same-category
     # objects closer than 0.2 m; docs/prior.md compares 0.1 and 0.2.
     cluster_tolerance: float = 0.2
+    # Smallest cluster (voxels) that becomes an anchor; None = 1 with the map fusion, 3 (the native
+    # default: a single frame's speckle) with the merger. 1 with the map fusion: each voxel there already
+    # won a majority vote over frames, and flat or thin small objects (a phone, a pencil, a card lying
+    # on a table seen from 0.88 m) occupy only 1-2 voxels. Train houses 0-11, noiseless labels: small
+    # recall 0.674 / 0.689 / 0.707 for 3 / 2 / 1 voxels at precision 1.0 (docs/prior.md).
+    min_cluster_size: int | None = None
     camera: CameraConfig = field(default_factory=CameraConfig)
+    # Join same-category pieces of one object (``graph.merge_split_anchors``); None keeps every cluster.
+    split_merge: SplitMergeParams | None = field(default_factory=SplitMergeParams)
+    # Feed an OctoMap with the tour's depth so that the split merge also tests for free space between
+    # pieces (off: it blocks true merges of open objects such as chairs; docs/prior.md).
+    free_space_evidence: bool = False
 
     def __post_init__(self) -> None:
         if self.rooms not in ROOM_MODES:
             raise ValueError(f"rooms must be one of {ROOM_MODES}, got {self.rooms!r}")
         if self.fusion not in FUSION_MODES:
             raise ValueError(f"fusion must be one of {FUSION_MODES}, got {self.fusion!r}")
+        if self.min_cluster_size is not None and self.min_cluster_size < 1:
+            raise ValueError(f"min_cluster_size must be >= 1 voxel, got {self.min_cluster_size}")
+
+    @property
+    def effective_min_cluster_size(self) -> int:
+        if self.min_cluster_size is not None:
+            return self.min_cluster_size
+        return 1 if self.fusion == "map" else 3
 
 
 def build_prior(
@@ -743,10 +795,13 @@ def build_prior(
         world,
         labeller,
         cfg.camera,
-        track_occupancy=cfg.rooms == "segmented",
+        track_occupancy=cfg.rooms == "segmented" or (cfg.split_merge is not None and cfg.free_space_evidence),
         frame_stride=cfg.frame_stride,
         fusion=cfg.fusion,
-        cluster_params=ClusterParams(cluster_tolerance=cfg.cluster_tolerance),
+        split_merge=cfg.split_merge,
+        cluster_params=ClusterParams(
+            cluster_tolerance=cfg.cluster_tolerance, min_cluster_size=cfg.effective_min_cluster_size
+        ),
     )
     tour = RoomTour(world, cfg.camera, cfg.tour)
     result = tour.run(on_frame=builder.add, progress=progress)
@@ -775,6 +830,9 @@ def build_prior(
         "rooms": {"mode": cfg.rooms, "privileged": cfg.rooms == "dataset"},
         "merge_params": _params_dict(builder.merger.merge_params),
         "cluster_params": _params_dict(builder.merger.cluster_params),
+        "split_merge": None
+        if cfg.split_merge is None
+        else {**cfg.split_merge.model_dump(), "free_space_evidence": cfg.free_space_evidence},
         # Evaluation-only diagnostics (ground truth): the largest pixel count each instance ever had.
         "diagnostics": {"seen_pixels": {str(k): v for k, v in sorted(builder.seen_pixels.items())}},
     }

@@ -18,7 +18,8 @@ Walls. Each room lists its own walls and the exterior repeats the outer ones, so
 de-duplicated; door and window ``holePolygon`` rectangles (metres along the wall from its first polygon
 vertex, and heights) are cut out of every wall panel lying on the same line, so a doorway is open from
 the floor to the door top on both rooms' walls. Doors are treated as open; walls are 0.1 m thick boxes
-centred on the wall line.
+centred on the wall line, so an object placed against a wall plane (a painting, a shelf's back) is pushed
+out by up to half that thickness, with its children (``_out_of_walls``).
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ from igv.sim.world import FLOOR, WALL, Instance, NavigationConfig, Room, World, 
 
 WALL_THICKNESS = 0.10  # metres; ProcTHOR walls are planes, a box needs some thickness
 FLOOR_THICKNESS = 0.05  # metres, below z = 0
+WALL_PLANE_TOLERANCE = 0.01  # an object reaching this far behind a wall plane straddles it (not pushed)
+WALL_GAP = 0.005  # metres left between a pushed-out object and the wall face
 LIFT_TOLERANCE = 0.02  # a child whose bottom is more than this below its parent's top is lifted onto it
 
 
@@ -193,9 +196,10 @@ def house_to_world(
         instances.append(_floor_instance(len(instances), room))
     for wall_id, room_id, boxes in _wall_boxes(house, where):
         instances.append(Instance(len(instances), WALL, np.array(boxes), room_id, None, wall_id))
+    panels = np.concatenate([i.boxes for i in instances if i.category == WALL] or [np.zeros((0, 7))])
     objects = _field(house, "objects", where)
     for i, obj in enumerate(objects):
-        _add_object(obj, f"objects[{i}]", None, rooms, database, instances, where)
+        _add_object(obj, f"objects[{i}]", None, rooms, database, instances, where, panels)
     categories = default_categories(database.object_types)
     return World(name, categories, instances, rooms, navigation or NavigationConfig(), source=where)
 
@@ -354,11 +358,18 @@ def _add_object(
     database: AssetDatabase,
     instances: list[Instance],
     where: str,
+    wall_panels: np.ndarray,
+    shift: np.ndarray | None = None,
 ) -> None:
+    """Adds the object and, recursively, its children; ``shift`` is the parent's push out of a wall."""
     at = f"{where} {path}"
     asset = database.get(str(_field(obj, "assetId", at)), where=f"{at}.assetId")
     box = _object_box(obj, asset, at)
-    if parent is not None:
+    if parent is None:
+        pushed = _out_of_walls(box, wall_panels)
+        shift, box = pushed[:2] - box[:2], pushed
+    else:
+        box[:2] += shift
         box = _rest_on(box, parent.box)
     room_id = _room_of(box, rooms)
     inst = Instance(
@@ -371,7 +382,9 @@ def _add_object(
     )
     instances.append(inst)
     for j, child in enumerate(obj.get("children", []) or []):
-        _add_object(child, f"{path}.children[{j}]", inst, rooms, database, instances, where)
+        _add_object(
+            child, f"{path}.children[{j}]", inst, rooms, database, instances, where, wall_panels, shift
+        )
 
 
 def _rest_on(box: np.ndarray, parent_box: np.ndarray) -> np.ndarray:
@@ -382,6 +395,40 @@ def _rest_on(box: np.ndarray, parent_box: np.ndarray) -> np.ndarray:
     if inside and bottom < parent_top - LIFT_TOLERANCE:
         box = box.copy()
         box[2] = parent_top + 0.5 * box[5]
+    return box
+
+
+def _half_extent_along(box: np.ndarray, direction: np.ndarray) -> float:
+    """Half the width of an oriented box's footprint measured along a unit direction."""
+    c, s = math.cos(box[6]), math.sin(box[6])
+    return 0.5 * (
+        box[3] * abs(c * direction[0] + s * direction[1]) + box[4] * abs(-s * direction[0] + c * direction[1])
+    )
+
+
+def _out_of_walls(box: np.ndarray, wall_panels: np.ndarray) -> np.ndarray:
+    """Pushes an object standing in front of a wall out of the wall's box, keeping it on its side.
+
+    ProcTHOR walls are planes and a painting hangs 0.5-4 cm in front of one; our walls are boxes
+    WALL_THICKNESS thick centred on the plane, which would swallow it (no pixel of it is ever rendered).
+    An object whose box enters a wall panel's band but does not straddle the wall plane is moved along
+    the panel's normal until its back touches the panel face. Objects crossing the plane are left as they are.
+    """
+    box = box.copy()
+    for panel in wall_panels:
+        along = np.array([math.cos(panel[6]), math.sin(panel[6])])
+        normal = np.array([-along[1], along[0]])
+        offset = box[:2] - panel[:2]
+        overlaps_along = abs(offset @ along) < 0.5 * panel[3] + _half_extent_along(box, along) - 1e-3
+        overlaps_up = abs(box[2] - panel[2]) < 0.5 * (panel[5] + box[5])
+        if not (overlaps_along and overlaps_up):
+            continue
+        depth = _half_extent_along(box, normal)
+        t = float(offset @ normal)
+        clearance = abs(t) - depth - 0.5 * panel[4]
+        straddles = abs(t) < depth - WALL_PLANE_TOLERANCE
+        if clearance < 0.0 and not straddles:
+            box[:2] += math.copysign(-clearance + WALL_GAP, t) * normal
     return box
 
 
