@@ -192,20 +192,24 @@ def test_replay_builds_the_maps_of_the_same_observations_fed_directly(demo, demo
 
 
 def test_replay_logs_the_detectors_detections_on_each_frame(demo, embedder, tmp_path):
-    """House 0's bed is in view during the initial spin: the replay logs what the sim detector finds."""
+    """During an initial spin in house 0 some furniture comes into view: the replay logs what the sim
+    detector finds, frame by frame (the category is the first one the detector sees at least twice)."""
     from igv.perception.sim_detector import SimDetector
     from igv.replay import replay_bag
 
     spin = lambda obs: Action(turn=MAX_TURN)  # noqa: E731
-    record = record_bag(None, 0, "Bed", 0.0, 0, tmp_path / "bed.bag", steps=12, policy=spin)
+    for target in ("Bed", "Sofa", "DiningTable", "Television", "ArmChair", "Fridge", "Dresser"):
+        setup = make_setup(None, 0, target, 0.0, 0)
+        detector = SimDetector(setup.world_t, setup.camera)
+        expected = [
+            (obs.step, d.score, d.centroid)
+            for obs in _simulate(setup, [Action(turn=MAX_TURN)] * 11, 12)
+            for d in detector.detect(obs, target)
+        ]
+        if len(expected) >= 2:
+            break
+    record = record_bag(None, 0, target, 0.0, 0, tmp_path / "spin.bag", steps=12, policy=spin)
     result = replay_bag(record.path, demo["prior"], tmp_path / "out", embedder=embedder, figure=False)
-    setup = make_setup(None, 0, "Bed", 0.0, 0)
-    detector = SimDetector(setup.world_t, setup.camera)
-    expected = [
-        (obs.step, d.score, d.centroid)
-        for obs in _simulate(setup, record.actions, record.frames)
-        for d in detector.detect(obs, "Bed")
-    ]
     assert len(expected) >= 2  # the test is about something
     assert [d["step"] for d in result.detections] == [step for step, _, _ in expected]
     np.testing.assert_allclose([d["score"] for d in result.detections], [s for _, s, _ in expected])

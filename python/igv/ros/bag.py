@@ -33,6 +33,7 @@ try:
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError("igv.ros.bag needs rosbags: pip install 'igv[ros]'") from exc
 
+from igv.ros import topics
 from igv.ros.convert import (
     PinholeRectifier,
     camera_config_from_info,
@@ -68,17 +69,17 @@ class BagError(ValueError):
 class BagTopics:
     """Topic names (the node's defaults, ``docs/robot.md``)."""
 
-    rgb: str = "/camera/rgb/image_raw"
-    depth: str = "/camera/depth/image_raw"
-    camera_info: str = "/camera/rgb/camera_info"
-    instance: str = "/camera/semantic/instance"
-    category: str = "/camera/semantic/category"
-    odom: str = "/odom"
-    cmd_vel: str = "/cmd_vel"
-    target: str = "/igv/target"
-    sim_episode: str = "/igv/sim_episode"
-    tf: str = "/tf"
-    tf_static: str = "/tf_static"
+    rgb: str = topics.RGB
+    depth: str = topics.DEPTH
+    camera_info: str = topics.CAMERA_INFO
+    instance: str = topics.INSTANCE
+    category: str = topics.CATEGORY
+    odom: str = topics.ODOM
+    cmd_vel: str = topics.CMD_VEL
+    target: str = topics.TARGET
+    sim_episode: str = topics.SIM_EPISODE
+    tf: str = topics.TF
+    tf_static: str = topics.TF_STATIC
 
 
 FRAME_MAP, FRAME_BASE, FRAME_CAMERA = "map", "base_link", "camera_link"

@@ -28,6 +28,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from igv.ros import topics
 from igv.ros.control import action_from_twist
 from igv.sim.env import STOP, Action
 from igv.sim.observation import CameraConfig, Observation
@@ -40,16 +41,16 @@ class BridgeTopics(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    rgb: str = "/camera/rgb/image_raw"
-    depth: str = "/camera/depth/image_raw"
-    camera_info: str = "/camera/rgb/camera_info"
-    instance: str = "/camera/semantic/instance"
-    category: str = "/camera/semantic/category"
-    odom: str = "/odom"
-    target: str = "/igv/target"
-    cmd_vel: str = "/cmd_vel"
-    status: str = "/igv/status"
-    result: str = "/igv/episode_result"
+    rgb: str = topics.RGB
+    depth: str = topics.DEPTH
+    camera_info: str = topics.CAMERA_INFO
+    instance: str = topics.INSTANCE
+    category: str = topics.CATEGORY
+    odom: str = topics.ODOM
+    target: str = topics.TARGET
+    cmd_vel: str = topics.CMD_VEL
+    status: str = topics.STATUS
+    result: str = topics.EPISODE_RESULT
 
 
 class BridgeFrames(BaseModel):

@@ -25,6 +25,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from igv.planning.agent import AgentConfig
+from igv.ros import topics
 from igv.sim.env import MAX_FORWARD, MAX_TURN
 
 
@@ -33,25 +34,25 @@ class _Strict(BaseModel):
 
 
 class TopicConfig(_Strict):
-    """Topic names (defaults: the contract's table)."""
+    """Topic names (defaults: `igv.ros.topics`, the table in docs/robot.md)."""
 
-    rgb: str = "/camera/rgb/image_raw"
-    depth: str = "/camera/depth/image_raw"
+    rgb: str = topics.RGB
+    depth: str = topics.DEPTH
     camera_info: str | None = Field(
-        "/camera/rgb/camera_info", description="null: use the camera block's hfov_deg instead of K"
+        topics.CAMERA_INFO, description="null: use the camera block's hfov_deg instead of K"
     )
-    instance: str = "/camera/semantic/instance"
-    category: str = "/camera/semantic/category"
-    odom: str = "/odom"
-    target: str = "/igv/target"
-    cmd_vel: str = "/cmd_vel"
-    subgoal: str = "/igv/subgoal"
-    map_occupancy: str = "/igv/map/occupancy"
-    map_explored: str = "/igv/map/explored"
-    map_igm: str = "/igv/map/igm"
-    map_vlm: str = "/igv/map/vlm"
-    markers: str = "/igv/markers"
-    status: str = "/igv/status"
+    instance: str = topics.INSTANCE
+    category: str = topics.CATEGORY
+    odom: str = topics.ODOM
+    target: str = topics.TARGET
+    cmd_vel: str = topics.CMD_VEL
+    subgoal: str = topics.SUBGOAL
+    map_occupancy: str = topics.MAP_OCCUPANCY
+    map_explored: str = topics.MAP_EXPLORED
+    map_igm: str = topics.MAP_IGM
+    map_vlm: str = topics.MAP_VLM
+    markers: str = topics.MARKERS
+    status: str = topics.STATUS
 
 
 class PoseConfig(_Strict):
