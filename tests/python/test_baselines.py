@@ -160,3 +160,47 @@ def test_oracle_finds_the_target_efficiently(short_tasks):
     assert record["success"], record["failure_cause"]
     # Its path is close to the shortest one (unicycle motion and the approach point cost a little).
     assert record["spl"] > 0.5
+
+
+def _oracle_outcome(world_T, episode, max_steps: int = 300) -> dict:
+    """The oracle alone in the environment (its decision ignores the maps)."""
+    from igv.planning.baselines import OraclePolicy
+    from igv.sim.env import make_env
+    from igv.sim.episodes import apply_relocations
+    from igv.sim.observation import CameraConfig
+
+    world_t = apply_relocations(world_T, episode.relocations)
+    env = make_env(world_T, world_t, episode, max_steps=max_steps)
+    policy = OraclePolicy(world_t, episode.object_category, CameraConfig().mount_height)
+    obs, done, info = env.reset(), False, {}
+    while not done:
+        obs, done, info = env.step(policy.decide(obs, None)[0])
+    return info["metrics"]
+
+
+def test_oracle_succeeds_on_every_episode_of_the_bundled_houses():
+    """The SPL ceiling must not get stuck: a diagonal step of the descent past a blocked cell's corner
+    once trapped it (houses_dev episode 0 below)."""
+    from igv.sim.episodes import generate_episodes
+    from igv.sim.procthor import load_procthor
+
+    worlds = [load_procthor(index=i) for i in range(10)]
+    for episode in generate_episodes(worlds, 10, relocation=1.0, seed=3):
+        world_T = next(w for w in worlds if w.name == episode.house)
+        metrics = _oracle_outcome(world_T, episode)
+        assert metrics["success"], (episode.episode_id, metrics["failure_cause"])
+
+
+def test_oracle_passes_the_corner_that_trapped_it():
+    from sim_test_worlds import shared_data
+
+    from igv.sim.episodes import generate_episodes
+    from igv.sim.procthor import load_procthor
+
+    houses = shared_data() / "procthor" / "houses_dev.jsonl.gz"
+    if not houses.exists():
+        pytest.skip(f"ProcTHOR development data absent ({houses})")
+    world = load_procthor(houses, index=0)
+    (episode,) = generate_episodes([world], 1, relocation=1.0, seed=0)  # the benchmark's first episode
+    metrics = _oracle_outcome(world, episode)
+    assert metrics["success"], metrics["failure_cause"]

@@ -87,10 +87,11 @@ def aligned_step(pose: np.ndarray, target: np.ndarray) -> Action:
     return Action(turn=error, forward=min(MAX_FORWARD, math.hypot(dx, dy)))
 
 
-def segment_free_world(grid, free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether the straight world segment a-b stays on ``free`` cells, sampled every half cell (as the
-    simulator checks motion)."""
-    n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * grid.resolution))) + 1)
+def segment_free_world(grid, free: np.ndarray, a: np.ndarray, b: np.ndarray, spacing: float = 0.5) -> bool:
+    """Whether the straight world segment a-b stays on ``free`` cells, sampled every ``spacing`` cells
+    (half a cell, as the simulator checks motion; finer to catch the corners a different sampling of the
+    same line would clip)."""
+    n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (spacing * grid.resolution))) + 1)
     pts = a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
     cells = grid.world_to_cell(np.ascontiguousarray(pts, dtype=np.float64))
     h, w = free.shape
@@ -214,7 +215,18 @@ class OraclePolicy:
         if len(path) == 0:
             return Action(turn=MAX_TURN), "oracle-idle"
         points = grid.cell_to_world(np.ascontiguousarray(path[1:], dtype=np.int32))
-        target = farthest_visible(grid, self.free, pose[:2], points, self.lookahead_cells)
+        reachable = [
+            p
+            for p in points[: self.lookahead_cells + 1]
+            if segment_free_world(grid, self.free, pose[:2], p, spacing=0.25)
+        ]
+        if reachable:
+            target = reachable[-1]
+        else:
+            # A diagonal of the descent passes a blocked cell's corner that the robot, off its cell's
+            # centre, would clip: re-centre in its own free cell, then go cell by cell.
+            centre = grid.cell_to_world(np.ascontiguousarray(path[:1], dtype=np.int32))[0]
+            target = centre if np.linalg.norm(pose[:2] - centre) > 1e-3 else points[0]
         return aligned_step(pose, target), "oracle"
 
 
