@@ -21,7 +21,12 @@ def _floats(text: str, option: str) -> list[float]:
 
 def bench(
     houses: Path | None = typer.Option(
-        None, "--houses", help="ProcTHOR houses (.jsonl[.gz]); default: bundled."
+        None,
+        "--houses",
+        help="ProcTHOR houses (.jsonl[.gz]) or Gibson semantic maps (.npz); default: bundled ProcTHOR.",
+    ),
+    dataset: str = typer.Option(
+        "auto", "--dataset", help="auto (detected from --houses), procthor or gibson."
     ),
     episodes: Path | None = typer.Option(None, "--episodes", help="Episodes JSON (igv sim episodes)."),
     count: str = typer.Option(
@@ -62,6 +67,7 @@ def bench(
     try:
         config = BenchConfig(
             houses=str(houses) if houses else "bundled",
+            dataset=dataset,
             episodes_file=str(episodes) if episodes else None,
             count=counts,
             relocation=_floats(relocation, "--relocation"),

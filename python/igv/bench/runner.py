@@ -49,7 +49,11 @@ class BenchConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    houses: str = Field("bundled", description="ProcTHOR houses file, or 'bundled' for the package sample")
+    houses: str = Field(
+        "bundled",
+        description="ProcTHOR houses (.jsonl[.gz]), Gibson semantic maps (.npz), or 'bundled' (sample)",
+    )
+    dataset: str = Field("auto", description="'auto' (from the houses file), 'procthor' or 'gibson'")
     episodes_file: str | None = None
     count: list[int] = Field(default_factory=lambda: [10], description="episodes per relocation level")
     relocation: list[float] = Field(default_factory=lambda: [1.0])
@@ -66,6 +70,12 @@ class BenchConfig(BaseModel):
 
     def houses_path(self) -> str | None:
         return None if self.houses == "bundled" else self.houses
+
+    def dataset_name(self) -> str:
+        """The dataset of the houses file (``bench.datasets.detect_dataset``)."""
+        from igv.bench.datasets import detect_dataset
+
+        return detect_dataset(self.houses_path(), self.dataset)
 
     def experiment(self) -> dict[str, Any]:
         data = self.model_dump(mode="json")
@@ -95,6 +105,7 @@ class PairTask:
     agent: dict[str, Any]
     seed: int
     embed_cache: str | None
+    dataset: str = "procthor"
 
 
 def pair_key(episode: dict[str, Any], method: str) -> str:
@@ -174,16 +185,16 @@ def _embedder(cache_root: str | None):
     return _STATE["embedder"]
 
 
-def _world(houses: str | None, name: str):
+def _world(houses: str | None, name: str, dataset: str = "procthor"):
     """The house at T by name, cached per worker (a few: pairs arrive grouped by episode)."""
-    from igv.sim.procthor import load_procthor
+    from igv.bench.datasets import load_world
 
     worlds: dict = _STATE["worlds"]
-    key = (houses, name)
+    key = (dataset, houses, name)
     if key not in worlds:
         if len(worlds) >= 4:
             worlds.pop(next(iter(worlds)))
-        worlds[key] = load_procthor(houses, house_id=name)
+        worlds[key] = load_world(dataset, houses, name)
     return worlds[key]
 
 
@@ -195,18 +206,29 @@ class NoDetections:
         return []
 
 
-def build_prior_task(houses: str | None, house: str, path: str, seed: int, tour_steps: int) -> dict[str, Any]:
-    """Builds and saves the prior scene graph of one house (the exploration at time T)."""
-    from igv.scene_graph.prior import PriorBuildConfig, TourConfig, build_prior
+def build_prior_task(
+    houses: str | None,
+    house: str,
+    path: str,
+    seed: int,
+    tour_steps: int,
+    dataset: str = "procthor",
+    embed_cache: str | None = None,
+) -> dict[str, Any]:
+    """Builds and saves the prior scene graph of one house (the exploration at time T). Houses without
+    room labels (Gibson) get rooms segmented from the tour's map, named by the embedder."""
+    from igv.bench.datasets import prior_config
+    from igv.scene_graph.prior import build_prior
 
     start = time.perf_counter()
     target = Path(path)
     error = None
     if not target.exists():
         try:
-            world = _world(houses, house)
-            config = PriorBuildConfig(tour=TourConfig(seed=seed, max_steps=tour_steps))
-            graph, _ = build_prior(world, config)
+            world = _world(houses, house, dataset)
+            config = prior_config(dataset, seed, tour_steps)
+            embedder = _embedder(embed_cache) if config.rooms == "segmented" else None
+            graph, _ = build_prior(world, config, embedder=embedder)
             target.parent.mkdir(parents=True, exist_ok=True)
             tmp = target.with_name(f".{target.stem}.{os.getpid()}.json")
             graph.save(tmp)
@@ -258,7 +280,7 @@ def _run_pair_body(task: PairTask, start: float) -> dict[str, Any]:
 
     method = get_method(task.method)
     episode = Episode.from_dict(task.episode, where=task.key)
-    world_T = _world(task.houses, episode.house)
+    world_T = _world(task.houses, episode.house, task.dataset)
     world_t = apply_relocations(world_T, episode.relocations)
     setup = SearchSetup(world_T, world_t, episode, CameraConfig())
     graph = _load_prior(task.prior_path)
@@ -387,29 +409,28 @@ def _episodes(config: BenchConfig, out: Path) -> list[dict[str, Any]]:
 
 
 def _generate(config: BenchConfig, generate_episodes) -> list:
-    from igv.sim.procthor import count_houses, default_assets_path, load_assets, load_procthor
+    from igv.bench.datasets import episode_options, generation_worlds
 
     if len(config.count) not in (1, len(config.relocation)):
         raise BenchError(
             f"--count has {len(config.count)} values for {len(config.relocation)} relocation levels"
         )
     counts = config.count * len(config.relocation) if len(config.count) == 1 else config.count
-    houses = config.houses_path()
-    from igv.sim.procthor import bundled_houses_path
-
-    path = houses or bundled_houses_path()
-    assets = load_assets(default_assets_path(path))
-    n_worlds = min(max(counts), count_houses(path), config.max_houses or math.inf)
-    worlds = [load_procthor(path, i, assets=assets) for i in range(int(n_worlds))]
+    dataset = config.dataset_name()
+    worlds = generation_worlds(dataset, config.houses_path(), max(counts), config.max_houses)
+    if not worlds:
+        raise BenchError(f"{config.houses}: no house with a target category to search for")
+    options = episode_options(dataset)
     episodes = []
     for level, count in zip(config.relocation, counts, strict=True):
-        episodes += generate_episodes(worlds, count, level, config.episode_seed)
+        episodes += generate_episodes(worlds, count, level, config.episode_seed, **options.kwargs())
     return episodes
 
 
 def make_tasks(config: BenchConfig, out: Path, episodes: list[dict[str, Any]]) -> list[PairTask]:
     """All pairs, grouped by episode (so running SRs compare methods on the same episodes)."""
     tasks = []
+    dataset = config.dataset_name()
     for ep in episodes:
         for method in config.methods:
             tasks.append(
@@ -423,6 +444,7 @@ def make_tasks(config: BenchConfig, out: Path, episodes: list[dict[str, Any]]) -
                     agent=config.agent.model_dump(mode="json"),
                     seed=int(ep.get("seed", 0)),
                     embed_cache=str(out / "embeddings") if config.ray_address is None else None,
+                    dataset=dataset,
                 )
             )
     return tasks
@@ -516,11 +538,21 @@ def run_bench(
 def _missing_priors(config: BenchConfig, out: Path, pending: Iterable[PairTask]) -> list[tuple]:
     houses = dict.fromkeys(t.episode["house"] for t in pending)
     needed = []
+    dataset = config.dataset_name()
+    cache = str(out / "embeddings") if config.ray_address is None else None
     for house in houses:
         path = prior_path(out, house, config.prior_seed, config.prior_tour_steps)
         if not path.exists():
             needed.append(
-                (config.houses_path(), house, str(path), config.prior_seed, config.prior_tour_steps)
+                (
+                    config.houses_path(),
+                    house,
+                    str(path),
+                    config.prior_seed,
+                    config.prior_tour_steps,
+                    dataset,
+                    cache,
+                )
             )
     return needed
 

@@ -100,12 +100,18 @@ def segment_free_world(grid, free: np.ndarray, a: np.ndarray, b: np.ndarray, spa
 
 
 def farthest_visible(grid, free: np.ndarray, position: np.ndarray, path: np.ndarray, max_index: int):
-    """The farthest of ``path[:max_index + 1]`` (world points) joined to ``position`` by a free segment,
-    else the first path point (the robot then at least heads along the path)."""
+    """The farthest of ``path[:max_index + 1]`` (world points) joined to ``position`` by a free segment.
+
+    Segments are sampled every quarter cell: the simulator checks the same line at other points, and a
+    coarser test passes lines that clip a blocked cell's corner, where the robot then collides step after
+    step. When no segment is free (a diagonal of the grid path past such a corner), the robot first
+    re-centres in its own cell (a motion inside that cell), then heads for the first path point."""
     for k in range(min(max_index, len(path) - 1), -1, -1):
-        if segment_free_world(grid, free, position, path[k]):
+        if segment_free_world(grid, free, position, path[k], spacing=0.25):
             return path[k]
-    return path[0]
+    cell = grid.world_to_cell(np.ascontiguousarray(position[None, :2], dtype=np.float64))
+    centre = grid.cell_to_world(np.ascontiguousarray(cell, dtype=np.int32))[0]
+    return centre if np.linalg.norm(position[:2] - centre) > 1e-3 else path[0]
 
 
 def window_min(field: np.ndarray, cells: np.ndarray, radius_cells: int) -> tuple[np.ndarray, np.ndarray]:
@@ -215,18 +221,7 @@ class OraclePolicy:
         if len(path) == 0:
             return Action(turn=MAX_TURN), "oracle-idle"
         points = grid.cell_to_world(np.ascontiguousarray(path[1:], dtype=np.int32))
-        reachable = [
-            p
-            for p in points[: self.lookahead_cells + 1]
-            if segment_free_world(grid, self.free, pose[:2], p, spacing=0.25)
-        ]
-        if reachable:
-            target = reachable[-1]
-        else:
-            # A diagonal of the descent passes a blocked cell's corner that the robot, off its cell's
-            # centre, would clip: re-centre in its own free cell, then go cell by cell.
-            centre = grid.cell_to_world(np.ascontiguousarray(path[:1], dtype=np.int32))[0]
-            target = centre if np.linalg.norm(pose[:2] - centre) > 1e-3 else points[0]
+        target = farthest_visible(grid, self.free, pose[:2], points, self.lookahead_cells)
         return aligned_step(pose, target), "oracle"
 
 
