@@ -446,3 +446,28 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
     for width, height, cells, peak in result["grids"].values():
         assert cells == width * height > 0 and peak <= 100
     assert result["grids"]["explored"][3] == 100 and result["grids"]["igm"][3] == 100
+
+
+def test_node_logs_every_processed_frame_to_rerun(factory, tmp_path):
+    """``rerun:`` in the config (or ``igv ros run --rerun``): one step per processed frame, read back with
+    rerun's own reader; a repeated stamp is not logged twice."""
+    pytest.importorskip("rerun", reason="rerun logs need the viz extra")
+    rerun_chunk = pytest.importorskip("rerun.chunk", reason="reading .rrd files back needs rerun-sdk >= 0.41")
+    from igv.viz.rerun_log import RerunLogger
+
+    path = tmp_path / "node.rrd"
+    logger = RerunLogger(path, application_id="igv-ros")
+    core = NodeCore(factory.config, factory, target="Book", camera=factory.setup.camera, logger=logger)
+    env = _env(factory)
+    obs = env.reset()
+    _, obs = _drive(core, env, obs, 3)
+    core.on_frame(_frame(obs, 1.0), now=1.0)  # the stamp of the last driven frame again: ignored
+    logger.close()
+    (recording,) = rerun_chunk.RrdReader(path).recordings()
+    steps = [
+        value
+        for chunk in rerun_chunk.RrdReader(path).stream(store=recording).to_chunks()
+        if not chunk.is_static and chunk.entity_path == "/camera/rgb"
+        for value in chunk.to_record_batch().column("step").to_pylist()
+    ]
+    assert sorted(steps) == [0, 1, 2] and core.agent.steps == 3

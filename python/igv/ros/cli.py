@@ -45,6 +45,9 @@ def _ros_or_exit() -> None:
 def run(
     ctx: typer.Context,
     config: Path = typer.Option(..., "--config", help="The node's YAML config (docs/robot.md)."),
+    rerun: Path | None = typer.Option(
+        None, "--rerun", help="Log every processed frame to this rerun recording (.rrd)."
+    ),
 ) -> None:
     """The IGV node: camera + pose in, cmd_vel (or a sub-goal), map layers, markers and status out."""
     _check_ros_args(ctx)
@@ -52,6 +55,8 @@ def run(
 
     try:
         node_config = load_node_config(config)
+        if rerun is not None:
+            node_config = node_config.model_copy(update={"rerun": rerun.resolve()})
     except ConfigError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc

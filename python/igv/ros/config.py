@@ -182,6 +182,9 @@ class NodeConfig(_Strict):
     sim: SimConfig | None = None
     agent: AgentConfig = AgentConfig()
     max_steps: int | None = Field(None, gt=0, description="stop spinning after this many frames")
+    rerun: Path | None = Field(
+        None, description="log every processed frame to this rerun recording (.rrd; igv.viz.rerun_log)"
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> NodeConfig:
@@ -272,4 +275,6 @@ def _resolve_paths(config: NodeConfig, folder: Path) -> NodeConfig:
             ),
         }
     )
-    return config.model_copy(update={"prior": resolve(config.prior), "backends": backends})
+    return config.model_copy(
+        update={"prior": resolve(config.prior), "rerun": resolve(config.rerun), "backends": backends}
+    )

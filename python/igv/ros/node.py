@@ -146,9 +146,12 @@ class NodeCore:
         build_agent: Callable[[str, CameraConfig], IGVAgent],
         target: str | None = None,
         camera: CameraConfig | None = None,
+        logger=None,
     ) -> None:
+        """``logger``: an optional ``igv.viz.rerun_log.RerunLogger`` that gets every processed frame."""
         self.config = config
         self._build_agent = build_agent
+        self.logger = logger
         self.target: str | None = None
         self.camera: CameraConfig | None = camera
         self.agent: IGVAgent | None = None
@@ -241,6 +244,8 @@ class NodeCore:
                 step=self.agent.steps,
             )
             action = self.agent.act(obs)
+            if self.logger is not None:
+                self.logger.log_step(self.agent.steps - 1, obs, self.agent, action)
         except BackendError as exc:
             self._fail(str(exc))
             return self._command(Command(status="failed"), now)
@@ -738,11 +743,20 @@ def run_node(config: NodeConfig) -> int:
     rospy = ensure_rospy()
     factory = AgentFactory(config)
     camera = None if config.topics.camera_info is not None else base_camera(config)
-    core = NodeCore(config, factory, target=None, camera=camera)
+    logger = None
+    if config.rerun is not None:
+        from igv.viz.rerun_log import RerunLogger
+
+        logger = RerunLogger(config.rerun, application_id="igv-ros")
+    core = NodeCore(config, factory, target=None, camera=camera, logger=logger)
     node = IgvNode(config, core)
     if config.target is not None:
         core.set_target(config.target)
-    node.spin()
+    try:
+        node.spin()
+    finally:
+        if logger is not None:
+            logger.close()
     latency = core.counters.processing_ms
     if latency:
         LOG.info(
