@@ -208,8 +208,6 @@ def replay_bag(
     episode (keys houses, index, relocation, seed; default from the bag's ``/igv/sim_episode``);
     camera: base camera (mount height, depth range; intrinsics come from the bag's CameraInfo);
     embedder: the text embedder for the IGM and the prompts (default: the bundled MiniLM)."""
-    from tqdm import tqdm
-
     from igv.scene_graph.graph import SceneGraph
 
     bag, out, prior = Path(bag), Path(out), Path(prior)
@@ -223,26 +221,7 @@ def replay_bag(
     scorer, detector = resolve_backends(scorer, detector, models, simulated=sim_episode is not None)
     setup = None
     if scorer in ("caption", "oracle") or detector == "sim":
-        if sim_episode is None:
-            raise ValueError(
-                f"the simulated backends (scorer {scorer!r}, detector {detector!r}) need the simulated "
-                "world: "
-                f"the bag {bag} has no {topics.sim_episode}; pass houses/index/relocation/seed"
-            )
-        if not frames.has_semantics:
-            raise BagError(
-                f"the simulated backends read the semantic images, but the bag {bag} has no "
-                f"{topics.instance} / {topics.category}"
-            )
-        from igv.planning.search import make_setup
-
-        setup = make_setup(
-            sim_episode["houses"],
-            int(sim_episode["index"]),
-            target,
-            float(sim_episode["relocation"]),
-            int(sim_episode["seed"]),
-        )
+        setup = _simulated_setup(bag, topics, frames, sim_episode, target, scorer, detector)
         target = setup.episode.object_category  # the world's spelling of the category
     if embedder is None:
         from igv.knowledge.embeddings import MiniLMEmbedder
@@ -255,24 +234,8 @@ def replay_bag(
         from igv.viz.rerun_log import RerunLogger
 
         logger = RerunLogger(Path(rerun), application_id="igv-replay")
-    poses, stamps, v_obs, detections = [], [], [], []
     try:
-        for frame in tqdm(frames, desc="replay", disable=not progress, leave=False):
-            agent = replayer.agent or replayer.start(frame.camera, topics)
-            if frame.camera != agent.camera:
-                raise BagError(
-                    f"bag {bag}: the camera changed at frame {frame.index} "
-                    f"({frame.camera} after {agent.camera})"
-                )
-            obs = frame.observation()
-            value, found = replayer.perceive(obs)
-            agent.maps.update(obs, value)  # eqs. 7-9 and the IGM refresh
-            poses.append(obs.pose.copy())
-            stamps.append(frame.stamp_ns)
-            v_obs.append(value)
-            detections += [_detection_record(frame.index, frame.stamp_ns, d) for d in found]
-            if logger is not None:
-                _log_frame(logger, frame, obs, agent.maps, np.asarray(poses), found, value)
+        poses, stamps, v_obs, detections = _replay_frames(bag, frames, replayer, topics, logger, progress)
     finally:
         if logger is not None:
             logger.close()
@@ -295,6 +258,54 @@ def replay_bag(
     if rerun is not None:
         result.outputs["rerun"] = Path(rerun)
     return result
+
+
+def _simulated_setup(
+    bag: Path, topics: BagTopics, frames, sim_episode, target: str, scorer: str, detector: str
+):
+    """The simulated world the simulated backends read (privileged stand-ins for a VLM and a detector)."""
+    from igv.planning.search import make_setup
+
+    if sim_episode is None:
+        raise ValueError(
+            f"the simulated backends (scorer {scorer!r}, detector {detector!r}) need the simulated world: "
+            f"the bag {bag} has no {topics.sim_episode}; pass houses/index/relocation/seed"
+        )
+    if not frames.has_semantics:
+        raise BagError(
+            f"the simulated backends read the semantic images, but the bag {bag} has no "
+            f"{topics.instance} / {topics.category}"
+        )
+    return make_setup(
+        sim_episode["houses"],
+        int(sim_episode["index"]),
+        target,
+        float(sim_episode["relocation"]),
+        int(sim_episode["seed"]),
+    )
+
+
+def _replay_frames(bag: Path, frames, replayer, topics: BagTopics, logger, progress: bool):
+    """Every frame through perception and the map update; (poses, stamps, v_obs, detection records)."""
+    from tqdm import tqdm
+
+    poses, stamps, v_obs, detections = [], [], [], []
+    for frame in tqdm(frames, desc="replay", disable=not progress, leave=False):
+        agent = replayer.agent or replayer.start(frame.camera, topics)
+        if frame.camera != agent.camera:
+            raise BagError(
+                f"bag {bag}: the camera changed at frame {frame.index} ({frame.camera} after {agent.camera})"
+            )
+        obs = frame.observation()
+        value, found = replayer.perceive(obs)
+        agent.maps.update(obs, value)  # eqs. 7-9 and the IGM refresh
+        poses.append(obs.pose.copy())
+        stamps.append(frame.stamp_ns)
+        v_obs.append(value)
+        detections += [_detection_record(frame.index, frame.stamp_ns, d) for d in found]
+        if logger is not None:
+            _log_frame(logger, frame, obs, agent.maps, np.asarray(poses), found, value)
+    return poses, stamps, v_obs, detections
 
 
 def _log_frame(logger, frame, obs, maps, poses: np.ndarray, detections: list, value: float) -> None:
