@@ -163,3 +163,30 @@ def test_example_launch_runs_an_episode(roscore, tmp_path: Path, demo_reference)
     assert result["steps"] == 15 and result["aborted"] is None
     # The same first 15 steps as igv search (the initial look-around and the first planned moves).
     assert result["trajectory"] == demo_reference["metrics"]["trajectory"][:16]
+
+
+def test_tf_pose_source_drives_the_same_first_steps(roscore, tmp_path: Path, demo_reference) -> None:  # noqa: F811
+    """``pose.source: tf``: the node looks up map -> camera_link (the bridge's TF tree) at each image stamp
+    instead of reading /odom; the first 15 steps follow igv search's (to rounding of the TF quaternion)."""
+    config = yaml.safe_load(
+        _node_config(tmp_path / "n.yaml", demo_reference["prior"], demo_reference["bounds"]).read_text()
+    )
+    config["pose"] = {"source": "tf", "tf_timeout_s": 1.0}
+    (tmp_path / "node.yaml").write_text(yaml.safe_dump(config))
+    result_file = tmp_path / "tf_result.json"
+    node = roscore.start_igv_ros("run", "--config", str(tmp_path / "node.yaml"), log=tmp_path / "node.log")
+    try:
+        bridge = roscore.igv_ros(
+            "sim-bridge",
+            *("--index", str(DEMO_EPISODE["index"]), "--target", DEMO_EPISODE["target"]),
+            *("--relocation", str(DEMO_EPISODE["relocation"]), "--seed", str(DEMO_EPISODE["seed"])),
+            *("--result", str(result_file), "--max-steps", "15"),
+            timeout=180,
+        )
+    finally:
+        stop(node)
+    node_log = (tmp_path / "node.log").read_text()
+    assert bridge.returncode == 0, bridge.stdout + bridge.stderr + "\n--- node ---\n" + node_log[-4000:]
+    result = json.loads(result_file.read_text())
+    assert result["steps"] == 15 and result["aborted"] is None
+    np.testing.assert_allclose(result["trajectory"], demo_reference["metrics"]["trajectory"][:16], atol=1e-6)

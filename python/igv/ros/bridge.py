@@ -363,12 +363,16 @@ class SimBridge:
         A message published before the connection exists is lost, and lock-step would then stall, so
         the first frame goes out only when both directions are connected."""
         deadline = time.monotonic() + self.config.connect_timeout_s
-        needed = [self.pub["rgb"], self.pub["depth"], self.pub["odom"], self.sub_cmd]
+        needed = [self.pub["rgb"], self.pub["depth"], self.sub_cmd]
+        pose = [self.pub["odom"], self.tf.pub_tf]  # the node reads its pose from one of them
         while not self.rospy.is_shutdown():
-            if all(p.get_num_connections() > 0 for p in needed):
+            pose_connected = any(p.get_num_connections() > 0 for p in pose)
+            if pose_connected and all(p.get_num_connections() > 0 for p in needed):
                 return
             if time.monotonic() > deadline:
                 names = [p.resolved_name for p in needed if p.get_num_connections() == 0]
+                if not pose_connected:
+                    names.append(" or ".join(p.resolved_name for p in pose))
                 raise TimeoutError(
                     f"no node connected to {names} within connect_timeout_s={self.config.connect_timeout_s}"
                 )
