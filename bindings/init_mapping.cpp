@@ -313,7 +313,6 @@ py::array_t<T> owned_array(std::vector<T>&& values, std::initializer_list<py::ss
   return py::array_t<T>(std::vector<py::ssize_t>(shape), owner->data(), free_owner);
 }
 
-
 // File errors (std::runtime_error from the core) surface as OSError, not a generic RuntimeError.
 template <typename F>
 void as_os_error(F&& io) {

@@ -18,6 +18,7 @@ PYBIND11_MODULE(_core, m) {
   init_sim(sim);
   auto scene_graph = m.def_submodule("scene_graph", "PCL clustering of labelled clouds into anchors");
   init_scene_graph(scene_graph);
-  auto planning = m.def_submodule("planning", "IGV-RRT planner: tree, utility (eq. 10), global graph, escape");
+  auto planning =
+      m.def_submodule("planning", "IGV-RRT planner: tree, utility (eq. 10), global graph, escape");
   init_planning(planning);
 }

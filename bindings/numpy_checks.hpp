@@ -34,7 +34,8 @@ inline void require_shape(const py::array& a, const char* name, std::initializer
     ++i;
   }
   if (!ok) {
-    throw std::invalid_argument(std::string(name) + " must be " + expected + ", got shape " + shape_string(a));
+    throw std::invalid_argument(std::string(name) + " must be " + expected + ", got shape " +
+                                shape_string(a));
   }
 }
 

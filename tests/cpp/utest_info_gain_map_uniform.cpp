@@ -49,7 +49,7 @@ TEST(InfoGainMapUniform, QueriesCountUnexploredCellsAndNoModeExists) {
   const auto gain = igm.query(2.55, 2.55, 0.25);
   EXPECT_NEAR(gain.entropy, cells * -p * std::log2(p), 1e-12);
   EXPECT_DOUBLE_EQ(gain.semantic, 0.0);
-  EXPECT_NEAR(igm.unexplored_mass(), 1.0, 1e-12);  // nothing explored before a refresh
+  EXPECT_NEAR(igm.unexplored_mass(), 1.0, 1e-12);        // nothing explored before a refresh
   EXPECT_FALSE(igm.best_unexplored_mode().has_value());  // a uniform field has no mode to steer to
 }
 

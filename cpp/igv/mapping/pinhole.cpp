@@ -9,13 +9,14 @@ namespace igv::mapping {
 void CameraPose::validate() const {
   if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z) || !std::isfinite(yaw) ||
       !std::isfinite(pitch)) {
-    throw std::invalid_argument("camera pose must be finite, got (x=" + std::to_string(x) + ", y=" +
-                                std::to_string(y) + ", z=" + std::to_string(z) + ", yaw=" + std::to_string(yaw) +
-                                ", pitch=" + std::to_string(pitch) + ")");
+    throw std::invalid_argument("camera pose must be finite, got (x=" + std::to_string(x) +
+                                ", y=" + std::to_string(y) + ", z=" + std::to_string(z) +
+                                ", yaw=" + std::to_string(yaw) + ", pitch=" + std::to_string(pitch) + ")");
   }
 }
 
-PinholeCamera::PinholeCamera(int width, int height, double hfov) : width_(width), height_(height), hfov_(hfov) {
+PinholeCamera::PinholeCamera(int width, int height, double hfov)
+    : width_(width), height_(height), hfov_(hfov) {
   if (width <= 0 || height <= 0) {
     throw std::invalid_argument("camera size must be > 0, got " + std::to_string(width) + "x" +
                                 std::to_string(height));
