@@ -86,18 +86,10 @@ def generation_worlds(dataset: str, houses: str | None, count: int, max_houses: 
             if max_houses is not None and len(worlds) >= max_houses:
                 break
         return worlds
-    from igv.sim.procthor import (
-        bundled_houses_path,
-        count_houses,
-        default_assets_path,
-        load_assets,
-        load_procthor,
-    )
+    from igv.sim.procthor import bundled_houses_path, count_houses, load_houses
 
     path = houses or bundled_houses_path()
-    assets = load_assets(default_assets_path(path))
-    n_worlds = min(count, count_houses(path), max_houses or math.inf)
-    return [load_procthor(path, i, assets=assets) for i in range(int(n_worlds))]
+    return load_houses(path, range(int(min(count, count_houses(path), max_houses or math.inf))))
 
 
 @dataclass(frozen=True)

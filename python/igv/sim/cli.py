@@ -31,24 +31,12 @@ def episodes(
     out: Path = typer.Option(..., "--out", help="Episodes JSON file to write."),
 ) -> None:
     """Generate seeded ObjectNav episodes with temporal change."""
-    from tqdm import tqdm
-
     from igv.sim.change import ChangeModel
     from igv.sim.episodes import generate_episodes, save_episodes
-    from igv.sim.procthor import (
-        bundled_houses_path,
-        count_houses,
-        default_assets_path,
-        load_assets,
-        load_procthor,
-    )
+    from igv.sim.procthor import bundled_houses_path, load_houses
 
     path = houses or bundled_houses_path()
-    assets = load_assets(default_assets_path(path))
-    indices = index or list(range(count_houses(path)))
-    worlds = [
-        load_procthor(path, i, assets=assets) for i in tqdm(indices, desc="houses", disable=len(indices) < 5)
-    ]
+    worlds = load_houses(path, index or None, progress=True)
     result = generate_episodes(
         worlds, count, relocation, seed, model=ChangeModel(distractors=not no_distractors)
     )

@@ -27,7 +27,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -180,6 +180,22 @@ def load_procthor(
         count += 1
     key = f"house_id {house_id!r}" if house_id is not None else f"index {wanted}"
     raise IndexError(f"{path}: no house with {key} ({count} houses)")
+
+
+def load_houses(
+    path: str | Path | None = None, indices: Iterable[int] | None = None, progress: bool = False
+) -> list[World]:
+    """Several houses of one file (default: the bundled sample; all of them when ``indices`` is None),
+    sharing one parse of the asset database."""
+    from tqdm import tqdm
+
+    path = Path(path) if path is not None else bundled_houses_path()
+    database = load_assets(default_assets_path(path))
+    indices = list(range(count_houses(path)) if indices is None else indices)
+    return [
+        load_procthor(path, i, assets=database)
+        for i in tqdm(indices, desc="houses", disable=not progress or len(indices) < 5)
+    ]
 
 
 def house_to_world(
