@@ -168,3 +168,38 @@ def test_cli_lists_methods_and_reports_missing_results(tmp_path):
     assert missing.exit_code == 2 and "results.jsonl does not exist" in missing.output
     bad = runner.invoke(app, ["bench", "--methods", "random,nope", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "unknown method 'nope'" in bad.output
+
+
+def test_pool_workers_die_with_a_killed_driver(tmp_path):
+    """A driver killed with SIGKILL cannot shut its pool down; its workers must not keep running."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux-only")
+    script = tmp_path / "driver.py"
+    script.write_text(
+        "import multiprocessing as mp, os, sys, time\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from igv.bench.runner import exit_with_parent\n"
+        "if __name__ == '__main__':\n"
+        "    pool = ProcessPoolExecutor(1, mp_context=mp.get_context('spawn'), initializer=exit_with_parent)\n"
+        "    print(pool.submit(os.getpid).result(), flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    driver = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    worker = int(driver.stdout.readline())
+    os.kill(worker, 0)  # alive while the driver is
+    driver.send_signal(signal.SIGKILL)
+    driver.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(worker, signal.SIGKILL)
+    pytest.fail(f"worker {worker} outlived its killed driver")

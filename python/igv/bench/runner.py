@@ -20,6 +20,7 @@ import json
 import math
 import os
 import socket
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -174,6 +175,24 @@ def init_worker(torch_threads: int = 1, slots=None) -> None:
         torch.set_num_threads(torch_threads)
     if slots is not None:
         _STATE["slot"] = f"slot{slots.get()}"
+
+
+def init_pool_worker(torch_threads: int = 1, slots=None) -> None:
+    """``init_worker`` for a pool process that also dies with the driver: a driver killed without the
+    chance to shut its pool down (``kill``, OOM) would otherwise leave workers computing for nobody."""
+    exit_with_parent()
+    init_worker(torch_threads, slots)
+
+
+def exit_with_parent() -> None:
+    """Linux: ask the kernel to SIGTERM this process when its parent dies (prctl PR_SET_PDEATHSIG)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM))
 
 
 def _embedder(cache_root: str | None):
@@ -607,7 +626,10 @@ def _run_pool(
         for k in range(config.workers):
             slots.put(k)
         with ProcessPoolExecutor(
-            config.workers, mp_context=ctx, initializer=init_worker, initargs=(config.torch_threads, slots)
+            config.workers,
+            mp_context=ctx,
+            initializer=init_pool_worker,
+            initargs=(config.torch_threads, slots),
         ) as pool:
             try:
                 jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
