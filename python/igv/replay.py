@@ -29,6 +29,7 @@ import numpy as np
 from igv.planning.agent import AgentConfig
 from igv.ros.bag import BagError, BagFrames, BagTopics, read_latched_string, read_poses
 from igv.sim.observation import CameraConfig
+from igv.viz import save_figure
 
 SCORERS = ("auto", "caption", "oracle", "blip2", "none")
 DETECTORS = ("auto", "sim", "grounded-sam", "none")
@@ -432,8 +433,4 @@ def replay_figure(result: ReplayResult, path: Path) -> Path:
         f"(scorer {result.scorer}, detector {result.detector})",
         fontsize=13,
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

@@ -10,6 +10,7 @@ from igv.sim.episodes import Episode
 from igv.sim.geometry import box_footprint
 from igv.sim.observation import CameraConfig
 from igv.sim.world import FLOOR, WALL, World
+from igv.viz import save_figure
 
 ROOM_COLOURS = {"Kitchen": "#f3e3c3", "LivingRoom": "#d9ead3", "Bedroom": "#d0e0f0", "Bathroom": "#ead1dc"}
 
@@ -140,12 +141,8 @@ def render_topdown(
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     _camera_strip(fig, grid, world_t, episode, camera, Camera, default_palette)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def _camera_strip(

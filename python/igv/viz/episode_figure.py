@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from igv.viz import save_figure
+
 
 def _extent(grid) -> list[float]:
     return [
@@ -111,8 +113,4 @@ def _finish(fig, setup, metrics: dict, path: Path) -> Path:
         f"path {metrics.get('path_length', 0):.1f} m",
         fontsize=13,
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

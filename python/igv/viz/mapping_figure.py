@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from igv.viz import save_figure
+
 if TYPE_CHECKING:
     from igv.demo import DemoLayers
 
@@ -87,8 +89,4 @@ def save_mapping_figure(layers: DemoLayers, path: Path, title: str = "") -> Path
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
