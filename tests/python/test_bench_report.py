@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from igv.bench.report import summarise, write_report
+from igv.bench.report import spl_sources, summarise, write_report
 from igv.bench.runner import RESULTS_FILE, append_result, load_results
 
 
@@ -84,6 +84,33 @@ def test_paired_comparison_uses_only_common_episodes(records):
     assert paired["igm-only"]["spl"]["mean_diff"] == pytest.approx((-0.1 + 0.5 + 0.3) / 3)
 
 
+def test_spl_sources_match_hand_computation(records):
+    sources = summarise(records, resamples=200)["levels"]["1"]["spl_sources"]
+    vlfm = sources["vlfm"]  # ep0 both (0.5 vs 0.4), ep1 and ep2 igv-rrt only (0.7, 0.3), ep3 neither
+    assert vlfm["solved"] == {"both": 1, "ref_only": 2, "other_only": 0, "neither": 1}
+    assert vlfm["terms"]["both"] == pytest.approx(0.1 / 4)
+    assert vlfm["terms"]["ref_only"] == pytest.approx(1.0 / 4)
+    assert vlfm["terms"]["other_only"] == 0.0
+    assert (vlfm["efficiency_ref"], vlfm["efficiency_other"]) == pytest.approx((0.5, 0.4))
+    igm = sources["igm-only"]  # the error on ep2 is a failure: igv-rrt alone solved it
+    assert igm["solved"] == {"both": 2, "ref_only": 1, "other_only": 0, "neither": 0}
+    assert igm["efficiency_other"] == pytest.approx(0.4)  # (0.6 + 0.2) / 2
+
+
+def test_spl_sources_add_up_to_the_paired_difference():
+    rng = np.random.default_rng(3)
+    ref, other = [], []
+    for e in range(200):
+        for rows, method in ((ref, "igv-rrt"), (other, "vlfm")):
+            ok = bool(rng.random() < 0.6)
+            rows.append(_record(method, e, ok, float(rng.random()) if ok else 0.0))
+    sources = spl_sources(ref, other)
+    direct = np.mean([r["spl"] - o["spl"] for r, o in zip(ref, other, strict=True)])
+    assert sum(sources["terms"].values()) == pytest.approx(direct)
+    assert sum(sources["solved"].values()) == 200
+    assert sources["terms"]["ref_only"] >= 0.0 >= sources["terms"]["other_only"]
+
+
 def test_targets_are_checked_against_the_numbers(records):
     targets = {t["target"]: t for t in summarise(records, resamples=500)["targets"]}
     best_sr = targets["igv-rrt has the best SR of the non-oracle methods (r=1.0)"]
@@ -106,12 +133,19 @@ def test_write_report_files(tmp_path, records):
     ]:
         append_result(tmp_path, r)
     paths = write_report(tmp_path, resamples=500)
-    assert [p.name for p in paths] == ["report.md", "summary.json", "sr_spl.png", "success_vs_distance.png"]
+    assert [p.name for p in paths] == [
+        "report.md",
+        "summary.json",
+        "sr_spl.png",
+        "success_vs_distance.png",
+        "relocation_trend.png",
+    ]
     for p in paths:
         assert p.stat().st_size > 0
     text = (tmp_path / "report.md").read_text()
     assert "## Relocation 1" in text and "## Relocation 0" in text
     assert "| igv-rrt | 4 | 75.0 [" in text
+    assert "| vlfm | 1 / 2 / 0 / 1 | +25.0 | +0.0 | +2.5 | 50.0 vs 40.0 |" in text
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["levels"]["0"]["methods"]["vlfm"]["sr"]["mean"] == 1.0
 

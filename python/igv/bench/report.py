@@ -3,7 +3,8 @@
 Per relocation level and method: SR and SPL (mean with a seeded 95% bootstrap interval), SoftSPL, mean
 path length, failure causes, planner latency and step cost; paired comparisons of every method against
 the reference (the full IGV-RRT) on the episodes both ran (paired bootstrap, ``stats.py``); the issue's
-targets checked against the data; plots (SR/SPL bars with intervals, success vs geodesic distance).
+targets checked against the data; where each paired SPL difference comes from (``spl_sources``); plots
+(SR/SPL bars with intervals, success vs geodesic distance, SR/SPL against the relocation level).
 
 A pair recorded as an error counts as a failed episode (success 0, SPL 0, cause "error"): dropping it
 would flatter the method that crashed.
@@ -57,7 +58,7 @@ def summarise(
     for level in sorted(by_level, key=float, reverse=True):
         methods = by_level[level]
         order = _method_order(set(methods))
-        entry = {"methods": {}, "paired": {}, "distance_bins": {}}
+        entry = {"methods": {}, "paired": {}, "spl_sources": {}, "distance_bins": {}}
         for name in order:
             entry["methods"][name] = _method_stats(methods[name], resamples, seed)
             entry["distance_bins"][name] = _distance_bins(methods[name])
@@ -77,6 +78,9 @@ def summarise(
                     ).to_dict()
                     for metric in ("success", "spl")
                 }
+                entry["spl_sources"][name] = spl_sources(
+                    [ref[e] for e in common], [other[e] for e in common]
+                )
         summary["levels"][level] = entry
     summary["targets"] = check_targets(summary, reference)
     return summary
@@ -86,6 +90,47 @@ def _value(record: dict[str, Any], metric: str) -> float:
     if record.get("status") != "ok":
         return 0.0
     return float(record[metric])
+
+
+def spl_sources(reference: list[dict[str, Any]], other: list[dict[str, Any]]) -> dict[str, Any]:
+    """Splits the mean paired SPL difference (reference - other) into where it comes from.
+
+    SPL is 0 on a failure, so over N paired episodes
+    N * dSPL = sum(SPL_ref, solved by ref only) - sum(SPL_other, solved by other only)
+             + sum(SPL_ref - SPL_other, solved by both);
+    the three terms divided by N (``ref_only``, ``other_only`` with its sign, ``both``) add up to the
+    paired mean difference exactly. ``efficiency_*`` is the mean SPL of each side on the episodes both
+    solve: the path quality when the search succeeds, free of the success rate.
+    """
+    n = len(reference)
+    counts = Counter()
+    terms = {"ref_only": 0.0, "other_only": 0.0, "both": 0.0}
+    both_ref: list[float] = []
+    both_other: list[float] = []
+    for r, o in zip(reference, other, strict=True):
+        ok_r, ok_o = _value(r, "success") > 0, _value(o, "success") > 0
+        spl_r, spl_o = _value(r, "spl"), _value(o, "spl")
+        if ok_r and ok_o:
+            counts["both"] += 1
+            terms["both"] += spl_r - spl_o
+            both_ref.append(spl_r)
+            both_other.append(spl_o)
+        elif ok_r:
+            counts["ref_only"] += 1
+            terms["ref_only"] += spl_r
+        elif ok_o:
+            counts["other_only"] += 1
+            terms["other_only"] -= spl_o
+        else:
+            counts["neither"] += 1
+    scale = 1.0 / n if n else math.nan
+    return {
+        "n": n,
+        "solved": {k: int(counts.get(k, 0)) for k in ("both", "ref_only", "other_only", "neither")},
+        "terms": {k: v * scale for k, v in terms.items()},
+        "efficiency_ref": float(np.mean(both_ref)) if both_ref else math.nan,
+        "efficiency_other": float(np.mean(both_other)) if both_other else math.nan,
+    }
 
 
 def _method_stats(records: list[dict[str, Any]], resamples: int, seed: int) -> dict[str, Any]:
@@ -258,6 +303,7 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
                     f"{100 * s_['hi']:+.1f}] | {s_['p_value']:.3f} | {100 * p_['mean_diff']:+.1f} "
                     f"[{100 * p_['lo']:+.1f}, {100 * p_['hi']:+.1f}] | {p_['p_value']:.3f} |"
                 )
+            lines += _spl_sources_table(ref, entry["spl_sources"])
         lines.append("")
     lines += ["## Targets of the benchmark issue", "", "| Target | Met | Numbers |", "|---|---|---|"]
     for t in summary["targets"]:
@@ -283,7 +329,8 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
         "",
         "Seconds of worker time summed over pairs (env = rendering and stepping the simulator; "
         "setup = world, IGM, prompts and policy construction). "
-        "Plots: `plots/sr_spl.png`, `plots/success_vs_distance.png`.",
+        "Plots: `plots/sr_spl.png`, `plots/success_vs_distance.png`"
+        + (", `plots/relocation_trend.png`." if len(summary["levels"]) > 1 else "."),
         "",
     ]
     if "prior_builds" in summary:
@@ -291,6 +338,27 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
         lines += [f"Prior scene graphs: {pb['houses']} houses built in {pb['seconds']:.0f} s of worker time."]
         lines.append("")
     return "\n".join(lines)
+
+
+def _spl_sources_table(ref: str, sources: dict[str, dict[str, Any]]) -> list[str]:
+    lines = [
+        "",
+        f"Where each dSPL comes from (points; the three terms add up to dSPL): episodes only {ref} solves, "
+        f"episodes only the other method solves, and the SPL difference on episodes both solve; "
+        "SPL|both is each side's mean SPL on those episodes (path quality given success).",
+        "",
+        f"| Method | both / {ref} only / other only / neither | {ref} only | other only | both | "
+        f"SPL\\|both {ref} vs other |",
+        "|---|---|---:|---:|---:|---|",
+    ]
+    for name, s in sources.items():
+        c, t = s["solved"], s["terms"]
+        lines.append(
+            f"| {name} | {c['both']} / {c['ref_only']} / {c['other_only']} / {c['neither']} | "
+            f"{100 * t['ref_only']:+.1f} | {100 * t['other_only']:+.1f} | {100 * t['both']:+.1f} | "
+            f"{100 * s['efficiency_ref']:.1f} vs {100 * s['efficiency_other']:.1f} |"
+        )
+    return lines
 
 
 def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
@@ -345,7 +413,44 @@ def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
     curve = folder / "success_vs_distance.png"
     fig.savefig(curve, dpi=120)
     plt.close(fig)
-    return [bars, curve]
+    plots = [bars, curve]
+    if len(levels) > 1:
+        plots.append(_plot_relocation_trend(summary, folder / "relocation_trend.png", plt))
+    return plots
+
+
+def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
+    """SR and SPL of every method against how much of the house changed (0: the prior is exact)."""
+    levels = sorted(summary["levels"], key=float)
+    names = _method_order({n for lv in summary["levels"].values() for n in lv["methods"]})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    x = np.array([float(level) for level in levels])
+    for ax, metric in zip(axes, ("sr", "spl"), strict=True):
+        for k, name in enumerate(names):
+            stats = [summary["levels"][level]["methods"].get(name) for level in levels]
+            mean = np.array([100 * s[metric]["mean"] if s else np.nan for s in stats])
+            lo = np.array([100 * s[metric]["lo"] if s else np.nan for s in stats])
+            hi = np.array([100 * s[metric]["hi"] if s else np.nan for s in stats])
+            shift = 0.01 * (k - 0.5 * (len(names) - 1))  # side by side, so the intervals stay readable
+            ax.errorbar(
+                x + shift,
+                mean,
+                yerr=[mean - lo, hi - mean],
+                marker="o",
+                capsize=2,
+                label=name,
+                linewidth=2.5 if name == summary["reference"] else 1.2,
+            )
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.set_xlabel("relocation level (share of target instances moved since the prior)")
+        ax.set_ylabel(f"{metric.upper()} (%)")
+        ax.set_ylim(0, 102)
+        ax.set_title(f"{metric.upper()} vs relocation (95% CI)")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def _strict_json(value: Any) -> Any:
