@@ -78,9 +78,7 @@ def summarise(
                     ).to_dict()
                     for metric in ("success", "spl")
                 }
-                entry["spl_sources"][name] = spl_sources(
-                    [ref[e] for e in common], [other[e] for e in common]
-                )
+                entry["spl_sources"][name] = spl_sources([ref[e] for e in common], [other[e] for e in common])
         summary["levels"][level] = entry
     summary["targets"] = check_targets(summary, reference)
     return summary
