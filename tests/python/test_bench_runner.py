@@ -135,7 +135,10 @@ def test_process_pool_runs_every_pair_in_workers(tmp_path, priors):
     assert sorted(r["method"] for r in records) == ["oracle", "random"]
     assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
     assert all(not r["worker"].endswith(f":{os.getpid()}") for r in records)
-    assert sorted(p.name for p in (out / "embeddings").iterdir()) <= ["slot0", "slot1"]
+    slots = sorted(p.name for p in (out / "embeddings").iterdir())
+    assert slots and set(slots) <= {"slot0", "slot1"}
+    # Each worker flushed its captions' embeddings after its pair (fewer than an autosave's worth).
+    assert all(list((out / "embeddings" / slot).glob("*.npy")) for slot in slots)
 
 
 def test_ray_local_cluster(tmp_path, priors):
@@ -185,7 +188,8 @@ def test_pool_workers_die_with_a_killed_driver(tmp_path):
         "from concurrent.futures import ProcessPoolExecutor\n"
         "from igv.bench.runner import exit_with_parent\n"
         "if __name__ == '__main__':\n"
-        "    pool = ProcessPoolExecutor(1, mp_context=mp.get_context('spawn'), initializer=exit_with_parent)\n"
+        "    spawn = mp.get_context('spawn')\n"
+        "    pool = ProcessPoolExecutor(1, mp_context=spawn, initializer=exit_with_parent)\n"
         "    print(pool.submit(os.getpid).result(), flush=True)\n"
         "    time.sleep(60)\n"
     )

@@ -9,6 +9,7 @@ import pytest
 from igv.knowledge.embeddings import (
     MiniLMEmbedder,
     NumberbatchEmbedder,
+    TextEmbedder,
     bundled_minilm_dir,
     make_embedder,
 )
@@ -80,10 +81,53 @@ def test_embed_categories_normalises_names(minilm):
 def test_minilm_disk_cache_round_trip(minilm, tmp_path):
     writer = MiniLMEmbedder(cache_dir=tmp_path)
     vectors = writer.embed(["sofa", "armchair"])
+    assert not list(tmp_path.iterdir())  # two rows do not justify rewriting the cache file
+    writer.flush()
     assert len(list(tmp_path.glob("*.npy"))) == 1 and len(list(tmp_path.glob("*.json"))) == 1
     reader = MiniLMEmbedder(cache_dir=tmp_path)
     np.testing.assert_array_equal(reader.embed(["armchair", "sofa"]), vectors[[1, 0]])
     assert reader.stats.computed == 0 and reader.stats.hits == 2
+
+
+class _CountingEmbedder(TextEmbedder):
+    """A tiny deterministic backend: the cache policy under test is TextEmbedder's, not the model's."""
+
+    dim = 3
+    name = "counting"
+
+    def _embed_uncached(self, texts):
+        return np.array([[1.0, len(t), 2.0] for t in texts])
+
+
+def test_disk_cache_autosaves_after_enough_new_rows_and_flush_writes_the_rest(tmp_path, monkeypatch):
+    writes = []
+    embedder = _CountingEmbedder(cache_dir=tmp_path, autosave_rows=3)
+    monkeypatch.setattr(embedder, "_save_disk_cache", lambda: writes.append(len(embedder._rows)))
+    embedder.embed(["a", "bb"])
+    embedder.embed(["a"])  # a hit adds nothing to save
+    assert writes == []
+    embedder.embed(["ccc", "dddd"])  # 4 unsaved >= 3
+    assert writes == [4]
+    embedder.flush()  # nothing new since the autosave
+    assert writes == [4]
+    embedder.embed(["e"])
+    embedder.flush()
+    assert writes == [4, 5]
+
+
+def test_flushed_cache_round_trips_every_row(tmp_path):
+    writer = _CountingEmbedder(cache_dir=tmp_path, autosave_rows=2)
+    vectors = writer.embed(["a", "bb", "ccc"])  # autosave after the first call, which computed 3
+    writer.embed(["dddd"])
+    writer.flush()
+    reader = _CountingEmbedder(cache_dir=tmp_path)
+    np.testing.assert_array_equal(reader.embed(["ccc", "a", "dddd"])[:2], vectors[[2, 0]])
+    assert reader.stats.computed == 0 and reader.stats.hits == 3
+
+
+def test_autosave_rows_must_be_positive():
+    with pytest.raises(ValueError, match="autosave_rows"):
+        _CountingEmbedder(autosave_rows=0)
 
 
 def test_minilm_model_dir_errors(tmp_path):

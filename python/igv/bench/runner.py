@@ -286,6 +286,11 @@ def run_pair(task: PairTask) -> dict[str, Any]:
         record.update(status="error", success=False, spl=0.0, soft_spl=0.0, failure_cause="error")
         record["error"] = traceback.format_exc()
         record.setdefault("timing", {"total_s": round(time.perf_counter() - start, 3)})
+    try:  # once per pair, not per caption: see TextEmbedder
+        if _STATE["embedder"] is not None:
+            _STATE["embedder"].flush()
+    except OSError as exc:  # a full disk loses cache rows, never the pair
+        record["cache_warning"] = f"embedding cache not written: {exc}"
     record["finished_at"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     return record
 

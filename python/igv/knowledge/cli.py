@@ -96,6 +96,7 @@ def build(
                 cache_dir=cache / "embeddings",
             )
             knowledge = derive_offline_knowledge(target, text_embedder, vocab, top_k=top_k)
+            text_embedder.flush()
             source = f"offline:{text_embedder.name}"
         prompt_set = build_prompt_set(target, knowledge, source=source, weights=w)
     except (LLMError, ValueError, KeyError, FileNotFoundError) as exc:

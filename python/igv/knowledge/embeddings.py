@@ -50,13 +50,20 @@ class TextEmbedder(abc.ABC):
 
     Subclasses implement :meth:`_embed_uncached` (called only with strings not yet cached, each once)
     and :attr:`dim`. With ``cache_dir`` set, the cache also persists to ``<cache_dir>/<cache_key>.npy``
-    plus a JSON index of the strings, written after every call that computed something new.
+    plus a JSON index of the strings, written by :meth:`flush` and by :meth:`embed` whenever
+    ``autosave_rows`` new strings have piled up. Each write rewrites the whole file (tens of MB after a
+    long benchmark), so writing after every new caption cost more than the model forward itself; a
+    process that dies without flushing loses only rows that are recomputed on demand.
     """
 
-    def __init__(self, cache_dir: str | Path | None = None) -> None:
+    def __init__(self, cache_dir: str | Path | None = None, autosave_rows: int = 256) -> None:
+        if autosave_rows < 1:
+            raise ValueError(f"autosave_rows must be >= 1, got {autosave_rows}")
         self._rows: dict[str, np.ndarray] = {}
         self.stats = CacheStats()
         self._cache_dir = Path(cache_dir) if cache_dir is not None else None
+        self._autosave_rows = autosave_rows
+        self._unsaved = 0
 
     # -- to implement -------------------------------------------------------------------------------
     @property
@@ -104,7 +111,9 @@ class TextEmbedder(abc.ABC):
             for text, row in zip(missing, _l2_normalise(vectors, self.name, missing), strict=True):
                 self._rows[text] = row
             self.stats.computed += len(missing)
-            self._save_disk_cache()
+            self._unsaved += len(missing)
+            if self._unsaved >= self._autosave_rows:
+                self.flush()
         return np.stack([self._rows[t] for t in texts]).astype(np.float32, copy=False)
 
     def embed_categories(self, categories: Sequence[str]) -> np.ndarray:
@@ -144,6 +153,12 @@ class TextEmbedder(abc.ABC):
             )
         for text, row in zip(strings, matrix, strict=True):
             self._rows.setdefault(text, row.astype(np.float32))
+
+    def flush(self) -> None:
+        """Writes the strings embedded since the last write to the on-disk cache (no-op without one)."""
+        if self._unsaved:
+            self._save_disk_cache()
+            self._unsaved = 0
 
     def _save_disk_cache(self) -> None:
         files = self._cache_files()
