@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ConfigDict
 
 try:
     import rosbags  # noqa: F401  (fail at import: callers report the missing extra before any work)
@@ -65,18 +66,11 @@ class BagError(ValueError):
     """A bag that cannot be read as RGB-D frames: missing topics, wrong types, bad encodings, corrupt file."""
 
 
-@dataclass(frozen=True)
-class BagTopics:
-    """Topic names (the node's defaults, ``docs/robot.md``)."""
+class BagTopics(topics.SensorTopics):
+    """Topic names of a recorded bag (the node's defaults, ``docs/robot.md``)."""
 
-    rgb: str = topics.RGB
-    depth: str = topics.DEPTH
-    camera_info: str = topics.CAMERA_INFO
-    instance: str = topics.INSTANCE
-    category: str = topics.CATEGORY
-    odom: str = topics.ODOM
-    cmd_vel: str = topics.CMD_VEL
-    target: str = topics.TARGET
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
     sim_episode: str = topics.SIM_EPISODE
     tf: str = topics.TF
     tf_static: str = topics.TF_STATIC

@@ -36,19 +36,9 @@ from igv.sim.observation import CameraConfig, Observation
 DepthEncoding = Literal["32FC1", "16UC1"]
 
 
-class BridgeTopics(BaseModel):
-    """Topic names (defaults of the issue 8 contract; the node config names the same ones)."""
+class BridgeTopics(topics.SensorTopics):
+    """Topic names of the bridge (the node config names the same ones)."""
 
-    model_config = ConfigDict(extra="forbid")
-
-    rgb: str = topics.RGB
-    depth: str = topics.DEPTH
-    camera_info: str = topics.CAMERA_INFO
-    instance: str = topics.INSTANCE
-    category: str = topics.CATEGORY
-    odom: str = topics.ODOM
-    target: str = topics.TARGET
-    cmd_vel: str = topics.CMD_VEL
     status: str = topics.STATUS
     result: str = topics.EPISODE_RESULT
 

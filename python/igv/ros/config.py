@@ -33,19 +33,12 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-class TopicConfig(_Strict):
+class TopicConfig(topics.SensorTopics):
     """Topic names (defaults: `igv.ros.topics`, the table in docs/robot.md)."""
 
-    rgb: str = topics.RGB
-    depth: str = topics.DEPTH
     camera_info: str | None = Field(
         topics.CAMERA_INFO, description="null: use the camera block's hfov_deg instead of K"
     )
-    instance: str = topics.INSTANCE
-    category: str = topics.CATEGORY
-    odom: str = topics.ODOM
-    target: str = topics.TARGET
-    cmd_vel: str = topics.CMD_VEL
     subgoal: str = topics.SUBGOAL
     map_occupancy: str = topics.MAP_OCCUPANCY
     map_explored: str = topics.MAP_EXPLORED

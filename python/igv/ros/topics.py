@@ -1,4 +1,11 @@
-"""Default topic names, one place for the node, the simulator bridge and the bag tools (docs/robot.md)."""
+"""Default topic names, one place for the node, the simulator bridge and the bag tools (docs/robot.md).
+
+:class:`SensorTopics` is the part of the contract all three share: what a robot (or the bridge standing
+in for one) publishes, the target, and the velocity command. Each tool's topic model extends it with
+the topics only it uses, so a shared name is declared once.
+"""
+
+from pydantic import BaseModel, ConfigDict
 
 RGB = "/camera/rgb/image_raw"
 DEPTH = "/camera/depth/image_raw"
@@ -19,3 +26,18 @@ EPISODE_RESULT = "/igv/episode_result"  # bridge only: JSON metrics when the epi
 SIM_EPISODE = "/igv/sim_episode"  # recorded bags: JSON naming the simulated world
 TF = "/tf"
 TF_STATIC = "/tf_static"
+
+
+class SensorTopics(BaseModel):
+    """The robot side of the contract: camera, semantic camera (simulator), odometry, target, command."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    rgb: str = RGB
+    depth: str = DEPTH
+    camera_info: str = CAMERA_INFO
+    instance: str = INSTANCE
+    category: str = CATEGORY
+    odom: str = ODOM
+    target: str = TARGET
+    cmd_vel: str = CMD_VEL
