@@ -204,6 +204,7 @@ def _add_bench_commands() -> None:
 
     app.command("bench")(bench_cli.bench)
     app.command("report")(bench_cli.report)
+    app.command("compare")(bench_cli.compare)
 
 
 _add_bench_commands()

@@ -74,6 +74,15 @@ def test_embed_edge_cases(minilm):
         minilm.embed("vase")
 
 
+def test_minilm_vector_does_not_depend_on_the_strings_embedded_with_it():
+    pytest.importorskip("sentence_transformers", reason="MiniLM needs sentence-transformers (igv[models])")
+    caption = "a photo of a vase on a table"
+    others = ["a bed", "a photo of a sofa, a television and a house plant next to a large window"]
+    alone = MiniLMEmbedder().embed([caption])[0]
+    together = MiniLMEmbedder().embed([*others, caption])[2]  # padded with the longer string
+    np.testing.assert_array_equal(alone, together)  # bit for bit: benchmark pairs are reproducible
+
+
 def test_embed_categories_normalises_names(minilm):
     np.testing.assert_array_equal(minilm.embed_categories(["HousePlant"]), minilm.embed(["house plant"]))
 

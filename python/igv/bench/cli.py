@@ -105,3 +105,31 @@ def report(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
+def compare(
+    out: Path = typer.Argument(..., help="A benchmark folder written by igv bench."),
+    episode: str = typer.Option(..., "--episode", help="Episode id (as in results.jsonl / episodes.json)."),
+    methods: str = typer.Option("all", "--methods", help="Comma-separated methods of the run, or 'all'."),
+    relocation: float | None = typer.Option(None, help="Relocation level, if the id exists at several."),
+    figure: Path = typer.Option(None, "--figure", help="PNG to write (default OUT/compare/EPISODE.png)."),
+) -> None:
+    """Rerun one episode's pairs and draw every method's path on the house (checks the rerun matches)."""
+    from igv.bench.compare import compare_episode
+    from igv.bench.runner import BenchError
+
+    figure = figure or out / "compare" / f"{episode}.png"
+    names = None if methods == "all" else [m.strip() for m in methods.split(",") if m.strip()]
+    try:
+        result = compare_episode(out, episode, names, relocation, figure)
+    except (BenchError, FileNotFoundError, ValueError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    for run in result.runs:
+        r = run.record
+        check = {True: "reproduces the run", False: "DIFFERS from the run", None: "not in the run"}
+        typer.echo(
+            f"{run.method:14s} {'found' if r['success'] else r['failure_cause']:10s} SPL {r['spl']:.3f} "
+            f"{r['path_length']:6.1f} m {r['steps']:4d} steps  {check[run.reproduced]}"
+        )
+    typer.echo(f"wrote {result.figure}")

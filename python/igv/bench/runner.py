@@ -274,12 +274,15 @@ def _load_prior(path: str):
     return SceneGraph.load(prior)
 
 
-def run_pair(task: PairTask) -> dict[str, Any]:
-    """Runs one pair and returns its record; never raises for a failure inside the pair."""
+def run_pair(task: PairTask, keep_trajectory: bool = False) -> dict[str, Any]:
+    """Runs one pair and returns its record; never raises for a failure inside the pair.
+
+    ``keep_trajectory``: leave the (steps, 3) poses in ``metrics["trajectory"]`` (``igv compare``); the
+    benchmark drops them, ~10 kB per pair."""
     start = time.perf_counter()
     record = {**_record_header(task), "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
-        record.update(_run_pair_body(task, start))
+        record.update(_run_pair_body(task, start, keep_trajectory))
         record["status"] = "ok"
         record["error"] = None
     except Exception:  # noqa: BLE001 - a crash in one pair must not stop the benchmark
@@ -295,7 +298,7 @@ def run_pair(task: PairTask) -> dict[str, Any]:
     return record
 
 
-def _run_pair_body(task: PairTask, start: float) -> dict[str, Any]:
+def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) -> dict[str, Any]:
     import numpy as np
 
     from igv.planning.search import SearchSetup, build_agent, run_episode
@@ -323,7 +326,8 @@ def _run_pair_body(task: PairTask, start: float) -> dict[str, Any]:
         agent.detector = NoDetections()
     setup_s = time.perf_counter() - start
     metrics = run_episode(setup, agent, max_steps=task.max_steps)
-    metrics.pop("trajectory", None)  # ~10 kB per pair; the figure tools rerun an episode when needed
+    if not keep_trajectory:
+        metrics.pop("trajectory", None)
     timings = agent.trace.timings
     stages = {
         name: round(float(sum(getattr(t, f"{name}_ms") for t in timings)) / 1e3, 3)

@@ -230,13 +230,19 @@ class MiniLMEmbedder(TextEmbedder):
     is deliberate: the robot loop embeds a few short captions per step, which gain nothing from
     intra-op parallelism, while OpenMP threads competing with other work on a busy CPU made one
     call 20x slower here (24 ms with 1 thread vs 556 ms with 2 on a loaded 2-core machine).
+
+    ``batch_size`` 1 (the default) makes a string's vector independent of the strings it happened to be
+    embedded with. In a batch, shorter strings are padded and the kernels run on other shapes, which moves
+    the vector by ~1e-7; since the cache decides which strings arrive together, that made a benchmark
+    pair depend on what its worker had embedded before (one rerun took 373 steps where the run took 405).
+    A larger batch is faster for bulk jobs that do not feed a decision loop.
     """
 
     def __init__(
         self,
         model_dir: str | Path | None = None,
         device: str = "cpu",
-        batch_size: int = 64,
+        batch_size: int = 1,
         cache_dir: str | Path | None = None,
         cpu_threads: int | None = 1,
     ) -> None:
@@ -267,6 +273,8 @@ class MiniLMEmbedder(TextEmbedder):
     def _cache_key(self) -> str:
         weights = self.model_dir / "model.safetensors"
         stamp = f"{self.model_dir}|{weights.stat().st_size if weights.exists() else 0}"
+        if self.batch_size != 1:  # batched vectors differ in the last bits (see the class docstring)
+            stamp += f"|batch{self.batch_size}"
         return hashlib.sha256(stamp.encode()).hexdigest()[:16]
 
     def _embed_uncached(self, texts: list[str]) -> np.ndarray:

@@ -29,7 +29,6 @@ def render_topdown(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
 
     from igv.sim.camera import Camera, default_palette
 
@@ -37,7 +36,21 @@ def render_topdown(
     world_t = world_t or world_T
     fig = plt.figure(figsize=(12, 10))
     grid = fig.add_gridspec(2, 3, height_ratios=[3.2, 1.0])
-    ax = fig.add_subplot(grid[0, :])
+    draw_house(fig.add_subplot(grid[0, :]), world_T, episode, world_t)
+    _camera_strip(fig, grid, world_t, episode, camera, Camera, default_palette)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+def draw_house(
+    ax, world_T: World, episode: Episode | None = None, world_t: World | None = None, labels: bool = True
+) -> None:
+    """The floor plan on ``ax``: rooms, walls, furniture, small objects, the navigable area at t; with an
+    episode also its start pose and the target instances before (dashed) and after (filled) relocation.
+    ``labels=False`` leaves out the room and furniture names (small panels)."""
+    from matplotlib.patches import Polygon
+
+    world_t = world_t or world_T
     g = world_T.grid
     extent = (
         g.origin_x,
@@ -55,6 +68,8 @@ def render_topdown(
                 zorder=0,
             )
         )
+        if not labels:
+            continue
         c = room.polygon.mean(axis=0)
         ax.text(
             c[0],
@@ -90,7 +105,7 @@ def render_topdown(
             if inst.id in targets_t:
                 style = dict(facecolor="none", edgecolor="#cc0000", linewidth=1.5, linestyle="--", zorder=6)
             ax.add_patch(Polygon(box_footprint(box), closed=True, **style))
-        if not small and inst.category not in (WALL, "Painting"):
+        if labels and not small and inst.category not in (WALL, "Painting"):
             ax.text(
                 inst.boxes[0, 0],
                 inst.boxes[0, 1],
@@ -140,9 +155,6 @@ def render_topdown(
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    _camera_strip(fig, grid, world_t, episode, camera, Camera, default_palette)
-    fig.tight_layout()
-    return save_figure(fig, out)
 
 
 def _camera_strip(
