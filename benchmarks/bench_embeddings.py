@@ -1,7 +1,8 @@
 """Speed of the text embedders' cache (the IGM and the caption scorer re-embed the same strings constantly).
 
 Measures, for 200 distinct category phrases (the size of a large scene graph):
-  * cold: first ``embed`` through MiniLM on CPU (the model forward),
+  * cold: first ``embed`` through MiniLM on CPU (the model forward, one string at a time), against
+    cold_batched, the same with batches of 64 (faster, but not bit-reproducible),
   * cached: the same call again (dictionary hits only),
   * reference: the least work any cache could do, ``np.stack`` of 200 precomputed rows from a dict,
 and prints the cached/reference ratio (overhead of validation and bookkeeping) and cold/cached speed-up.
@@ -84,7 +85,11 @@ def main() -> None:
     words = [*vocab.rooms, *vocab.furniture, *vocab.objects]
     phrases = [f"{words[i % len(words)]} {i // len(words)}" for i in range(args.n)]
 
-    embedder = MiniLMEmbedder()
+    batched = MiniLMEmbedder(batch_size=64)
+    start = time.perf_counter()
+    batched.embed(phrases)
+    cold_batched = time.perf_counter() - start
+    embedder = MiniLMEmbedder()  # one string per forward: reproducible vectors (see the class docstring)
     start = time.perf_counter()
     table = embedder.embed(phrases)
     cold = time.perf_counter() - start
@@ -96,6 +101,8 @@ def main() -> None:
     result = {
         "n_phrases": args.n,
         "cold_s": cold,
+        "cold_batched_s": cold_batched,
+        "cold_over_cold_batched": cold / cold_batched,
         "cached_s": cached,
         "reference_dict_stack_s": reference,
         "cached_over_reference": cached / reference,
