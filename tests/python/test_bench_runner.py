@@ -207,3 +207,38 @@ def test_pool_workers_die_with_a_killed_driver(tmp_path):
         time.sleep(0.1)
     os.kill(worker, signal.SIGKILL)
     pytest.fail(f"worker {worker} outlived its killed driver")
+
+
+def test_code_version_from_the_checkout_and_from_an_installed_package(tmp_path):
+    from igv.bench import runner
+
+    checkout = Path(runner.__file__).resolve().parents[3]
+    if not (checkout / ".git").exists():
+        pytest.skip("not running from a git checkout")
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=checkout, capture_output=True, text=True)
+    assert runner._code_version()["commit"] == head.stdout.strip()
+    # An installed package (no checkout around it) reads what its build recorded.
+    installed = tmp_path / "site-packages" / "igv"
+    (installed / "bench").mkdir(parents=True)
+    (installed / "build_info.json").write_text('{"commit": "abc123", "dirty": false}\n')
+    assert runner._code_version(installed / "bench" / "runner.py") == {"commit": "abc123", "dirty": False}
+    (installed / "build_info.json").unlink()
+    assert runner._code_version(installed / "bench" / "runner.py") == {"commit": None, "dirty": None}
+
+
+def test_build_info_script_records_the_commit(tmp_path):
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        pytest.skip("cmake not on PATH")
+    checkout = Path(__file__).resolve().parents[2]
+    out = tmp_path / "build_info.json"
+    subprocess.run(
+        [cmake, f"-DSRC={checkout}", f"-DOUT={out}", "-P", str(checkout / "cmake" / "IgvBuildInfo.cmake")],
+        check=True,
+    )
+    info = json.loads(out.read_text())
+    if (checkout / ".git").exists():
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=checkout, capture_output=True, text=True)
+        assert info["commit"] == head.stdout.strip() and isinstance(info["dirty"], bool)
+    else:
+        assert info == {"commit": None, "dirty": None}

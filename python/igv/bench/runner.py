@@ -396,11 +396,30 @@ def prepare(config: BenchConfig, out: Path) -> list[dict[str, Any]]:
     return episodes
 
 
-def _code_version() -> dict[str, Any]:
-    """The git commit of the code that ran (and whether the tree had local changes), when available."""
+def _code_version(package_file: Path | None = None) -> dict[str, Any]:
+    """The git commit of the code that ran, and whether tracked files had local changes.
+
+    From a source checkout (an editable install) git is asked; an installed package reads the
+    ``build_info.json`` its build wrote next to ``igv._core`` (cmake/IgvBuildInfo.cmake). Unknown: None.
+    """
+    here = (package_file or Path(__file__)).resolve()
+    package = here.parents[1]  # .../igv
+    root = package.parents[1]  # the checkout, when the package is python/igv inside one
+    if package.parent.name == "python" and (root / ".git").exists():
+        return _git_version(root)
+    info = package / "build_info.json"
+    if info.exists():
+        try:
+            data = json.loads(info.read_text(encoding="utf-8"))
+            return {"commit": data.get("commit"), "dirty": data.get("dirty")}
+        except (OSError, ValueError):
+            pass
+    return {"commit": None, "dirty": None}
+
+
+def _git_version(root: Path) -> dict[str, Any]:
     import subprocess
 
-    root = Path(__file__).resolve().parents[3]
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=True
