@@ -44,7 +44,7 @@ void bind_config(py::module_& m) {
       IGV_CONFIG_FIELD(local_radius) IGV_CONFIG_FIELD(repair_budget) IGV_CONFIG_FIELD(root_rewire_budget)
       IGV_CONFIG_FIELD(prune_fraction) IGV_CONFIG_FIELD(w_igm) IGV_CONFIG_FIELD(w_vlm)
       IGV_CONFIG_FIELD(w_frontier) IGV_CONFIG_FIELD(w_uniform) IGV_CONFIG_FIELD(seed)
-      IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s)
+      IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s) IGV_CONFIG_FIELD(lambda_c)
       IGV_CONFIG_FIELD(use_distance) IGV_CONFIG_FIELD(use_entropy) IGV_CONFIG_FIELD(use_semantic)
       IGV_CONFIG_FIELD(use_gating) IGV_CONFIG_FIELD(gain_radius) IGV_CONFIG_FIELD(hysteresis_margin)
       IGV_CONFIG_FIELD(min_subgoal_distance) IGV_CONFIG_FIELD(prefix_length)

@@ -386,6 +386,23 @@ struct GainMaps {
 
 }  // namespace
 
+TEST(Utility, TravelCostDiscountsFartherCandidates) {
+  ip::PlannerConfig cfg;
+  std::vector<ip::UtilityTerms> terms(3);
+  terms[0].utility = 0.5;
+  terms[1].utility = 0.5;
+  terms[2].utility = 0.9;
+  const std::vector<double> costs{1.0, 4.0, 2.0};
+  ip::discount_travel_cost(cfg, costs, terms);  // lambda_c = 0 (the default): eq. (10) unchanged
+  EXPECT_DOUBLE_EQ(terms[2].utility, 0.9);
+  cfg.lambda_c = 0.4;
+  ip::discount_travel_cost(cfg, costs, terms);  // U -= 0.4 * c / 4
+  EXPECT_DOUBLE_EQ(terms[0].utility, 0.5 - 0.1);
+  EXPECT_DOUBLE_EQ(terms[1].utility, 0.5 - 0.4);
+  EXPECT_DOUBLE_EQ(terms[2].utility, 0.9 - 0.2);
+  EXPECT_THROW(ip::discount_travel_cost(cfg, {1.0}, terms), std::invalid_argument);
+}
+
 TEST(Utility, ExploredNodesScoreOnlyTheDistanceTerm) {
   World w(10.0, 0.05);
   GainMaps maps(w.grid);

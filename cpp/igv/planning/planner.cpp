@@ -263,6 +263,11 @@ bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
     candidate_points_.push_back(p);
   }
   score_candidates(config_, in, candidate_points_, candidate_terms_);
+  if (config_.lambda_c > 0.0) {
+    candidate_costs_.clear();
+    for (int id : candidate_ids_) candidate_costs_.push_back(tree_.node(id).cost);
+    discount_travel_cost(config_, candidate_costs_, candidate_terms_);
+  }
   int best = -1, kept = -1;
   out.valid_subgoals = 0;
   for (std::size_t i = 0; i < candidate_ids_.size(); ++i) {

@@ -78,6 +78,7 @@ class IgvPlanner {
   std::vector<int> candidate_ids_;
   std::vector<Eigen::Vector2d> candidate_points_;
   std::vector<UtilityTerms> candidate_terms_;
+  std::vector<double> candidate_costs_;  // tree path length robot -> candidate (travel cost)
 };
 
 const char* to_string(PlanMode mode);

@@ -34,7 +34,7 @@ void PlannerConfig::validate() const {
   for (auto [name, w] :
        {std::pair{"w_igm", w_igm}, std::pair{"w_vlm", w_vlm}, std::pair{"w_frontier", w_frontier},
         std::pair{"w_uniform", w_uniform}, std::pair{"lambda_d", lambda_d}, std::pair{"lambda_e", lambda_e},
-        std::pair{"lambda_s", lambda_s}}) {
+        std::pair{"lambda_s", lambda_s}, std::pair{"lambda_c", lambda_c}}) {
     require(finite(w) && w >= 0, name, "finite and >= 0", w);
   }
   require(w_igm + w_vlm + w_frontier + w_uniform > 0, "w_igm + w_vlm + w_frontier + w_uniform", "> 0",

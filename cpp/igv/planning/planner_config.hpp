@@ -33,6 +33,9 @@ struct PlannerConfig {
   bool use_semantic = true;
   bool use_gating = true;    // the 1[v ∉ M_exp] factor
   double gain_radius = 0.5;  // radius of Ω(v)
+  // Travel cost, not in the paper: U(v) -= λ_c c(v) / max c over the candidates, c(v) = the tree's path
+  // length from the robot. 0 keeps eq. (10) as written (the benchmark's setting; docs/results.md).
+  double lambda_c = 0.0;
 
   // --- sub-goal ---
   double hysteresis_margin = 0.05;    // a new sub-goal must beat the kept one by this much utility

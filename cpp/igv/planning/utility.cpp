@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 #include "igv/mapping/info_gain_map.hpp"
@@ -74,6 +76,19 @@ void score_candidates(const PlannerConfig& cfg, const PlannerInputs& in,
     }
     t.utility = u;
   }
+}
+
+void discount_travel_cost(const PlannerConfig& cfg, const std::vector<double>& costs,
+                          std::vector<UtilityTerms>& terms) {
+  if (costs.size() != terms.size()) {
+    throw std::invalid_argument("discount_travel_cost: " + std::to_string(costs.size()) + " costs for " +
+                                std::to_string(terms.size()) + " candidates");
+  }
+  if (cfg.lambda_c <= 0.0) return;
+  double max_cost = 0.0;
+  for (double c : costs) max_cost = std::max(max_cost, c);
+  if (max_cost <= 0.0) return;
+  for (std::size_t i = 0; i < terms.size(); ++i) terms[i].utility -= cfg.lambda_c * costs[i] / max_cost;
 }
 
 bool is_valid_subgoal(const PlannerConfig& cfg, const UtilityTerms& t) {

@@ -20,6 +20,11 @@ namespace igv::planning {
 void score_candidates(const PlannerConfig& config, const PlannerInputs& in,
                       const std::vector<Eigen::Vector2d>& points, std::vector<UtilityTerms>& out);
 
+// Subtracts λ_c c(v) / max(c) from each candidate's utility, c = path cost from the robot (no-op for
+// λ_c = 0 or when every cost is 0). Costs must be finite and >= 0, one per scored candidate.
+void discount_travel_cost(const PlannerConfig& config, const std::vector<double>& costs,
+                          std::vector<UtilityTerms>& terms);
+
 // Whether a scored candidate counts as a valid local sub-goal: unexplored and, when a gain term
 // is active, with E + S above min_subgoal_gain (drives the global fallback).
 bool is_valid_subgoal(const PlannerConfig& config, const UtilityTerms& terms);

@@ -46,6 +46,7 @@ class PlannerConfig(BaseModel):
     lambda_d: float = Field(0.2, ge=0)
     lambda_e: float = Field(0.3, ge=0)
     lambda_s: float = Field(0.5, ge=0)
+    lambda_c: float = Field(0.0, ge=0, description="travel-cost weight (not in the paper; 0 = eq. 10)")
     use_distance: bool = True
     use_entropy: bool = True
     use_semantic: bool = True
