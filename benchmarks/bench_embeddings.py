@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from _emit import emit
 from igv.knowledge.categories import Vocabulary
 from igv.knowledge.embeddings import MiniLMEmbedder, _atomic_write_npy, _atomic_write_text
 
@@ -110,10 +111,7 @@ def main() -> None:
         "cached_us_per_string": cached / args.n * 1e6,
         **disk,
     }
-    print(json.dumps(result, indent=2))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    emit(result, args.json)
 
 
 if __name__ == "__main__":

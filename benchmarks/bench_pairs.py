@@ -7,6 +7,9 @@ folder), run alternately on the same machine, since a pair's cost depends on the
 
     python benchmarks/bench_pairs.py --run outputs/bench/protocol --relocation 1 \\
         --episodes houses_dev-62-0-262,houses_dev-10-0-10,houses_dev-33-0-233
+
+Without --run (as in ``make bench``) it first runs a small benchmark of its own on the bundled houses
+(2 episodes, every method, 300 steps) in a temporary folder, then reruns those pairs timed.
 """
 
 from __future__ import annotations
@@ -17,44 +20,62 @@ import tempfile
 import time
 from pathlib import Path
 
-from igv.bench.runner import CONFIG_FILE, BenchConfig, init_worker, make_tasks, run_pair
+from _emit import emit
+from igv.bench.methods import available_methods
+from igv.bench.runner import CONFIG_FILE, BenchConfig, init_worker, make_tasks, run_bench, run_pair
 from igv.sim.episodes import load_episodes
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", type=Path, required=True, help="a folder written by igv bench")
-    parser.add_argument("--episodes", required=True, help="comma-separated episode ids")
-    parser.add_argument("--relocation", type=float, required=True)
-    parser.add_argument("--json", type=Path, help="write the result here")
-    args = parser.parse_args()
+def _own_run(folder: Path) -> tuple[Path, str, float]:
+    """A small finished benchmark on the bundled houses (priors built, pairs run once)."""
+    methods = [m.name for m in available_methods()]
+    config = BenchConfig(
+        count=[2], relocation=[1.0], methods=methods, max_steps=300, prior_tour_steps=800, workers=1
+    )
+    run_bench(config, folder, progress=False)
+    episodes = load_episodes(folder / "episodes.json")
+    return folder, ",".join(e.episode_id for e in episodes), 1.0
 
-    config = BenchConfig.model_validate(json.loads((args.run / CONFIG_FILE).read_text())["config"])
-    wanted = set(args.episodes.split(","))
+
+def time_pairs(run: Path, episode_ids: str, relocation: float) -> dict:
+    config = BenchConfig.model_validate(json.loads((run / CONFIG_FILE).read_text())["config"])
+    wanted = set(episode_ids.split(","))
     episodes = [
         e.to_dict()
-        for e in load_episodes(args.run / "episodes.json")
-        if e.episode_id in wanted and e.relocation_level == args.relocation
+        for e in load_episodes(run / "episodes.json")
+        if e.episode_id in wanted and e.relocation_level == relocation
     ]
     if len(episodes) != len(wanted):
-        raise SystemExit(f"found {len(episodes)} of {len(wanted)} episodes at relocation {args.relocation}")
+        raise SystemExit(f"found {len(episodes)} of {len(wanted)} episodes at relocation {relocation}")
     with tempfile.TemporaryDirectory() as tmp:
-        (Path(tmp) / "priors").symlink_to((args.run / "priors").resolve())
+        (Path(tmp) / "priors").symlink_to((run / "priors").resolve())
         init_worker(1)
         tasks = make_tasks(config, Path(tmp), episodes)  # caches under tmp: start empty, like a new run
         start = time.perf_counter()
         steps = sum(run_pair(task)["steps"] for task in tasks)
         wall = time.perf_counter() - start
-    result = {
+    return {
         "pairs": len(tasks),
         "steps": steps,
         "wall_s": round(wall, 2),
         "ms_per_step": round(1e3 * wall / steps, 2),
     }
-    print(json.dumps(result, indent=2))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", type=Path, help="a folder written by igv bench (default: a small own run)")
+    parser.add_argument("--episodes", help="comma-separated episode ids (with --run)")
+    parser.add_argument("--relocation", type=float, default=1.0)
+    parser.add_argument("--json", type=Path, help="write the result here")
+    args = parser.parse_args()
+    if args.run is None:
+        with tempfile.TemporaryDirectory() as own:
+            emit(time_pairs(*_own_run(Path(own))), args.json)
+        return
+    if not args.episodes:
+        parser.error("--episodes is required with --run")
+    emit(time_pairs(args.run, args.episodes, args.relocation), args.json)
 
 
 if __name__ == "__main__":

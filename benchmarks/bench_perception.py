@@ -20,7 +20,6 @@ Usage: ``.venv/bin/python benchmarks/bench_perception.py --json OUT [--houses N 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -28,6 +27,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from _emit import emit
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -124,10 +125,7 @@ def main() -> None:
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }
-    print(json.dumps(result, indent=2))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    emit(result, args.json)
 
 
 if __name__ == "__main__":
