@@ -11,7 +11,9 @@ struct PlannerConfig {
   double step_size = 0.5;        // longest new edge
   double rewire_radius = 1.0;    // RRT* neighbourhood; also the spatial-hash bucket size
   int max_neighbors = 20;        // at most this many nearest nodes in the neighbourhood are considered
-  double turning_radius = 0.2;   // Dubins minimum turning radius; 0 = straight edges, turn in place
+  // Dubins minimum turning radius; 0 = straight edges, turn in place. 0 since the robot turns in place:
+  // with 0.2 the Dubins edges drew loops of about a metre (48 train episodes: SPL 35.0 -> 40.3).
+  double turning_radius = 0.0;
   double local_radius = 5.0;     // half-size of the square sampling window around the robot; 0 = whole map
   int repair_budget = 400;       // reconnection attempts per cycle for cut branches
   int root_rewire_budget = 150;  // RT-RRT* root-queue rewiring checks per cycle

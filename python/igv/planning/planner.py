@@ -31,7 +31,7 @@ class PlannerConfig(BaseModel):
     step_size: float = Field(0.5, gt=0)
     rewire_radius: float = Field(1.0, gt=0)
     max_neighbors: int = Field(20, ge=1)
-    turning_radius: float = Field(0.2, ge=0, description="Dubins radius; 0 = straight edges, turn in place")
+    turning_radius: float = Field(0.0, ge=0, description="Dubins radius; 0 = straight edges, turn in place")
     local_radius: float = Field(5.0, ge=0, description="half-size of the sampling window; 0 = whole map")
     repair_budget: int = Field(400, ge=0)
     root_rewire_budget: int = Field(150, ge=0)
