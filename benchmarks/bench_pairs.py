@@ -15,15 +15,13 @@ Without --run (as in ``make bench``) it first runs a small benchmark of its own 
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
 
 from _emit import emit
 from igv.bench.methods import available_methods
-from igv.bench.runner import CONFIG_FILE, BenchConfig, init_worker, make_tasks, run_bench, run_pair
-from igv.sim.episodes import load_episodes
+from igv.bench.runner import BenchConfig, init_worker, load_run, make_tasks, run_bench, run_pair
 
 
 def _own_run(folder: Path) -> tuple[Path, str, float]:
@@ -33,18 +31,14 @@ def _own_run(folder: Path) -> tuple[Path, str, float]:
         count=[2], relocation=[1.0], methods=methods, max_steps=300, prior_tour_steps=800, workers=1
     )
     run_bench(config, folder, progress=False)
-    episodes = load_episodes(folder / "episodes.json")
-    return folder, ",".join(e.episode_id for e in episodes), 1.0
+    _, episodes = load_run(folder)
+    return folder, ",".join(e["episode_id"] for e in episodes), 1.0
 
 
 def time_pairs(run: Path, episode_ids: str, relocation: float) -> dict:
-    config = BenchConfig.model_validate(json.loads((run / CONFIG_FILE).read_text())["config"])
+    config, episodes = load_run(run)
     wanted = set(episode_ids.split(","))
-    episodes = [
-        e.to_dict()
-        for e in load_episodes(run / "episodes.json")
-        if e.episode_id in wanted and e.relocation_level == relocation
-    ]
+    episodes = [e for e in episodes if e["episode_id"] in wanted and e["relocation_level"] == relocation]
     if len(episodes) != len(wanted):
         raise SystemExit(f"found {len(episodes)} of {len(wanted)} episodes at relocation {relocation}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -9,20 +9,18 @@ the run (or the run's folder was edited) and the picture no longer shows what th
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from igv.bench.runner import (
-    CONFIG_FILE,
-    EPISODES_FILE,
     RESULTS_FILE,
     BenchConfig,
     BenchError,
     latest_records,
     load_results,
+    load_run,
     make_tasks,
     run_pair,
 )
@@ -87,17 +85,11 @@ def compare_episode(
     from tqdm import tqdm
 
     out = Path(out)
-    for name in (CONFIG_FILE, EPISODES_FILE):
-        if not (out / name).exists():
-            raise FileNotFoundError(f"{out / name} does not exist (is {out} a folder written by igv bench?)")
-    config = BenchConfig.model_validate(json.loads((out / CONFIG_FILE).read_text(encoding="utf-8"))["config"])
+    config, episodes = load_run(out)
     methods = list(config.methods) if methods is None else methods
     unknown = [m for m in methods if m not in config.methods]
     if unknown:
         raise BenchError(f"method(s) {', '.join(unknown)} not in this run ({', '.join(config.methods)})")
-    from igv.sim.episodes import load_episodes
-
-    episodes = [e.to_dict() for e in load_episodes(out / EPISODES_FILE)]
     episode = _find_episode(episodes, episode_id, relocation)
     results = out / RESULTS_FILE
     stored = {r["key"]: r for r in latest_records(load_results(out))} if results.exists() else {}

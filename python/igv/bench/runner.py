@@ -121,6 +121,18 @@ def prior_path(out: Path, house: str, seed: int, tour_steps: int) -> Path:
 # ---------------------------------------------------------------------------------------------------
 # Results file
 # ---------------------------------------------------------------------------------------------------
+def load_run(out: str | Path) -> tuple[BenchConfig, list[dict[str, Any]]]:
+    """The config and episodes of an existing benchmark folder (for tools that rerun its pairs)."""
+    from igv.sim.episodes import load_episodes
+
+    out = Path(out)
+    for name in (CONFIG_FILE, EPISODES_FILE):
+        if not (out / name).exists():
+            raise FileNotFoundError(f"{out / name} does not exist (is {out} a folder written by igv bench?)")
+    config = BenchConfig.model_validate(json.loads((out / CONFIG_FILE).read_text(encoding="utf-8"))["config"])
+    return config, [e.to_dict() for e in load_episodes(out / EPISODES_FILE)]
+
+
 def load_results(out: str | Path, repair: bool = False) -> list[dict[str, Any]]:
     """Records of DIR/results.jsonl. A run killed mid-write leaves a partial last line: it is ignored,
     and with ``repair`` cut off so that the next append starts on a fresh line."""
