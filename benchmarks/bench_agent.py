@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.planning.agent import AgentConfig
-from igv.planning.search import build_agent, load_or_build_prior, make_setup
+from igv.config import RunConfig
+from igv.runs.episode import build_agent, load_or_build_prior, make_setup
 from igv.sim.env import make_env
 
 EPISODES = [(1, "HousePlant", 0), (0, "Vase", 0), (2, "Laptop", 0)]
@@ -29,7 +29,7 @@ STAGES = ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
 def run(index: int, target: str, seed: int, steps: int, cache: Path) -> dict:
     setup = make_setup(None, index, target, 1.0, seed)
     graph = load_or_build_prior(setup, cache / f"prior_{index}_{seed}.json", seed)
-    agent = build_agent(setup, graph, AgentConfig())
+    agent = build_agent(setup, graph, RunConfig())
     env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=steps)
     obs, done, env_ms, agent_ms = env.reset(), False, [], []
     agent.reset()

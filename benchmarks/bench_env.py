@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.sim.env import MAX_FORWARD, make_env
+from igv.core.motion import MAX_FORWARD
+from igv.sim.env import make_env
 from igv.sim.episodes import generate_episodes
 from igv.sim.procthor import bundled_houses_path, count_houses, load_procthor
 from igv.sim.world import World

@@ -3,8 +3,9 @@
 Setup (issue 2): a 400 x 400 grid at 0.05 m, 160 x 120 depth frames (HFOV 79 deg, camera at 0.88 m, depth
 0.5-5 m) ray-cast once up front in numpy from a seeded box room (12 x 10 m, furniture boxes) along a loop
 of camera poses. Per-frame costs of the native layers are compared with the numpy references measured in
-the same run: ``reference.vlm_update`` is a VLFM-style full-map update (every cell's angle, occlusion and
-eqs. 7-9 over the whole map), ``reference.explored_update`` the same for M_exp.
+the same run (``tests/python/reference/mapping_reference.py``): ``vlm_update`` is a VLFM-style full-map
+update (every cell's angle, occlusion and eqs. 7-9 over the whole map), ``explored_update`` the same for
+M_exp.
 
 Targets: VLM-SM update >= 20x faster than the full-map reference and <= 1 ms; explored mask <= 1 ms; IGM
 build for 200 anchors <= 10 ms; E and S for 2,000 points <= 1 ms.
@@ -19,6 +20,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -26,7 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from igv import native_core
-from igv.mapping import reference as ref
+
+# The numpy references are test code, not part of the installed package: they live beside the tests.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+from reference import mapping_reference as ref  # noqa: E402
 
 mapping = native_core().mapping
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from igv import native_core
-from igv.sim.observation import CameraConfig
+from igv.core.observation import CameraConfig
 
 core = native_core()
 TARGET_MS = 15.0

@@ -21,7 +21,11 @@ from pathlib import Path
 
 from _emit import emit
 from igv.bench.methods import available_methods
-from igv.bench.runner import BenchConfig, init_worker, load_run, make_tasks, run_bench, run_pair
+from igv.bench.pairs import run_pair
+from igv.bench.runner import run_bench
+from igv.bench.store import load_run
+from igv.bench.tasks import BenchConfig, make_tasks
+from igv.bench.worker import init_worker
 
 
 def _own_run(folder: Path) -> tuple[Path, str, float]:

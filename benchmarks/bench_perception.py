@@ -63,8 +63,8 @@ def main() -> None:
 
     from igv.knowledge.embeddings import MiniLMEmbedder
     from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
-    from igv.perception.caption import CaptionEmbeddingScorer
-    from igv.perception.frame_sampler import random_walk_frames
+    from igv.sim.perception.caption import CaptionEmbeddingScorer
+    from igv.sim.perception.frame_sampler import random_walk_frames
     from igv.sim.procthor import load_procthor
 
     torch.set_num_threads(args.threads)

@@ -47,7 +47,7 @@ def find_core() -> Path:
 def python_cycles(cycles: int, seed: int) -> dict[str, float]:
     """plan() latency through the bindings on a 20 x 20 m box map with an IGM of 40 anchors."""
     from igv import _core
-    from igv.planning.planner import IGVPlanner, PlannerConfig
+    from igv.planning.planner_config import PlannerConfig
 
     grid = _core.mapping.Grid2D.covering(0.0, 0.0, 20.0, 20.0, 0.05)
     h, w = grid.shape
@@ -67,7 +67,7 @@ def python_cycles(cycles: int, seed: int) -> dict[str, float]:
     explored[150:250, 200:300] = 1
     vlm = np.zeros((h, w), np.float32)
     vlm[100:300, 100:300] = rng.uniform(0, 1, size=(200, 200)).astype(np.float32)
-    planner = IGVPlanner(PlannerConfig(seed=seed))
+    planner = _core.planning.IgvPlanner(PlannerConfig(seed=seed).to_native())
     robot = (10.0, 10.0, 0.0)
     while planner.tree_size < 1900:
         planner.plan(grid, nav, robot, explored=explored, vlm_value=vlm, igm=igm)

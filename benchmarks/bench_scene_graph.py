@@ -6,8 +6,8 @@ sampled as a depth camera would see them, with 1 cm noise: the shape of the data
 ``igv prior build`` feeds in. A second, harder "volumetric" cloud (isotropic Gaussian blobs,
 sigma 0.15 m, about one point per voxel so VoxelGrid removes almost nothing) is timed as well.
 
-Reference, timed in the same run on the same input: ``igv.scene_graph.reference`` (numpy
-voxelisation + scipy cKDTree pairs + connected components, per category). Both paths must give
+Reference, timed in the same run on the same input: ``tests/python/reference/scene_graph_reference.py``
+(numpy voxelisation + scipy cKDTree pairs + connected components, per category). Both paths must give
 the same clusters; the ratio reference / native is printed.
 """
 
@@ -17,13 +17,17 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from igv import native_core
-from igv.scene_graph.reference import reference_clusters
+
+# The numpy reference is test code, not part of the installed package: it lives beside the tests.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+from reference.scene_graph_reference import reference_clusters  # noqa: E402
 
 GOAL_S = 0.3
 

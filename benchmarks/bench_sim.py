@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from igv import native_core
-from igv.sim.geodesic import geodesic_distance
-from igv.sim.observation import CameraConfig
+from igv.core.observation import CameraConfig
+from igv.mapping.geodesic import geodesic_distance
 
 sim = native_core().sim
 REPO = Path(__file__).resolve().parents[1]

@@ -10,6 +10,7 @@ find_package(pybind11 CONFIG REQUIRED)
 pybind11_add_module(_core
   module.cpp
   init_mapping.cpp
+  init_geodesic.cpp
   init_sim.cpp
   init_scene_graph.cpp
   init_planning.cpp)

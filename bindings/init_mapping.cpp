@@ -19,6 +19,7 @@
 
 namespace py = pybind11;
 using igv::bindings::CArray;
+using igv::bindings::owned_array;
 using igv::bindings::require_shape;
 using igv::mapping::CameraPose;
 using igv::mapping::DepthView;
@@ -304,14 +305,6 @@ void bind_layers(py::module_& m) {
 }
 
 // ---- OccupancyMap (OctoMap occupancy, its 2D projection, navigable mask, frontiers) ----
-
-// A numpy array owning a C++ vector (moved in, freed with the array): zero-copy results.
-template <typename T>
-py::array_t<T> owned_array(std::vector<T>&& values, std::initializer_list<py::ssize_t> shape) {
-  auto* owner = new std::vector<T>(std::move(values));
-  py::capsule free_owner(owner, [](void* p) { delete static_cast<std::vector<T>*>(p); });
-  return py::array_t<T>(std::vector<py::ssize_t>(shape), owner->data(), free_owner);
-}
 
 // File errors (std::runtime_error from the core) surface as OSError, not a generic RuntimeError.
 template <typename F>

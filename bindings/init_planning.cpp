@@ -4,9 +4,11 @@
 #include <pybind11/stl.h>
 
 #include <string>
+#include <type_traits>
 
 #include "igv/mapping/info_gain_map.hpp"
 #include "igv/planning/planner.hpp"
+#include "igv/planning/planner_config.hpp"
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
@@ -32,28 +34,43 @@ py::array_t<double> points_array(const std::vector<Eigen::Vector2d>& pts) {
   return out;
 }
 
-#define IGV_CONFIG_FIELD(name) .def_readwrite(#name, &ip::PlannerConfig::name)
+// Python's name for the builtin type of a field: the pydantic model declares its fields with it.
+template <typename T>
+const char* python_type_name() {
+  if constexpr (std::is_same_v<T, bool>) {
+    return "bool";
+  } else if constexpr (std::is_integral_v<T>) {
+    return "int";
+  } else {
+    static_assert(std::is_floating_point_v<T>, "PlannerConfig fields are bool, integers or floats");
+    return "float";
+  }
+}
+
+// (name, type, default, description) per field, in declaration order; the defaults are read from a
+// default-constructed struct, so they are the C++ ones.
+py::list config_fields() {
+  const ip::PlannerConfig defaults;
+  const py::module_ builtins = py::module_::import("builtins");
+  py::list fields;
+#define IGV_FIELD_INFO(type, name, value, description) \
+  fields.append(py::make_tuple(#name, builtins.attr(python_type_name<type>()), defaults.name, description));
+  IGV_PLANNER_CONFIG_FIELDS(IGV_FIELD_INFO)
+#undef IGV_FIELD_INFO
+  return fields;
+}
 
 void bind_config(py::module_& m) {
-  py::class_<ip::PlannerConfig>(m, "PlannerConfig",
-                                "IGV-RRT parameters (see cpp/igv/planning/planner_config.hpp).")
-      .def(py::init<>())
-      // clang-format off
-      IGV_CONFIG_FIELD(max_nodes) IGV_CONFIG_FIELD(samples_per_cycle) IGV_CONFIG_FIELD(step_size)
-      IGV_CONFIG_FIELD(rewire_radius) IGV_CONFIG_FIELD(max_neighbors) IGV_CONFIG_FIELD(turning_radius)
-      IGV_CONFIG_FIELD(local_radius) IGV_CONFIG_FIELD(repair_budget) IGV_CONFIG_FIELD(root_rewire_budget)
-      IGV_CONFIG_FIELD(prune_fraction) IGV_CONFIG_FIELD(w_igm) IGV_CONFIG_FIELD(w_vlm)
-      IGV_CONFIG_FIELD(w_frontier) IGV_CONFIG_FIELD(w_uniform) IGV_CONFIG_FIELD(seed)
-      IGV_CONFIG_FIELD(lambda_d) IGV_CONFIG_FIELD(lambda_e) IGV_CONFIG_FIELD(lambda_s) IGV_CONFIG_FIELD(lambda_c)
-      IGV_CONFIG_FIELD(use_distance) IGV_CONFIG_FIELD(use_entropy) IGV_CONFIG_FIELD(use_semantic)
-      IGV_CONFIG_FIELD(use_gating) IGV_CONFIG_FIELD(gain_radius) IGV_CONFIG_FIELD(hysteresis_margin)
-      IGV_CONFIG_FIELD(min_subgoal_distance) IGV_CONFIG_FIELD(prefix_length)
-      IGV_CONFIG_FIELD(waypoint_spacing)
-      IGV_CONFIG_FIELD(min_valid_subgoals) IGV_CONFIG_FIELD(min_subgoal_gain) IGV_CONFIG_FIELD(graph_spacing)
-      IGV_CONFIG_FIELD(region_size) IGV_CONFIG_FIELD(stuck_window) IGV_CONFIG_FIELD(stuck_displacement)
-      IGV_CONFIG_FIELD(escape_radius) IGV_CONFIG_FIELD(escape_distance) IGV_CONFIG_FIELD(escape_cycles)
-      // clang-format on
-      .def("validate", &ip::PlannerConfig::validate, "Raises ValueError naming the first bad field.");
+  py::class_<ip::PlannerConfig> config(m, "PlannerConfig",
+                                       "IGV-RRT parameters (see cpp/igv/planning/planner_config.hpp).");
+  config.def(py::init<>());
+#define IGV_BIND_FIELD(type, name, value, description) \
+  config.def_readwrite(#name, &ip::PlannerConfig::name, description);
+  IGV_PLANNER_CONFIG_FIELDS(IGV_BIND_FIELD)
+#undef IGV_BIND_FIELD
+  config.def_static("fields", &config_fields,
+                    "[(name, type, default, description)] of every field, in declaration order.");
+  config.def("validate", &ip::PlannerConfig::validate, "Raises ValueError naming the first bad field.");
 }
 
 void bind_result(py::module_& m) {

@@ -1,4 +1,4 @@
-// igv._core.sim: the box-world camera, line of sight and geodesic distances.
+// igv._core.sim: the box-world camera and line of sight.
 // Conversion and forwarding only; the logic lives in cpp/igv/sim/.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -12,26 +12,17 @@
 
 #include "igv/sim/box_camera.hpp"
 #include "igv/sim/box_world.hpp"
-#include "igv/sim/geodesic.hpp"
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
 using igv::bindings::CArray;
+using igv::bindings::owned_array;
 using igv::bindings::require_shape;
 using igv::mapping::CameraPose;
-using igv::mapping::Cell;
 using igv::sim::BoxCamera;
 using igv::sim::BoxWorld;
 
 namespace {
-
-// Hands a C++ vector to numpy without copying: the array's base capsule owns the vector.
-template <typename T>
-py::array_t<T> to_numpy(std::vector<T>&& data, std::vector<py::ssize_t> shape) {
-  auto* owner = new std::vector<T>(std::move(data));
-  py::capsule base(owner, [](void* p) { delete static_cast<std::vector<T>*>(p); });
-  return py::array_t<T>(shape, owner->data(), base);
-}
 
 CameraPose to_pose(const CArray<double>& a) {
   require_shape(a, "camera_pose", {5}, "(5,) float64 (x, y, z, yaw, pitch)");
@@ -44,11 +35,6 @@ CameraPose to_pose(const CArray<double>& a) {
 Eigen::Vector3d to_point(const CArray<double>& a, const char* name) {
   require_shape(a, name, {3}, "(3,) float64 (x, y, z)");
   return {a.data()[0], a.data()[1], a.data()[2]};
-}
-
-Cell to_cell(const CArray<int>& a, const char* name) {
-  require_shape(a, name, {2}, "(2,) int (row, col)");
-  return {a.data()[0], a.data()[1]};
 }
 
 // An output buffer must already be C-contiguous, writeable, (H, W) and of the exact dtype: a converted
@@ -125,7 +111,7 @@ py::tuple raycast(const BoxWorld& world, const CArray<double>& origins, const CA
     }
   }
   const auto sn = static_cast<py::ssize_t>(n);
-  return py::make_tuple(to_numpy(std::move(t), {sn}), to_numpy(std::move(box), {sn}));
+  return py::make_tuple(owned_array(std::move(t), {sn}), owned_array(std::move(box), {sn}));
 }
 
 py::array_t<bool> line_of_sight_many(const BoxWorld& world, const CArray<double>& a, const CArray<double>& b,
@@ -146,44 +132,6 @@ py::array_t<bool> line_of_sight_many(const BoxWorld& world, const CArray<double>
   return out;
 }
 
-igv::sim::NavGrid nav_grid(const CArray<std::uint8_t>& free, double resolution) {
-  require_shape(free, "free", {-1, -1}, "(H, W) uint8/bool navigability mask");
-  return {free.data(), static_cast<int>(free.shape(0)), static_cast<int>(free.shape(1)), resolution};
-}
-
-py::array_t<float> geodesic_distance(const CArray<std::uint8_t>& free, const CArray<int>& sources,
-                                     double resolution) {
-  const auto grid = nav_grid(free, resolution);
-  require_shape(sources, "sources", {-1, 2}, "(N, 2) int (row, col)");
-  std::vector<Cell> cells(static_cast<std::size_t>(sources.shape(0)));
-  for (std::size_t i = 0; i < cells.size(); ++i)
-    cells[i] = {sources.data()[2 * i], sources.data()[2 * i + 1]};
-  std::vector<float> dist;
-  {
-    py::gil_scoped_release release;
-    dist = igv::sim::geodesic_distance(grid, cells);
-  }
-  return to_numpy(std::move(dist), {free.shape(0), free.shape(1)});
-}
-
-py::array_t<std::int32_t> geodesic_path(const CArray<std::uint8_t>& free, const CArray<int>& start,
-                                        const CArray<int>& goal, double resolution) {
-  const auto grid = nav_grid(free, resolution);
-  const Cell s = to_cell(start, "start"), g = to_cell(goal, "goal");
-  std::vector<Cell> path;
-  {
-    py::gil_scoped_release release;
-    path = igv::sim::geodesic_path(grid, s, g);
-  }
-  std::vector<std::int32_t> flat;
-  flat.reserve(2 * path.size());
-  for (const Cell& c : path) {
-    flat.push_back(c.row);
-    flat.push_back(c.col);
-  }
-  return to_numpy(std::move(flat), {static_cast<py::ssize_t>(path.size()), 2});
-}
-
 void bind_world(py::module_& m) {
   py::class_<BoxWorld>(m, "BoxWorld",
                        "Oriented boxes (z-up world, floor z = 0) with a 2D grid for fast ray casting.")
@@ -196,17 +144,17 @@ void bind_world(py::module_& m) {
                              [](const BoxWorld& w) {
                                std::vector<double> flat;
                                for (const auto& s : w.specs()) flat.insert(flat.end(), s.begin(), s.end());
-                               return to_numpy(std::move(flat), {static_cast<py::ssize_t>(w.size()), 7});
+                               return owned_array(std::move(flat), {static_cast<py::ssize_t>(w.size()), 7});
                              })
       .def_property_readonly("instance_ids",
                              [](const BoxWorld& w) {
-                               return to_numpy(std::vector<int>(w.instance_ids()),
-                                               {static_cast<py::ssize_t>(w.size())});
+                               return owned_array(std::vector<int>(w.instance_ids()),
+                                                  {static_cast<py::ssize_t>(w.size())});
                              })
       .def_property_readonly("category_ids",
                              [](const BoxWorld& w) {
-                               return to_numpy(std::vector<int>(w.category_ids()),
-                                               {static_cast<py::ssize_t>(w.size())});
+                               return owned_array(std::vector<int>(w.category_ids()),
+                                                  {static_cast<py::ssize_t>(w.size())});
                              })
       .def_property_readonly("cell_size", &BoxWorld::cell_size)
       .def_property_readonly(
@@ -237,13 +185,4 @@ void bind_world(py::module_& m) {
 
 }  // namespace
 
-void init_sim(py::module_& m) {
-  bind_world(m);
-  m.def("geodesic_distance", &geodesic_distance, py::arg("free"), py::arg("sources"), py::arg("resolution"),
-        "free (H, W) navigability, sources (N, 2) (row, col) -> float32 (H, W) metres to the nearest source, "
-        "inf = unreachable (32-connected Dijkstra, <= 1.31 % above Euclidean in open space).");
-  m.def("geodesic_path", &geodesic_path, py::arg("free"), py::arg("start"), py::arg("goal"),
-        py::arg("resolution"),
-        "Shortest path start -> goal as (M, 2) int32 waypoint cells (consecutive ones <= 3 cells apart); "
-        "(0, 2) when unreachable.");
-}
+void init_sim(py::module_& m) { bind_world(m); }

@@ -1,5 +1,5 @@
 #pragma once
-// Shape/dtype checks for numpy inputs, shared by all init_*.cpp files.
+// Shape/dtype checks for numpy inputs and zero-copy outputs, shared by all init_*.cpp files.
 // Arrays arrive as array_t<T, c_style | forcecast> (so dtype and strides are
 // normalised by pybind11); here we check the dimensions and name the argument.
 #include <pybind11/numpy.h>
@@ -8,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace igv::bindings {
 
@@ -37,6 +39,14 @@ inline void require_shape(const py::array& a, const char* name, std::initializer
     throw std::invalid_argument(std::string(name) + " must be " + expected + ", got shape " +
                                 shape_string(a));
   }
+}
+
+// A numpy array owning a C++ vector (moved in, freed with the array): zero-copy results.
+template <typename T>
+py::array_t<T> owned_array(std::vector<T>&& values, std::vector<py::ssize_t> shape) {
+  auto* owner = new std::vector<T>(std::move(values));
+  py::capsule free_owner(owner, [](void* p) { delete static_cast<std::vector<T>*>(p); });
+  return py::array_t<T>(std::move(shape), owner->data(), free_owner);
 }
 
 }  // namespace igv::bindings

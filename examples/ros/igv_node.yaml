@@ -28,8 +28,8 @@ camera:                        # what CameraInfo does not say
   max_depth: 5.0
 
 # Simulated backends: privileged stand-ins that read the simulator's world and semantic camera.
-# On a robot use scorer {kind: blip2, weights: DIR} and detector {kind: grounded_sam, ...} (docs/robot.md).
-backends:
+# On a robot use scorer {kind: blip2, weights: DIR} and detector {kind: grounded-sam, ...} (docs/robot.md).
+perception:
   scorer: {kind: caption}
   detector: {kind: sim}
   embedder: {kind: minilm}

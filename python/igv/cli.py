@@ -31,24 +31,40 @@ def _root(
     """IGV-RRT command line."""
 
 
+CONFIG_HELP = "Run config YAML (agent, maps, planner, perception; docs/config.md). Default: the defaults."
+
+
+def load_config_or_exit(path: Path | None):
+    """The run config of ``--config FILE``; exit code 2 with the file and the key on a bad file."""
+    from igv.config import ConfigError, load_run_config
+
+    try:
+        return load_run_config(path)
+    except ConfigError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+
+
 @app.command()
 def demo(
     out: Path = typer.Option(Path("outputs/demo"), help="Output folder."),
     mapping: bool = typer.Option(False, "--mapping", help="Run the mapping-only camera sweep instead."),
+    config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
 ) -> None:
     """The main job on bundled data: one IGV-RRT search episode in a bundled house (episode.png)."""
+    run_config = load_config_or_exit(config)
     if mapping:
-        from igv.demo import run_demo
+        from igv.runs.demo import run_demo
 
         typer.echo(f"wrote {run_demo(out)}")
         return
-    from igv.planning.search import DEMO_EPISODE, run_search
+    from igv.runs.episode import DEMO_EPISODE, run_search
 
     typer.echo(
         f"demo: find {DEMO_EPISODE['target']} in bundled house {DEMO_EPISODE['index']} "
         f"(relocation {DEMO_EPISODE['relocation']}, seed {DEMO_EPISODE['seed']})"
     )
-    metrics = run_search(None, out=out, **DEMO_EPISODE)
+    metrics = run_search(None, out=out, config=run_config, **DEMO_EPISODE)
     _echo_outcome(metrics, out)
 
 
@@ -76,16 +92,29 @@ def search(
     rerun: Path | None = typer.Option(
         None, "--rerun", help="Also log every step to this rerun recording (FILE.rrd; needs igv[viz])."
     ),
+    config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
+    max_steps: int = typer.Option(500, "--max-steps", min=1, help="Step budget of the episode."),
 ) -> None:
-    """Run one IGV-RRT search episode and write metrics.json and episode.png."""
-    from igv.planning.search import run_search
+    """Run one IGV-RRT search episode and write metrics.json, config.json and episode.png."""
+    run_config = load_config_or_exit(config)
+    from igv.runs.episode import run_search
     from igv.sim.episodes import EpisodeError
 
     logger = _rerun_logger(rerun, "igv-search")
     try:
         on_step = logger.log_step if logger is not None else None
         houses_path = str(houses) if houses else None
-        metrics = run_search(houses_path, index, target, relocation, seed, out, on_step=on_step)
+        metrics = run_search(
+            houses_path,
+            index,
+            target,
+            relocation,
+            seed,
+            out,
+            run_config,
+            max_steps=max_steps,
+            on_step=on_step,
+        )
     except (EpisodeError, ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
@@ -133,10 +162,20 @@ def replay(
     rerun: Path | None = typer.Option(
         None, "--rerun", help="Also log the replay to a rerun recording (.rrd)."
     ),
+    config: Path | None = typer.Option(
+        None,
+        "--config",
+        help=CONFIG_HELP + " Its perception model directories count as the --*-model options.",
+    ),
 ) -> None:
     """Replay recorded RGB-D + pose through mapping and perception; write the map layers and a figure."""
+    run_config = load_config_or_exit(config)
+    chosen = run_config.perception
+    blip2_model = blip2_model or chosen.scorer.weights
+    grounding_model = grounding_model or chosen.detector.grounding_weights
+    sam_model = sam_model or chosen.detector.sam_weights
     try:
-        from igv.replay import ModelPaths, replay_bag
+        from igv.runs.replay import ModelPaths, replay_bag
     except ImportError as exc:  # rosbags is the optional extra `igv[ros]`
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(3) from exc
@@ -154,6 +193,7 @@ def replay(
             sim=sim,
             models=models,
             tolerance_s=tolerance,
+            config=run_config,
             rerun=rerun,
             progress=True,
         )
@@ -166,6 +206,17 @@ def replay(
         f"dropped {result.dropped or 'none'}"
     )
     typer.echo("wrote " + ", ".join(str(p) for p in result.outputs.values()))
+
+
+@app.command("config")
+def show_config(
+    config: Path | None = typer.Option(None, "--config", help="Run config YAML to check and show."),
+) -> None:
+    """Print the effective run config as YAML (the defaults without --config): a starting file."""
+    import yaml
+
+    run_config = load_config_or_exit(config)
+    typer.echo(yaml.safe_dump(run_config.model_dump(mode="json"), sort_keys=False), nl=False)
 
 
 def _add_prompts_app() -> None:

@@ -16,7 +16,7 @@ igv_add_test(info_gain_map LIBS igv::mapping)
 igv_add_test(info_gain_map_uniform LIBS igv::mapping)
 igv_add_test(scene_graph LIBS igv::scene_graph)
 igv_add_test(box_camera LIBS igv::sim)
-igv_add_test(geodesic LIBS igv::sim)
+igv_add_test(geodesic LIBS igv::mapping)
 igv_add_test(occupancy_map LIBS igv::mapping)
 igv_add_test(planner LIBS igv::planning)
 # Planner speed benchmark core (run by benchmarks/bench_planner.py, not by ctest).

@@ -5,16 +5,16 @@
 #include <stdexcept>
 #include <vector>
 
-#include "igv/sim/geodesic.hpp"
+#include "igv/mapping/geodesic.hpp"
 
 using igv::mapping::Cell;
-using igv::sim::NavGrid;
+using igv::mapping::NavGrid;
 
 TEST(Geodesic, OpenSpaceStaysWithinTheDocumentedBoundOfEuclidean) {
   const int n = 121;
   std::vector<std::uint8_t> free(n * n, 1);
   const NavGrid grid{free.data(), n, n, 0.05};
-  const auto dist = igv::sim::geodesic_distance(grid, {{60, 60}});
+  const auto dist = igv::mapping::geodesic_distance(grid, {{60, 60}});
   double worst = 0.0;
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
@@ -34,10 +34,10 @@ TEST(Geodesic, UCorridorGivesTheExactStepCount) {
   std::vector<std::uint8_t> free(25, 0);
   for (int i = 0; i < 5; ++i) free[i * 5 + 0] = free[4 * 5 + i] = free[i * 5 + 4] = 1;
   const NavGrid grid{free.data(), 5, 5, 0.1};
-  const auto dist = igv::sim::geodesic_distance(grid, {{0, 0}});
+  const auto dist = igv::mapping::geodesic_distance(grid, {{0, 0}});
   EXPECT_NEAR(dist[0 * 5 + 4], 1.2, 1e-6);   // 4 + 4 + 4 cells
   EXPECT_TRUE(std::isinf(dist[2 * 5 + 2]));  // blocked cell
-  const auto path = igv::sim::geodesic_path(grid, {0, 0}, {0, 4});
+  const auto path = igv::mapping::geodesic_path(grid, {0, 0}, {0, 4});
   ASSERT_GE(path.size(), 2u);
   EXPECT_EQ(path.front().row, 0);
   EXPECT_EQ(path.back().col, 4);
@@ -47,21 +47,21 @@ TEST(Geodesic, SealedRegionIsUnreachable) {
   std::vector<std::uint8_t> free(9 * 9, 1);
   for (int i = 0; i < 9; ++i) free[i * 9 + 4] = 0;  // a full wall
   const NavGrid grid{free.data(), 9, 9, 0.05};
-  const auto dist = igv::sim::geodesic_distance(grid, {{4, 0}});
+  const auto dist = igv::mapping::geodesic_distance(grid, {{4, 0}});
   EXPECT_TRUE(std::isinf(dist[4 * 9 + 8]));
-  EXPECT_TRUE(igv::sim::geodesic_path(grid, {4, 0}, {4, 8}).empty());
+  EXPECT_TRUE(igv::mapping::geodesic_path(grid, {4, 0}, {4, 8}).empty());
 }
 
 TEST(Geodesic, RejectsSourcesOffTheGridOrBlocked) {
   std::vector<std::uint8_t> free(4, 1);
   free[3] = 0;
   const NavGrid grid{free.data(), 2, 2, 0.05};
-  EXPECT_THROW(igv::sim::geodesic_distance(grid, {{0, 0}, {2, 0}}), std::invalid_argument);
+  EXPECT_THROW(igv::mapping::geodesic_distance(grid, {{0, 0}, {2, 0}}), std::invalid_argument);
   try {
-    igv::sim::geodesic_distance(grid, {{0, 0}, {1, 1}});
+    igv::mapping::geodesic_distance(grid, {{0, 0}, {1, 1}});
     FAIL() << "expected std::invalid_argument";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("sources[1]"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(igv::sim::geodesic_distance({free.data(), 2, 2, 0.0}, {{0, 0}}), std::invalid_argument);
+  EXPECT_THROW(igv::mapping::geodesic_distance({free.data(), 2, 2, 0.0}, {{0, 0}}), std::invalid_argument);
 }

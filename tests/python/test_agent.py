@@ -9,10 +9,13 @@ import numpy as np
 import pytest
 
 from igv import native_core
+from igv.core.motion import MAX_FORWARD, MAX_TURN
+from igv.core.observation import CameraConfig, Observation
+from igv.mapping.state import MapConfig, MapState
 from igv.perception.base import Detection
-from igv.planning.agent import AgentConfig, GoalTracker, IGVAgent, MapState, lookahead_point, steer_towards
-from igv.sim.env import MAX_FORWARD, MAX_TURN
-from igv.sim.observation import CameraConfig, Observation
+from igv.planning.agent import AgentConfig, GoalTracker, IGVAgent
+from igv.planning.control import lookahead_point, steer_towards
+from igv.sim.observation import SimObservation
 
 
 def _detection(xy, score=0.9, trustworthy=True) -> Detection:
@@ -33,7 +36,7 @@ def open_maps() -> MapState:
     grid = core.Grid2D(0.0, 0.0, 0.05, 120, 80)
     igm = core.InfoGainMap(grid)
     igm.set_anchors(np.array([[3.0, 2.0]]), np.array([np.eye(2) * 0.25]), np.array([1.0]))
-    maps = MapState(igm, CameraConfig(), AgentConfig())
+    maps = MapState(igm, CameraConfig(), MapConfig())
     maps.navigable[:] = 1
     maps.projection[:] = 0
     return maps
@@ -56,7 +59,7 @@ def test_lookahead_point_skips_points_closer_than_lookahead():
 
 
 def test_goal_is_approached_verified_and_stopped(open_maps):
-    goals = GoalTracker(open_maps, open_maps.config)
+    goals = GoalTracker(open_maps, AgentConfig())
     goals.observe([_detection((4.0, 2.0))])
     assert goals.goal is not None
     far = goals.act(np.array([1.0, 2.0, 0.0]), seen_now=True)
@@ -68,7 +71,7 @@ def test_goal_is_approached_verified_and_stopped(open_maps):
 
 
 def test_goal_that_does_not_hold_up_is_blacklisted(open_maps):
-    cfg = open_maps.config
+    cfg = AgentConfig()
     goals = GoalTracker(open_maps, cfg)
     goals.observe([_detection((4.0, 2.0))])
     for _ in range(cfg.verify_frames):
@@ -83,13 +86,13 @@ def test_goal_that_does_not_hold_up_is_blacklisted(open_maps):
 
 
 def test_low_score_detections_do_not_become_goals(open_maps):
-    goals = GoalTracker(open_maps, open_maps.config)
+    goals = GoalTracker(open_maps, AgentConfig())
     goals.observe([_detection((4.0, 2.0), score=0.05)])
     assert goals.goal is None
 
 
 def test_trustworthy_detection_replaces_an_untrustworthy_goal(open_maps):
-    goals = GoalTracker(open_maps, open_maps.config)
+    goals = GoalTracker(open_maps, AgentConfig())
     goals.observe([_detection((4.0, 2.0), trustworthy=False)])
     goals.observe([_detection((1.0, 3.0), trustworthy=True)])
     np.testing.assert_allclose(goals.goal.position, [1.0, 3.0])
@@ -102,11 +105,18 @@ def _observation(world, pose) -> Observation:
     cam = camera.pose_from_robot(*pose)
     frame = camera.render(cam)
     rgb = np.zeros((*frame["depth"].shape, 3), dtype=np.uint8)
-    return Observation(rgb, frame["depth"], frame["instance"], frame["category"], np.array(pose), cam, 0)
+    return SimObservation(
+        rgb=rgb,
+        depth=frame["depth"],
+        pose=np.array(pose),
+        camera=cam,
+        instance=frame["instance"],
+        category=frame["category"],
+    )
 
 
 def test_prior_location_seen_without_target_is_recorded_absent():
-    from igv.planning.search import agent_grid
+    from igv.runs.episode import agent_grid
     from igv.sim.procthor import load_procthor
 
     world = load_procthor(index=0)
@@ -115,8 +125,8 @@ def test_prior_location_seen_without_target_is_recorded_absent():
     clearance = distance_transform_edt(world.navigable)
     cell = np.unravel_index(int(np.argmax(clearance)), clearance.shape)  # the most open spot
     start = world.grid.cell_to_world(np.array([cell], dtype=np.int32))[0]
-    config = AgentConfig()
-    grid = agent_grid(world, config.map_resolution, config.map_margin)
+    config, maps = AgentConfig(), MapConfig()
+    grid = agent_grid(world, maps.map_resolution, maps.map_margin)
     igm = native_core().mapping.InfoGainMap(grid)
     igm.set_anchors(np.array([start]), np.array([np.eye(2)]), np.array([1.0]))
     # Find a heading with at least 1.5 m of free view, then put one prior location 1 m ahead and one behind.
@@ -136,7 +146,7 @@ def test_prior_location_seen_without_target_is_recorded_absent():
 
 
 def test_igv_search_cli_writes_metrics_and_figure(tmp_path):
-    from igv.planning.search import run_search
+    from igv.runs.episode import run_search
 
     metrics = run_search(None, 0, "Vase", 1.0, 0, tmp_path, progress=False, max_steps=40)
     saved = json.loads((tmp_path / "metrics.json").read_text())
@@ -147,7 +157,7 @@ def test_igv_search_cli_writes_metrics_and_figure(tmp_path):
     start = np.asarray(saved["episode"]["start_position"][:2])
     np.testing.assert_allclose(saved["trajectory"][0], start, atol=1e-3)
     assert (tmp_path / "episode.png").stat().st_size > 10_000
-    assert json.loads((tmp_path / "config.json").read_text())["agent"]["robot_radius"] == 0.18
+    assert json.loads((tmp_path / "config.json").read_text())["run"]["maps"]["robot_radius"] == 0.18
 
 
 def test_blocked_forward_move_marks_the_cells_ahead_not_navigable(open_maps):
@@ -162,7 +172,7 @@ def test_blocked_forward_move_marks_the_cells_ahead_not_navigable(open_maps):
 
 
 def test_goal_without_progress_is_rejected(open_maps):
-    cfg = open_maps.config
+    cfg = AgentConfig()
     goals = GoalTracker(open_maps, cfg)
     goals.observe([_detection((5.0, 2.0))])
     pose = np.array([1.0, 2.0, 0.0])  # the robot never gets closer (e.g. blocked by what it cannot see)
@@ -172,7 +182,7 @@ def test_goal_without_progress_is_rejected(open_maps):
 
 
 def test_a_weak_close_range_detection_does_not_confirm_the_goal(open_maps):
-    goals = GoalTracker(open_maps, open_maps.config)
+    goals = GoalTracker(open_maps, AgentConfig())
     goals.observe([_detection((4.0, 2.0), score=0.9)])
-    assert not goals.observe([_detection((4.0, 2.0), score=open_maps.config.verify_score - 0.1)])
-    assert goals.observe([_detection((4.0, 2.0), score=open_maps.config.verify_score)])
+    assert not goals.observe([_detection((4.0, 2.0), score=AgentConfig().verify_score - 0.1)])
+    assert goals.observe([_detection((4.0, 2.0), score=AgentConfig().verify_score)])

@@ -1,7 +1,8 @@
-"""Bags (igv.ros.bag) and bag replay (igv.replay): a ROS 1 bag recorded from the bundled demo episode reads
-back to the simulator's own observations, its replay builds the same maps as feeding those observations
-to MapState directly, ROS 2 bags (sqlite3 and mcap, written here with rosbags) synchronise by stamp
-within a tolerance, and bad bags fail with errors that name the problem."""
+"""Bags (``igv.runs.record``, ``igv.ros.bag_writer``, ``igv.ros.bag_reader``) and bag replay
+(``igv.runs.replay``): a ROS 1 bag recorded from the bundled demo episode reads back to the simulator's
+own observations, its replay builds the same maps as feeding those observations to MapState directly,
+ROS 2 bags (sqlite3 and mcap, written here with rosbags) synchronise by stamp within a tolerance, and bad
+bags fail with errors that name the problem."""
 
 from __future__ import annotations
 
@@ -16,11 +17,16 @@ import pytest
 
 pytest.importorskip("rosbags", reason="bag support needs the ros extra (pip install 'igv[ros]')")
 
-from igv.planning.agent import AgentConfig, MapState  # noqa: E402
-from igv.planning.search import DEMO_EPISODE, agent_grid, build_agent, load_or_build_prior, make_setup  # noqa: E402
-from igv.ros.bag import START_NS, BagError, BagFrames, BagTopics, bag_topics, read_frames, record_bag  # noqa: E402
-from igv.sim.env import MAX_TURN, Action, make_env  # noqa: E402
-from igv.sim.observation import CameraConfig  # noqa: E402
+from igv.config import RunConfig  # noqa: E402
+from igv.core.motion import MAX_TURN, Action  # noqa: E402
+from igv.core.observation import CameraConfig  # noqa: E402
+from igv.mapping.state import MapConfig, MapState  # noqa: E402
+from igv.ros.bag_reader import BagError, BagFrames, BagTopics, bag_topics, read_frames  # noqa: E402
+from igv.ros.bag_writer import START_NS  # noqa: E402
+from igv.runs.episode import DEMO_EPISODE, agent_grid, build_agent, load_or_build_prior, make_setup  # noqa: E402
+from igv.runs.record import record_bag  # noqa: E402
+from igv.sim.env import make_env  # noqa: E402
+from igv.sim.observation import SimObservation  # noqa: E402
 
 DEMO_FRAMES = 16  # the 12-step initial spin and 3 IGV-RRT steps
 SYSTEM_PYTHON = Path("/usr/bin/python3")
@@ -40,7 +46,7 @@ def demo(tmp_path_factory, embedder):
     setup = make_setup(None, **DEMO_EPISODE)
     prior = root / "prior.json"
     graph = load_or_build_prior(setup, prior, DEMO_EPISODE["seed"])
-    agent = build_agent(setup, graph, AgentConfig(), embedder=embedder)
+    agent = build_agent(setup, graph, RunConfig(), embedder=embedder)
     agent.reset()
     record = record_bag(None, **DEMO_EPISODE, out=root / "demo.bag", steps=DEMO_FRAMES, policy=agent.act)
     return {"root": root, "setup": setup, "graph": graph, "prior": prior, "record": record}
@@ -83,9 +89,25 @@ def test_recorded_bag_has_the_contract_topics_one_message_per_frame(demo):
 
 
 def _first_string(path: Path, topic: str) -> str:
-    from igv.ros.bag import read_latched_string
+    from igv.ros.bag_reader import read_latched_string
 
     return read_latched_string(path, topic)
+
+
+def test_recorded_camera_info_is_the_bridges(demo):
+    """The bag and the live bridge publish one CameraInfo of the simulator's camera (one K, one P)."""
+    from rosbags.highlevel import AnyReader
+
+    from igv.ros.messages import camera_info_fields
+
+    expected = camera_info_fields(demo["setup"].camera)
+    with AnyReader([demo["record"].path]) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == BagTopics().camera_info]
+        _, _, raw = next(iter(reader.messages(connections=[connection])))
+        info = reader.deserialize(raw, connection.msgtype)
+    assert (info.width, info.height, info.distortion_model) == (160, 120, "plumb_bob")
+    for name in ("D", "K", "R", "P"):
+        np.testing.assert_array_equal(getattr(info, name), expected[name])
 
 
 def _ros_python_has_rosbag() -> bool:
@@ -138,11 +160,11 @@ def test_bag_frames_are_the_simulator_observations(demo, demo_observations):
         assert frame.camera == demo["setup"].camera  # intrinsics from CameraInfo = the simulator's camera
 
 
-def _direct_maps(setup, graph, observations, embedder, config: AgentConfig) -> tuple[MapState, list[float]]:
+def _direct_maps(setup, graph, observations, embedder, config: MapConfig) -> tuple[MapState, list[float]]:
     """Independent path: the IGM from the prior, prompts and the caption scorer, fed straight to MapState."""
     from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
-    from igv.perception.caption import CaptionEmbeddingScorer
     from igv.scene_graph.igm import build_igm, igm_from_components, prior_components
+    from igv.sim.perception.caption import CaptionEmbeddingScorer
 
     target = setup.episode.object_category
     grid = agent_grid(setup.world_T, config.map_resolution, config.map_margin)
@@ -164,19 +186,30 @@ def _direct_maps(setup, graph, observations, embedder, config: AgentConfig) -> t
 
 
 def test_replay_builds_the_maps_of_the_same_observations_fed_directly(demo, demo_observations, embedder):
-    from igv.replay import replay_bag
+    """What a bag round trip guarantees: images, x and y come back bit for bit, the yaw within an ulp
+    (sin / cos of yaw/2 into the quaternion, then 2 atan2(z, w), misses by one ulp for about 8% of all
+    headings; measured on an AMD EPYC: frame 15 of this episode, 1.1e-16 rad).
+
+    The discrete layers (occupancy, navigable, explored) and the IGM mass (the prior and the explored
+    mask only) change under a 1e-16 rad yaw error only if a ray ended within ~1e-15 m of a cell border,
+    and v_obs does not read the yaw: those stay exact. The VLM-SM stores a continuous function of the
+    yaw (eq. 7) in float32, so that error flips the rounding of a few cells by one float32 ulp (seen:
+    22 of 59,534 cells, 3e-8). Whether a frame is off depends on the headings the agent's
+    floating-point decisions reach, which need not be the same on every CPU, so the VLM layers are
+    compared with a tolerance far below any change a v_obs or a pose could make."""
+    from igv.runs.replay import replay_bag
 
     out = demo["root"] / "replay"
     result = replay_bag(demo["record"].path, demo["prior"], out, embedder=embedder)
     assert (result.target, result.scorer, result.detector) == ("Book", "caption", "sim")  # from the bag
-    config = AgentConfig()
+    config = RunConfig().maps
     maps, values = _direct_maps(demo["setup"], demo["graph"], demo_observations, embedder, config)
     saved = np.load(out / "maps.npz")
     np.testing.assert_array_equal(saved["occupancy"], maps.projection)
     np.testing.assert_array_equal(saved["navigable"], maps.navigable)
     np.testing.assert_array_equal(saved["explored"], maps.explored.mask())
-    np.testing.assert_array_equal(saved["vlm"], maps.vlm.value())
-    np.testing.assert_array_equal(saved["vlm_confidence"], maps.vlm.confidence())
+    np.testing.assert_allclose(saved["vlm"], maps.vlm.value(), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(saved["vlm_confidence"], maps.vlm.confidence(), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(saved["igm"], maps.igm.mass())
     np.testing.assert_array_equal(saved["v_obs"], values)
     assert saved["explored"].sum() > 1000  # the spin saw a real part of the house
@@ -194,8 +227,8 @@ def test_replay_builds_the_maps_of_the_same_observations_fed_directly(demo, demo
 def test_replay_logs_the_detectors_detections_on_each_frame(demo, embedder, tmp_path):
     """During an initial spin in house 0 some furniture comes into view: the replay logs what the sim
     detector finds, frame by frame (the category is the first one the detector sees at least twice)."""
-    from igv.perception.sim_detector import SimDetector
-    from igv.replay import replay_bag
+    from igv.runs.replay import replay_bag
+    from igv.sim.perception.sim_detector import SimDetector
 
     spin = lambda obs: Action(turn=MAX_TURN)  # noqa: E731
     for target in ("Bed", "Sofa", "DiningTable", "Television", "ArmChair", "Fridge", "Dresser"):
@@ -347,7 +380,7 @@ def test_ros2_bag_frames_pair_by_nearest_stamp_within_tolerance(tmp_path, storag
         valid = np.isfinite(obs.depth)
         assert np.abs(frame.depth[valid] - obs.depth[valid]).max() <= 0.0005 + 1e-6
         assert frame.instance is None and frame.camera == CameraConfig()
-        assert (frame.observation().instance == -1).all()
+        assert not isinstance(frame.observation(), SimObservation)  # a real camera has no ground truth
     # A tight tolerance drops every frame: colour is 3 ms off, the nearest odometry 10 ms.
     tight = BagFrames(tmp_path / "ros2", tolerance_s=0.002)
     assert list(tight) == [] and tight.dropped[BagTopics().rgb] == 5
@@ -359,7 +392,7 @@ def test_ros2_bag_frames_pair_by_nearest_stamp_within_tolerance(tmp_path, storag
 def test_replay_of_a_real_style_bag_maps_geometry_without_simulated_backends(tmp_path, demo, embedder):
     """No /igv/sim_episode and no semantic images: auto picks no scorer / detector; the grid covers the
     prior and the trajectory."""
-    from igv.replay import replay_bag
+    from igv.runs.replay import replay_bag
 
     observations = _spin_observations(4)
     _write_ros2_bag(tmp_path / "ros2", observations, "sqlite3", drop_last_rgb=False)
@@ -388,7 +421,7 @@ def test_missing_topic_names_it_and_lists_the_topics_present(demo):
 
 
 def test_simulated_backends_need_the_semantic_images(tmp_path, demo, embedder):
-    from igv.replay import replay_bag
+    from igv.runs.replay import replay_bag
 
     spin = lambda obs: Action(turn=MAX_TURN)  # noqa: E731
     record = record_bag(

@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from igv.bench.methods import available_methods, get_method, parse_methods
-from igv.bench.runner import BenchConfig, build_prior_task, init_worker, make_tasks, prepare, run_pair
+from igv.bench.pairs import build_prior_task, run_pair
+from igv.bench.store import prepare
+from igv.bench.tasks import BenchConfig, make_tasks
+from igv.bench.worker import init_worker
+from igv.mapping.geodesic import geodesic_distance
 from igv.planning.baselines import (
     Frontier,
     ValueFrontierPolicy,
@@ -18,7 +22,6 @@ from igv.planning.baselines import (
     shortcut_waypoint,
     window_min,
 )
-from igv.sim.geodesic import geodesic_distance
 
 SHORT_STEPS = 25  # 12 of them are the agent's initial 360-degree look
 
@@ -164,10 +167,10 @@ def test_oracle_finds_the_target_efficiently(short_tasks):
 
 def _oracle_outcome(world_T, episode, max_steps: int = 300) -> dict:
     """The oracle alone in the environment (its decision ignores the maps)."""
-    from igv.planning.baselines import OraclePolicy
+    from igv.core.observation import CameraConfig
     from igv.sim.env import make_env
     from igv.sim.episodes import apply_relocations
-    from igv.sim.observation import CameraConfig
+    from igv.sim.oracle_policy import OraclePolicy
 
     world_t = apply_relocations(world_T, episode.relocations)
     env = make_env(world_T, world_t, episode, max_steps=max_steps)
@@ -192,10 +195,9 @@ def test_oracle_succeeds_on_every_episode_of_the_bundled_houses():
 
 
 def test_oracle_passes_the_corner_that_trapped_it():
-    from sim_test_worlds import shared_data
-
     from igv.sim.episodes import generate_episodes
     from igv.sim.procthor import load_procthor
+    from sim_test_worlds import shared_data
 
     houses = shared_data() / "procthor" / "houses_dev.jsonl.gz"
     if not houses.exists():

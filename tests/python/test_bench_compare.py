@@ -9,16 +9,11 @@ from pathlib import Path
 import pytest
 
 from igv.bench.compare import compare_episode
-from igv.bench.runner import (
-    RESULTS_FILE,
-    BenchConfig,
-    BenchError,
-    build_prior_task,
-    init_worker,
-    make_tasks,
-    prepare,
-    run_bench,
-)
+from igv.bench.pairs import build_prior_task
+from igv.bench.runner import run_bench
+from igv.bench.store import RESULTS_FILE, prepare
+from igv.bench.tasks import BenchConfig, BenchError, make_tasks
+from igv.bench.worker import init_worker
 
 STEPS = 40
 TOUR = 200

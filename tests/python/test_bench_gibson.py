@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
-from gibson_test_maps import write_map
 
+from gibson_test_maps import write_map
 from igv.bench.datasets import detect_dataset, episode_options, prior_config
-from igv.bench.runner import load_results
+from igv.bench.store import load_results
 from igv.sim.gibson_change import GIBSON_TARGET_CATEGORIES
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from igv.bench.report import spl_sources, summarise, write_report
-from igv.bench.runner import RESULTS_FILE, append_result, load_results
+from igv.bench.store import RESULTS_FILE, append_result, load_results
 
 
 def _record(method: str, episode: int, success: bool, spl: float, level: float = 1.0, **extra) -> dict:

@@ -14,18 +14,12 @@ from pathlib import Path
 import pytest
 
 from igv.bench.methods import Method, available_methods, register_method
+from igv.bench.pairs import build_prior_task
 from igv.bench.report import summarise
-from igv.bench.runner import (
-    RESULTS_FILE,
-    BenchConfig,
-    BenchError,
-    build_prior_task,
-    init_worker,
-    load_results,
-    make_tasks,
-    prepare,
-    run_bench,
-)
+from igv.bench.runner import run_bench
+from igv.bench.store import RESULTS_FILE, load_results, prepare
+from igv.bench.tasks import BenchConfig, BenchError, make_tasks
+from igv.bench.worker import init_worker
 
 STEPS = 40
 TOUR = 200
@@ -186,7 +180,7 @@ def test_pool_workers_die_with_a_killed_driver(tmp_path):
     script.write_text(
         "import multiprocessing as mp, os, sys, time\n"
         "from concurrent.futures import ProcessPoolExecutor\n"
-        "from igv.bench.runner import exit_with_parent\n"
+        "from igv.bench.worker import exit_with_parent\n"
         "if __name__ == '__main__':\n"
         "    spawn = mp.get_context('spawn')\n"
         "    pool = ProcessPoolExecutor(1, mp_context=spawn, initializer=exit_with_parent)\n"
@@ -210,20 +204,20 @@ def test_pool_workers_die_with_a_killed_driver(tmp_path):
 
 
 def test_code_version_from_the_checkout_and_from_an_installed_package(tmp_path):
-    from igv.bench import runner
+    from igv.bench import store
 
-    checkout = Path(runner.__file__).resolve().parents[3]
+    checkout = Path(store.__file__).resolve().parents[3]
     if not (checkout / ".git").exists():
         pytest.skip("not running from a git checkout")
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=checkout, capture_output=True, text=True)
-    assert runner._code_version()["commit"] == head.stdout.strip()
+    assert store._code_version()["commit"] == head.stdout.strip()
     # An installed package (no checkout around it) reads what its build recorded.
     installed = tmp_path / "site-packages" / "igv"
     (installed / "bench").mkdir(parents=True)
     (installed / "build_info.json").write_text('{"commit": "abc123", "dirty": false}\n')
-    assert runner._code_version(installed / "bench" / "runner.py") == {"commit": "abc123", "dirty": False}
+    assert store._code_version(installed / "bench" / "store.py") == {"commit": "abc123", "dirty": False}
     (installed / "build_info.json").unlink()
-    assert runner._code_version(installed / "bench" / "runner.py") == {"commit": None, "dirty": None}
+    assert store._code_version(installed / "bench" / "store.py") == {"commit": None, "dirty": None}
 
 
 def test_build_info_script_records_the_commit(tmp_path):
@@ -242,3 +236,33 @@ def test_build_info_script_records_the_commit(tmp_path):
         assert info["commit"] == head.stdout.strip() and isinstance(info["dirty"], bool)
     else:
         assert info == {"commit": None, "dirty": None}
+
+
+def test_bench_config_file_reaches_the_saved_config_and_the_native_planner(tmp_path, priors):
+    from typer.testing import CliRunner
+
+    from igv.cli import app
+
+    out = _run_dir(tmp_path, priors)
+    run_yaml = tmp_path / "run.yaml"
+    run_yaml.write_text("planner: {max_nodes: 777}\nagent: {verify_frames: 4}\n", encoding="utf-8")
+    args = ["bench", "--count", "1", "--methods", "igm-only,random", "--max-steps", str(STEPS)]
+    args += ["--prior-tour-steps", str(TOUR), "--config", str(run_yaml), "--out", str(out), "--no-progress"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    saved = json.loads((out / "config.json").read_text())["config"]["run"]
+    assert saved["planner"]["max_nodes"] == 777 and saved["agent"]["verify_frames"] == 4
+    records = {r["method"]: r for r in load_results(out)}
+    assert records["igm-only"]["status"] == "ok", records["igm-only"]["error"]
+    # Read back from the C++ planner of the pair: the run's setting plus the method's Table II switches.
+    changed = records["igm-only"]["planner"]
+    assert changed["max_nodes"] == 777 and changed["use_gating"] is False and changed["w_vlm"] == 0.0
+    assert records["random"]["planner"] is None  # a baseline has no IGV-RRT planner
+
+
+def test_a_stored_config_without_the_run_section_loads_with_its_map_keys(tmp_path):
+    # docs/results/protocol*/config.json were written when the map settings were in "agent".
+    stored = Path(__file__).resolve().parents[2] / "docs" / "results" / "protocol_tr0" / "config.json"
+    config = BenchConfig.model_validate(json.loads(stored.read_text())["config"])
+    assert config.run.maps.map_resolution == 0.05 and config.run.maps.explore_range == 3.0
+    assert config.run.agent.lookahead == 0.35 and config.methods[-1] == "igv-rrt"

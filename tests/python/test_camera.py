@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from igv import native_core
+from igv.core.observation import CameraConfig
 from igv.sim.camera import BACKGROUND_RGB, Camera, default_palette, render_rgb
-from igv.sim.observation import CameraConfig
 
 sim = native_core().sim
 

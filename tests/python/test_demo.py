@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from igv.demo import DIVIDER_X, run_demo, run_sweep
+from igv.runs.demo import DIVIDER_X, run_demo, run_sweep
 
 
 @pytest.fixture(scope="module")

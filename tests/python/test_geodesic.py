@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from igv.sim.geodesic import OPEN_SPACE_ERROR_BOUND, geodesic_distance, geodesic_path
+from igv.mapping.geodesic import OPEN_SPACE_ERROR_BOUND, geodesic_distance, geodesic_path
 
 RES = 0.05
 

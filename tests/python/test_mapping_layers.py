@@ -1,4 +1,5 @@
-"""Native ExploredMask / VlmScoreMap / InfoGainMap against the numpy reference and hand-computed cases."""
+"""Native ExploredMask / VlmScoreMap / InfoGainMap against the numpy reference and hand-computed cases, and
+the agent's MapState, which updates them together, against the same natives fed by hand."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import numpy as np
 import pytest
 
 import igv
-from igv.mapping import reference as ref
+from igv.core.observation import CameraConfig, Observation
+from igv.mapping.state import MapConfig, MapState
+from reference import mapping_reference as ref
 
 mapping = igv.native_core().mapping
 
@@ -403,36 +406,44 @@ def test_refresh_rejects_layers_on_another_grid() -> None:
         igm.refresh(mapping.ExploredMask(make_grid()), mapping.VlmScoreMap(other))
 
 
-# ---- the typed wrapper ------------------------------------------------------------------------------
+# ---- the map state ---------------------------------------------------------------------------------
 
 
-def test_semantic_layers_update_all_three_layers_like_the_natives() -> None:
-    from igv.mapping.layers import LayerConfig, SemanticLayers
-
+def test_map_state_updates_the_semantic_layers_like_the_natives() -> None:
+    """MapState on a prior IGM fuses each frame into M_exp, the VLM-SM and the IGM exactly as the native
+    layers do when fed the same frames with its settings (occlusion band, ranges, the camera's blind zone)."""
     rng = np.random.default_rng(40)
     grid = make_grid()
-    config = LayerConfig(explore_range=2.5, vlm_max_range=4.0, gain_radius=0.6)
-    layers = SemanticLayers(grid, config)
-    mu, sigma, phi = random_anchors(rng, 5)
-    layers.set_prior(mu, sigma, phi)
-    explored, vlm = mapping.ExploredMask(grid, explore_range=2.5), mapping.VlmScoreMap(grid)
-    for _ in range(3):
+    camera = CameraConfig(width=48, height=36, hfov_deg=79.0)
+    config = MapConfig(explore_range=2.5, vlm_range=4.0)
+    igm = mapping.InfoGainMap(grid)
+    igm.set_anchors(*random_anchors(rng, 5))
+    maps = MapState(igm, camera, config)
+    wedge = {"obstacle_z_min": 0.1, "obstacle_z_max": 2.0, "empty_column_range": camera.min_depth}
+    explored = mapping.ExploredMask(grid, explore_range=2.5, **wedge)
+    vlm = mapping.VlmScoreMap(grid, **wedge)
+    for step in range(3):
         depth, pose = random_frame(rng)
-        update = layers.integrate(depth, pose, HFOV, 0.3)
+        depth[:, :4] = np.nan  # whole columns without a return: open only up to the blind zone
+        rgb = np.zeros((*depth.shape, 3), np.uint8)
+        maps.update(Observation(rgb, depth, pose[[0, 1, 3]], pose, step=step), 0.3)
         explored.update(depth, pose, HFOV)
         vlm.update(pose, depth, 0.3, HFOV, 4.0)
-        assert update.vlm_cells > 0
-    np.testing.assert_array_equal(layers.explored.mask(), explored.mask())
-    np.testing.assert_array_equal(layers.vlm.value(), vlm.value())
+    assert explored.explored_count() > 0 and (vlm.confidence() > 0).sum() > 0
+    np.testing.assert_array_equal(maps.explored.mask(), explored.mask())
+    np.testing.assert_array_equal(maps.vlm.confidence(), vlm.confidence())
+    np.testing.assert_array_equal(maps.vlm.value(), vlm.value())
+    # The IGM was refreshed with the frame: its gains are the reference disc sums over the new layers.
     points = rng.uniform(-3, 3, (30, 2))
-    gain_e, gain_s = layers.gains(points)
-    exp_e, exp_s = ref.gain_queries(grid, layers.igm.entropy(), explored.mask(), vlm.value(), points, 0.6)
+    gain_e, gain_s = maps.igm.query(points, 0.6)
+    exp_e, exp_s = ref.gain_queries(grid, maps.igm.entropy(), explored.mask(), vlm.value(), points, 0.6)
     np.testing.assert_allclose(gain_e, exp_e, atol=1e-9)
     np.testing.assert_allclose(gain_s, exp_s, atol=1e-6)
-    np.testing.assert_array_equal(layers.is_explored(points), explored.contains(points))
-    assert layers.best_unexplored_mode() is not None
+    np.testing.assert_array_equal(maps.explored.contains(points), explored.contains(points))
+    mode = maps.igm.best_unexplored_mode()
+    assert mode is not None and not explored.contains(np.array([mode]))[0]
     with pytest.raises(ValueError):
-        LayerConfig(explore_range=0.0)
+        MapConfig(explore_range=0.0)
 
 
 @pytest.mark.parametrize("radius_cells", [1.0, 2.0, 5.0, 10.0])

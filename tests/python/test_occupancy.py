@@ -11,8 +11,8 @@ import pytest
 from scipy import ndimage
 
 import igv
+from igv.core.observation import CameraConfig, Observation
 from igv.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyMap
-from igv.sim.observation import CameraConfig, Observation
 
 mapping = igv.native_core().mapping
 
@@ -105,8 +105,6 @@ def test_insert_observation_uses_the_camera_config() -> None:
     obs = Observation(
         rgb=np.zeros((H, W, 3), np.uint8),
         depth=depth,
-        instance=np.full((H, W), -1, np.int32),
-        category=np.full((H, W), -1, np.int32),
         pose=np.array(CAMERA)[[0, 1, 3]],
         camera=np.array(CAMERA),
     )

@@ -1,20 +1,27 @@
 """Simulated perception backends on a hand-built living room rendered by the project's camera."""
 
+import dataclasses
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from igv.core.observation import CameraConfig
 from igv.knowledge.categories import normalise_category
-from igv.perception.caption import NOISELESS, CaptionEmbeddingScorer, CaptionNoise, describe
-from igv.perception.confusion import are_confusable, confusable_with
-from igv.perception.frames import visible_instances
-from igv.perception.oracle import OracleParams, OracleScorer
-from igv.perception.sim_detector import SimDetector, SimDetectorParams
 from igv.sim.camera import Camera, default_palette, render_rgb
 from igv.sim.geometry import make_box
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.observation import SimObservation
+from igv.sim.perception.caption import NOISELESS, CaptionEmbeddingScorer, CaptionNoise, describe
+from igv.sim.perception.confusion import are_confusable, confusable_with
+from igv.sim.perception.frames import visible_instances
+from igv.sim.perception.oracle import OracleParams, OracleScorer
+from igv.sim.perception.sim_detector import SimDetector, SimDetectorParams
 from igv.sim.world import Instance, Room, World, default_categories
+
+# The Fig. 3 contrast experiment is a script beside the benchmarks (it reads the simulator's ground truth).
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 CAMERA = CameraConfig()
 VASE_BOX = make_box(4.0, 2.0, 0.75, 0.15, 0.15, 0.3)
@@ -51,7 +58,15 @@ def shoot(world):
         pose = camera.pose_from_robot(x, y, yaw)
         f = camera.render(pose)
         rgb = render_rgb(f["category"], f["depth"], palette)
-        return Observation(rgb, f["depth"], f["instance"], f["category"], np.array([x, y, yaw]), pose, step)
+        return SimObservation(
+            rgb=rgb,
+            depth=f["depth"],
+            pose=np.array([x, y, yaw]),
+            camera=pose,
+            step=step,
+            instance=f["instance"],
+            category=f["category"],
+        )
 
     return render
 
@@ -158,7 +173,7 @@ def test_caption_embeddings_are_cached(world, shoot, embedder):
 def test_caption_scorer_rejects_bad_input(world, shoot, embedder):
     scorer = CaptionEmbeddingScorer(world, embedder)
     obs = shoot(1.0, 2.0, 0.0)
-    with pytest.raises(TypeError, match="needs an Observation"):
+    with pytest.raises(TypeError, match="needs a SimObservation"):
         scorer.scores(obs.rgb, ["a vase"])
     with pytest.raises(ValueError, match="at least one prompt"):
         scorer.scores(obs, [])
@@ -166,7 +181,7 @@ def test_caption_scorer_rejects_bad_input(world, shoot, embedder):
         CaptionEmbeddingScorer(world, embedder, match="mean")
     with pytest.raises(ValueError, match="omission_prob must be in"):
         CaptionNoise(omission_prob=1.5)
-    bad = Observation(obs.rgb, obs.depth, obs.instance[:, :5], obs.category, obs.pose, obs.camera)
+    bad = dataclasses.replace(obs, instance=obs.instance[:, :5])
     with pytest.raises(ValueError, match=r"obs.instance must be \(120, 160\)"):
         scorer.scores(bad, ["a vase"])
 
@@ -278,7 +293,7 @@ def test_detector_is_seeded_and_checks_its_input(world, shoot):
 
 # --- Fig. 3 contrast helpers ------------------------------------------------------------------------------
 def test_contrast_statistics_hand_cases():
-    from igv.perception.contrast import auc, cohens_d
+    from perception_contrast import auc, cohens_d
 
     assert auc(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 1.0
     assert auc(np.array([1.0]), np.array([1.0])) == 0.5
@@ -289,7 +304,7 @@ def test_contrast_statistics_hand_cases():
 
 
 def test_frames_are_labelled_by_target_then_receptacle(world, shoot):
-    from igv.perception.contrast import label_frame
+    from perception_contrast import label_frame
 
     assert label_frame(shoot(1.0, 2.0, 0.0), world, "vase") == "target"
     assert label_frame(shoot(1.0, 2.0, math.pi), world, "vase") == "other"

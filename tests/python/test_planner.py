@@ -1,5 +1,5 @@
-"""IGV-RRT planner through the Python API: config parity, tree invariants from the exported arrays,
-the real InfoGainMap as gain source, and bad input raising ValueError."""
+"""IGV-RRT planner through the bindings: tree invariants from the exported arrays, the real InfoGainMap
+as gain source, escape, and bad input raising ValueError. The config model: test_planner_config.py."""
 
 from __future__ import annotations
 
@@ -7,12 +7,17 @@ import math
 
 import numpy as np
 import pytest
-from pydantic import ValidationError
 
 from igv import _core
-from igv.planning.planner import IGVPlanner, PlanMode, PlannerConfig
+from igv.planning.planner_config import PlannerConfig
 
 RES = 0.05
+PlanMode = _core.planning.PlanMode
+
+
+def make_planner(**settings: object) -> object:
+    """A native IGV-RRT planner with these PlannerConfig settings (the rest at their defaults)."""
+    return _core.planning.IgvPlanner(PlannerConfig(**settings).to_native())
 
 
 def random_map(seed: int, size: float = 10.0) -> tuple[object, np.ndarray]:
@@ -63,20 +68,7 @@ def check_tree(tree: dict[str, np.ndarray], nav: np.ndarray, max_nodes: int, str
         assert v == root
 
 
-def test_pydantic_defaults_match_native_defaults() -> None:
-    native = _core.planning.PlannerConfig()
-    for name, value in PlannerConfig().model_dump().items():
-        assert getattr(native, name) == pytest.approx(value), name
-    # lambda_s > lambda_e > lambda_d (paper Sec. II-C)
-    cfg = PlannerConfig()
-    assert cfg.lambda_s > cfg.lambda_e > cfg.lambda_d
-
-
-def test_bad_config_is_rejected_with_the_field_name() -> None:
-    with pytest.raises(ValidationError, match="max_nodes"):
-        PlannerConfig(max_nodes=0)
-    with pytest.raises(ValidationError, match="rewire_radius"):
-        PlannerConfig(step_size=2.0, rewire_radius=1.0)
+def test_bad_native_config_is_rejected_by_the_planner() -> None:
     native = _core.planning.PlannerConfig()
     native.max_nodes = 0
     with pytest.raises(ValueError, match="max_nodes"):
@@ -86,16 +78,18 @@ def test_bad_config_is_rejected_with_the_field_name() -> None:
 @pytest.mark.parametrize("turning_radius", [0.0, 0.2])
 def test_tree_invariants_hold_over_cycles(turning_radius: float) -> None:
     grid, nav = random_map(3)
-    cfg = PlannerConfig(max_nodes=400, samples_per_cycle=60, turning_radius=turning_radius, seed=3)
-    planner = IGVPlanner(cfg)
+    max_nodes = 400
+    tree_planner = make_planner(
+        max_nodes=max_nodes, samples_per_cycle=60, turning_radius=turning_radius, seed=3
+    )
     robot = np.array([1.5, 1.5, 0.0])
     for cycle in range(12):
         if cycle == 6:
             nav[60:80, 60:80] = 0  # a map update
-        res = planner.plan(grid, nav, robot)
-        check_tree(planner.tree(), nav, cfg.max_nodes, straight=turning_radius == 0.0)
-        assert planner._planner.check_invariants() == ""
-        assert res.tree_size == planner.tree_size
+        res = tree_planner.plan(grid, nav, robot)
+        check_tree(tree_planner.tree(), nav, max_nodes, straight=turning_radius == 0.0)
+        assert tree_planner.check_invariants() == ""
+        assert res.tree_size == tree_planner.tree_size
         assert res.path.shape[1] == 2 and res.prefix.shape[1] == 2
         cells = np.floor(res.path / RES).astype(int)
         assert np.all(nav[cells[:, 1], cells[:, 0]] == 1)
@@ -107,7 +101,7 @@ def test_tree_invariants_hold_over_cycles(turning_radius: float) -> None:
 
 def test_same_seed_gives_the_same_plan() -> None:
     grid, nav = random_map(5)
-    a, b = IGVPlanner(PlannerConfig(seed=9)), IGVPlanner(PlannerConfig(seed=9))
+    a, b = make_planner(seed=9), make_planner(seed=9)
     for _ in range(3):
         ra = a.plan(grid, nav, (1.5, 1.5, 0.0))
         rb = b.plan(grid, nav, (1.5, 1.5, 0.0))
@@ -121,9 +115,9 @@ def test_sub_goal_follows_the_real_info_gain_map() -> None:
     nav = np.ones(grid.shape, np.uint8)
     igm = _core.mapping.InfoGainMap(grid)
     igm.set_anchors(np.array([[8.0, 8.0]]), np.array([np.eye(2) * 0.3]), np.array([1.0]))
-    planner = IGVPlanner(PlannerConfig(local_radius=0.0, hysteresis_margin=0.0, seed=1))
+    igm_planner = make_planner(local_radius=0.0, hysteresis_margin=0.0, seed=1)
     for _ in range(10):
-        res = planner.plan(grid, nav, (2.0, 2.0, 0.0), igm=igm)
+        res = igm_planner.plan(grid, nav, (2.0, 2.0, 0.0), igm=igm)
     assert res.mode == PlanMode.LOCAL
     assert math.hypot(res.sub_goal[0] - 8.0, res.sub_goal[1] - 8.0) < 1.0
     assert res.terms.raw_entropy > 0.0 and not res.terms.gated
@@ -136,7 +130,7 @@ def test_escape_from_inside_an_obstacle() -> None:
     grid = _core.mapping.Grid2D.covering(0.0, 0.0, 5.0, 5.0, RES)
     nav = np.ones(grid.shape, np.uint8)
     nav[:21, :] = 0  # y < 1.05 blocked; the robot stands at y = 0.9
-    res = IGVPlanner().plan(grid, nav, (2.5, 0.9, 0.0))
+    res = make_planner().plan(grid, nav, (2.5, 0.9, 0.0))
     assert res.mode == PlanMode.ESCAPE
     assert res.escape_sector == 2  # +y, eq. (13)
     assert res.sector_counts[2] == res.sector_counts.min()
@@ -146,24 +140,24 @@ def test_escape_from_inside_an_obstacle() -> None:
 
 def test_bad_input_raises_value_error_naming_the_argument() -> None:
     grid, nav = random_map(1)
-    planner = IGVPlanner()
+    bare = make_planner()
     with pytest.raises(ValueError, match="robot pose must be finite"):
-        planner.plan(grid, nav, (math.nan, 1.0, 0.0))
+        bare.plan(grid, nav, (math.nan, 1.0, 0.0))
     with pytest.raises(ValueError, match="outside the grid"):
-        planner.plan(grid, nav, (50.0, 1.0, 0.0))
+        bare.plan(grid, nav, (50.0, 1.0, 0.0))
     with pytest.raises(ValueError, match="robot"):
-        planner.plan(grid, nav, np.zeros(2))
+        bare.plan(grid, nav, np.zeros(2))
     with pytest.raises(ValueError, match="navigable"):
-        planner.plan(grid, nav[:, :-1], (1.5, 1.5, 0.0))
+        bare.plan(grid, nav[:, :-1], (1.5, 1.5, 0.0))
     with pytest.raises(ValueError, match="navigable"):
-        planner.plan(grid, nav[None], (1.5, 1.5, 0.0))
+        bare.plan(grid, nav[None], (1.5, 1.5, 0.0))
     with pytest.raises(ValueError, match="explored"):
-        planner.plan(grid, nav, (1.5, 1.5, 0.0), explored=np.zeros((3, 3), np.uint8))
+        bare.plan(grid, nav, (1.5, 1.5, 0.0), explored=np.zeros((3, 3), np.uint8))
     with pytest.raises(ValueError, match="frontiers"):
-        planner.plan(grid, nav, (1.5, 1.5, 0.0), frontiers=np.array([[10**6, 0]]))
+        bare.plan(grid, nav, (1.5, 1.5, 0.0), frontiers=np.array([[10**6, 0]]))
     other = _core.mapping.InfoGainMap(_core.mapping.Grid2D.covering(0.0, 0.0, 3.0, 3.0, RES))
     with pytest.raises(ValueError, match="igm grid"):
-        planner.plan(grid, nav, (1.5, 1.5, 0.0), igm=other)
+        bare.plan(grid, nav, (1.5, 1.5, 0.0), igm=other)
     # Non-contiguous and bool layers are converted, not rejected.
-    res = planner.plan(grid, np.asfortranarray(nav).astype(bool), (1.5, 1.5, 0.0))
+    res = bare.plan(grid, np.asfortranarray(nav).astype(bool), (1.5, 1.5, 0.0))
     assert res.tree_size >= 1

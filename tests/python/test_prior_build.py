@@ -9,22 +9,16 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from igv.scene_graph.evaluate import evaluate_instances
+from igv.core.observation import CameraConfig, Observation
+from igv.runs.prior import PriorBuildConfig, build_prior, dataset_rooms
+from igv.scene_graph.builder import SceneGraphBuilder, VoxelLabelMap, labelled_points
 from igv.scene_graph.graph import SceneGraph
-from igv.scene_graph.prior import (
-    LabelNoise,
-    PriorBuildConfig,
-    RoomTour,
-    SceneGraphBuilder,
-    SimSemanticLabeller,
-    TourConfig,
-    VoxelLabelMap,
-    build_prior,
-    labelled_points,
-)
 from igv.sim.camera import Camera
 from igv.sim.geometry import make_box, wall_panel_boxes
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.labeller import LabelNoise, SimSemanticLabeller
+from igv.sim.observation import SimObservation
+from igv.sim.prior_eval import evaluate_instances
+from igv.sim.tour import RoomTour, TourConfig
 from igv.sim.world import FLOOR, WALL, Instance, Room, World
 
 CATS = [FLOOR, WALL, "Table", "Vase", "Bottle", "Bed"]
@@ -48,7 +42,15 @@ def frame(world: World, x: float, y: float, yaw: float, step: int = 0) -> Observ
     pose = cam.pose_from_robot(x, y, yaw)
     f = cam.render(pose)
     rgb = np.zeros((*f["depth"].shape, 3), dtype=np.uint8)
-    return Observation(rgb, f["depth"], f["instance"], f["category"], np.array([x, y, yaw]), pose, step)
+    return SimObservation(
+        rgb=rgb,
+        depth=f["depth"],
+        pose=np.array([x, y, yaw]),
+        camera=pose,
+        step=step,
+        instance=f["instance"],
+        category=f["category"],
+    )
 
 
 def test_noiseless_labels_are_the_object_pixels():
@@ -151,14 +153,16 @@ def test_build_prior_finds_the_objects():
 
 def test_free_fraction_reads_the_observed_occupancy():
     w = room_world()  # bed box x 2.8..4.8, y 0.2..1.8, z 0..0.5
-    builder = SceneGraphBuilder(w, SimSemanticLabeller(w), track_occupancy=True)
+    builder = SceneGraphBuilder(w.categories, SimSemanticLabeller(w), grid=w.grid, track_occupancy=True)
     builder.add(frame(w, 1.5, 1.0, 0.0))  # looking +x at the bed from 1.3 m
     # The air between the robot and the bed, below the bed's top, was seen through: free.
     assert builder.free_fraction(np.array([2.2, 0.8]), np.array([2.5, 1.2]), 0.2, 0.45) == 1.0
     # Behind the bed's near face (inside the bed, occluded): never free.
     assert builder.free_fraction(np.array([3.5, 0.8]), np.array([4.5, 1.2]), 0.1, 0.4) == 0.0
     with pytest.raises(ValueError, match="track_occupancy"):
-        SceneGraphBuilder(w, SimSemanticLabeller(w)).free_fraction(np.zeros(2), np.ones(2), 0.0, 1.0)
+        SceneGraphBuilder(w.categories, SimSemanticLabeller(w)).free_fraction(
+            np.zeros(2), np.ones(2), 0.0, 1.0
+        )
 
 
 def test_build_config_split_merge_and_cluster_size():
@@ -188,12 +192,62 @@ def test_frames_without_labels_give_an_empty_graph():
     w = room_world()
     labeller = SimSemanticLabeller(w, noise=LabelNoise(dropout=1.0))
     for fusion in ("map", "merger"):
-        builder = SceneGraphBuilder(w, labeller, fusion=fusion)
+        builder = SceneGraphBuilder(w.categories, labeller, fusion=fusion)
         builder.add(frame(w, 2.5, 2.0, 2.6))
-        graph = builder.graph(builder.rooms("dataset"))
+        graph = builder.graph(dataset_rooms(w))
         assert graph.anchors == [] and len(graph.rooms) == 1
     with pytest.raises(ValueError, match="fusion"):
-        SceneGraphBuilder(w, labeller, fusion="magic")
+        SceneGraphBuilder(w.categories, labeller, fusion="magic")
+
+
+class LayerLabeller:
+    """A labeller that is not the simulator's: every pixel with a return gets the rendered category,
+    floor and walls included, score 1 (what an ideal open-vocabulary segmenter would give)."""
+
+    name = "layer"
+
+    def __init__(self, category: np.ndarray) -> None:
+        self.category = category
+
+    def label(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        labels = np.where(np.isfinite(obs.depth), self.category, -1).astype(np.int32)
+        return labels, (labels >= 0).astype(np.float32)
+
+
+def test_builder_takes_plain_observations_and_ignores_structure():
+    w = room_world()
+    sim = frame(w, 2.5, 2.0, 2.6)
+    plain = Observation(rgb=sim.rgb, depth=sim.depth, pose=sim.pose, camera=sim.camera)  # no ground truth
+    builder = SceneGraphBuilder(w.categories, LayerLabeller(sim.category), ignore_categories={FLOOR, WALL})
+    assert builder.add(plain)
+    reference = SceneGraphBuilder(w.categories, SimSemanticLabeller(w, max_range=10.0))
+    reference.add(sim)
+    got, want = builder.graph([]), reference.graph([])
+    assert {a.category for a in got.anchors} == {"Table", "Vase"}  # the bed is out of view
+    assert [(a.category, a.n_obs) for a in got.anchors] == [(a.category, a.n_obs) for a in want.anchors]
+    for a, b in zip(got.anchors, want.anchors, strict=True):
+        np.testing.assert_allclose(a.centroid, b.centroid)
+    unfiltered = SceneGraphBuilder(w.categories, LayerLabeller(sim.category))
+    unfiltered.add(plain)
+    assert {FLOOR, WALL} <= {a.category for a in unfiltered.graph([]).anchors}
+
+
+def test_builder_checks_its_inputs_and_strides_frames():
+    w = room_world()
+    obs = frame(w, 2.5, 2.0, 2.6)
+    builder = SceneGraphBuilder(w.categories, SimSemanticLabeller(w), frame_stride=2)
+    assert [builder.add(obs) for _ in range(5)] == [True, False, True, False, True]
+    assert builder.frames_seen == 5 and builder.frames_used == 3
+    labels = np.full(obs.depth.shape, len(CATS), dtype=np.int32)
+    scores = np.ones(obs.depth.shape, dtype=np.float32)
+    with pytest.raises(ValueError, match="category list"):
+        builder.add_labels(obs, labels, scores)
+    with pytest.raises(ValueError, match="must match depth"):
+        builder.add_labels(obs, labels[:, :-1], scores[:, :-1])
+    with pytest.raises(ValueError, match="grid"):
+        SceneGraphBuilder(w.categories, SimSemanticLabeller(w), track_occupancy=True)
+    with pytest.raises(ValueError, match="track_occupancy"):
+        builder.segmented_rooms()
 
 
 def test_cli_build_and_eval_on_a_bundled_house(tmp_path):

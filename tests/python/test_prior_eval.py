@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_prior_build import room_world
 
 from igv.knowledge.embeddings import MiniLMEmbedder
-from igv.scene_graph.evaluate import (
+from igv.scene_graph.graph import Anchor, SceneGraph
+from igv.sim.prior_eval import (
     evaluate_igm,
     evaluate_instances,
     igm_modes,
@@ -17,7 +17,7 @@ from igv.scene_graph.evaluate import (
     room_only_prior,
     uniform_prior,
 )
-from igv.scene_graph.graph import Anchor, SceneGraph
+from test_prior_build import room_world
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import pytest
 rr = pytest.importorskip("rerun", reason="rerun logs need the viz extra (pip install 'igv[viz]')")
 rerun_chunk = pytest.importorskip("rerun.chunk", reason="reading .rrd files back needs rerun-sdk >= 0.41")
 
-from igv.planning.search import DEMO_EPISODE, make_setup, run_search  # noqa: E402
+from igv.runs.episode import DEMO_EPISODE, make_setup, run_search  # noqa: E402
 from igv.sim.env import make_env  # noqa: E402
 from igv.viz.rerun_log import RerunLogger, to_pixels  # noqa: E402
 
@@ -101,10 +101,10 @@ def test_search_log_camera_image_is_the_episode_first_frame(search_log):
     # The robot arrow at step 0 starts at the episode start, in map pixels.
     robot = search_log["entities"]["/map/robot"]
     origins = _column(robot, "Arrows2D:origins")[_column(robot, "step").index(0)]
-    from igv.planning.agent import AgentConfig
-    from igv.planning.search import agent_grid
+    from igv.mapping.state import MapConfig
+    from igv.runs.episode import agent_grid
 
-    grid = agent_grid(setup.world_T, AgentConfig().map_resolution, AgentConfig().map_margin)
+    grid = agent_grid(setup.world_T, MapConfig().map_resolution, MapConfig().map_margin)
     np.testing.assert_allclose(origins[0], to_pixels(grid, first.pose[:2])[0], rtol=1e-6)
 
 
@@ -120,8 +120,8 @@ def test_replay_cli_writes_a_rerun_log_on_the_bag_stamps(tmp_path, search_log):
     from typer.testing import CliRunner
 
     from igv.cli import app
-    from igv.ros.bag import record_bag
-    from igv.sim.env import MAX_TURN, Action
+    from igv.core.motion import MAX_TURN, Action
+    from igv.runs.record import record_bag
 
     prior = search_log["prior"]  # the scene graph run_search built and cached
     assert prior.exists()

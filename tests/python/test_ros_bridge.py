@@ -19,20 +19,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_fixtures import REPO, roscore  # noqa: F401  (pytest fixture)
 
-from igv.ros.bridge import BridgeConfig, LockStepEpisode, camera_info_fields, frame_image_fields
+from igv.core.motion import MAX_FORWARD, MAX_TURN, STOP, Action
+from igv.core.observation import CameraConfig
+from igv.ros.bridge import BridgeConfig, LockStepEpisode, frame_image_fields
 from igv.ros.control import twist_from_action
 from igv.ros.convert import camera_config_from_info, image_to_numpy
-from igv.sim.env import MAX_FORWARD, MAX_TURN, STOP, Action, make_env
-from igv.sim.observation import CameraConfig
+from igv.ros.messages import camera_info_fields
+from igv.sim.env import make_env
+from ros_fixtures import REPO, roscore  # noqa: F401  (pytest fixture)
 
 DEMO = {"index": 0, "target": "Book", "relocation": 1.0, "seed": 0}
 
 
 @pytest.fixture(scope="module")
 def demo_setup():
-    from igv.planning.search import make_setup
+    from igv.runs.episode import make_setup
 
     return make_setup(None, **DEMO)
 

@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from igv.core.observation import CameraConfig
 from igv.perception.geometry import focal_length
 from igv.ros.convert import (
     Intrinsics,
@@ -23,7 +24,6 @@ from igv.ros.convert import (
     quaternion_from_yaw,
     yaw_from_quaternion,
 )
-from igv.sim.observation import CameraConfig
 
 
 def _msg(**fields) -> SimpleNamespace:
@@ -285,7 +285,14 @@ def test_observation_from_frame_lifts_the_pose_to_the_camera():
     depth = np.full((5, 7), 2.0, np.float32)
     obs = observation_from_frame(RGB, depth, np.array([1.0, 2.0, 0.3]), cam, step=4)
     np.testing.assert_allclose(obs.camera, [1.0, 2.0, 0.6, 0.3, 0.0])
-    assert obs.step == 4 and (obs.instance == -1).all() and obs.category.dtype == np.int32
+    assert obs.step == 4 and obs.stamp == 0.0 and not hasattr(obs, "instance")  # a real camera: no truth
+    labels = np.arange(35, dtype=np.int64).reshape(5, 7)
+    semantic = observation_from_frame(
+        RGB, depth, np.zeros(3), cam, instance=labels, category=labels, stamp=2.5
+    )
+    assert semantic.stamp == 2.5 and semantic.instance.dtype == np.int32 and semantic.category[4, 6] == 34
+    with pytest.raises(ValueError, match="category must be"):
+        observation_from_frame(RGB, depth, np.zeros(3), cam, instance=labels)
     with pytest.raises(ValueError, match="depth must be"):
         observation_from_frame(RGB, depth[:4], np.zeros(3), cam)
     with pytest.raises(ValueError, match="rgb must be"):

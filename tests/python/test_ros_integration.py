@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_fixtures import REPO, roscore, stop  # noqa: F401  (pytest fixture)
 
-from igv.planning.search import DEMO_EPISODE
+from igv.runs.episode import DEMO_EPISODE
+from ros_fixtures import REPO, roscore, stop  # noqa: F401  (pytest fixture)
 
 EXAMPLES = REPO / "examples" / "ros"
 
@@ -29,8 +29,8 @@ EXAMPLES = REPO / "examples" / "ros"
 @pytest.fixture(scope="module")
 def demo_reference(tmp_path_factory) -> dict:
     """The prior scene graph of the demo house (built once, cached) and the non-ROS episode on it."""
-    from igv.planning.agent import AgentConfig
-    from igv.planning.search import build_agent, load_or_build_prior, make_setup, run_episode
+    from igv.config import RunConfig
+    from igv.runs.episode import build_agent, load_or_build_prior, make_setup, run_episode
     from igv.scene_graph.graph import SceneGraph
 
     folder = tmp_path_factory.mktemp("ros_demo")
@@ -39,7 +39,7 @@ def demo_reference(tmp_path_factory) -> dict:
     load_or_build_prior(setup, prior, DEMO_EPISODE["seed"])
     # What `igv search` does once its prior cache exists: load the JSON, build the agent, run.
     graph = SceneGraph.load(prior)
-    metrics = run_episode(setup, build_agent(setup, graph, AgentConfig()))
+    metrics = run_episode(setup, build_agent(setup, graph, RunConfig()))
     return {"prior": prior, "bounds": list(setup.world_T.bounds()), "metrics": metrics, "folder": folder}
 
 

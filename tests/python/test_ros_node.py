@@ -9,19 +9,23 @@ import math
 import subprocess
 import sys
 import textwrap
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_fixtures import roscore, stop  # noqa: F401  (roscore is a pytest fixture)
 
+from igv.core.motion import MAX_FORWARD, MAX_TURN, STOP, Action
 from igv.perception.base import VlmScorer
 from igv.planning.agent import AgentConfig
 from igv.ros.config import ConfigError, NodeConfig, SimConfig, load_node_config
 from igv.ros.control import action_end_pose, action_from_twist, subgoal_pose, twist_from_action
-from igv.ros.node import AgentFactory, NodeCore, SensorFrame
+from igv.ros.node import NodeCore, SensorFrame, agent_factory
 from igv.ros.publish import MARKER_NAMESPACES, layer_values, marker_specs
-from igv.sim.env import MAX_FORWARD, MAX_TURN, STOP, Action, make_env
+from igv.runs.episode import make_setup
+from igv.sim.env import make_env
+from ros_fixtures import roscore, stop  # noqa: F401  (roscore is a pytest fixture)
 
 DT = 0.5
 SIM = {"index": 0, "target": "Book", "relocation": 1.0, "seed": 0}
@@ -39,19 +43,23 @@ def test_config_loads_yaml_and_resolves_paths_against_its_folder(tmp_path):
             output: subgoal
             max_linear: 0.3
             pose: {source: tf, camera_frame: cam}
-            backends:
-              scorer: {kind: blip2, weights: /models/blip2}
-              detector: {kind: grounded_sam, grounding_weights: gd, sam_weights: /models/sam}
+            perception:
+              scorer: {kind: blip2, weights: MODELS/blip2}
+              detector: {kind: grounded-sam, grounding_weights: gd, sam_weights: MODELS/sam}
             agent: {initial_spin_steps: 4}
+            planner: {max_nodes: 999}
             """
-        )
+        ).replace("MODELS", str(tmp_path / "models"))
     )
+    for folder in (tmp_path / "models" / "blip2", tmp_path / "models" / "sam", cfg_file.parent / "gd"):
+        folder.mkdir(parents=True)
     cfg = load_node_config(cfg_file)
     assert cfg.prior == (cfg_file.parent / "maps/home.json").resolve()
-    assert cfg.backends.scorer.weights == Path("/models/blip2")
-    assert cfg.backends.detector.grounding_weights == (cfg_file.parent / "gd").resolve()
+    assert cfg.perception.scorer.weights == tmp_path / "models" / "blip2"
+    assert Path(cfg.perception.detector.grounding_weights).resolve() == (cfg_file.parent / "gd").resolve()
     assert cfg.pose.source == "tf" and cfg.pose.camera_frame == "cam" and cfg.output == "subgoal"
-    assert cfg.agent.initial_spin_steps == 4 and cfg.agent.robot_radius == AgentConfig().robot_radius
+    assert cfg.agent.initial_spin_steps == 4 and cfg.agent.verify_frames == AgentConfig().verify_frames
+    assert cfg.planner.max_nodes == 999 and cfg.planner.to_native().max_nodes == 999
     assert not cfg.needs_semantics
 
 
@@ -60,15 +68,21 @@ def test_config_loads_yaml_and_resolves_paths_against_its_folder(tmp_path):
     [
         ("target: vase\nprior: p.json\ncontrol_perod_s: 1\n", "unknown key 'control_perod_s'"),
         (
-            "prior: p.json\nbackends:\n  scorer: {kind: blip2, wieghts: x}\n",
-            "unknown key 'backends.scorer.wieghts'",
+            "prior: p.json\nperception:\n  scorer: {kind: blip2, wieghts: x}\n",
+            "unknown key 'perception.scorer.wieghts'",
         ),
-        ("prior: p.json\nagent: {robot_radious: 0.2}\n", "unknown key 'agent.robot_radious'"),
-        ("prior: p.json\nbackends:\n  scorer: {kind: blip2}\n", "needs weights"),
+        ("prior: p.json\nagent: {verify_frame: 2}\n", "unknown key 'agent.verify_frame'"),
+        ("prior: p.json\nmaps: {robot_radious: 0.2}\n", "unknown key 'maps.robot_radious'"),
+        ("prior: p.json\nplanner: {max_nodez: 5}\n", "unknown key 'planner.max_nodez'"),
+        ("prior: p.json\nperception:\n  scorer: {kind: blip2}\n", "needs weights"),
+        ("prior: p.json\nperception:\n  detector: {kind: grounded_sam}\n", "did you mean 'grounded-sam'"),
+        (
+            "prior: p.json\nperception:\n  scorer: {kind: blip2, weights: /no/such/blip2}\n",
+            "perception.scorer.weights: model directory '/no/such/blip2' does not exist",
+        ),
         ("prior: p.json\n", "need a sim: block"),
         (
-            "target: vase\nbackends:\n  scorer: {kind: blip2, weights: w}\n  detector: "
-            "{kind: grounded_sam, grounding_weights: g, sam_weights: s}\n",
+            "target: vase\nperception:\n  scorer: {kind: none}\n  detector: {kind: none}\n",
             "prior",
         ),
         ("- a list\n", "must be a mapping"),
@@ -104,23 +118,35 @@ def test_action_end_pose_turns_then_drives():
 
 # --- NodeCore on the bundled house ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def factory(tmp_path_factory) -> AgentFactory:
+def factory(tmp_path_factory) -> NodeAgents:
     """The node's agent factory for the bundled episode (prior built once into a temp dir)."""
     prior = tmp_path_factory.mktemp("node") / "prior.json"
     config = NodeConfig(
         target="Book", prior=prior, sim=SimConfig(**SIM), agent=AgentConfig(initial_spin_steps=2)
     )
-    made = AgentFactory(config)
+    made = NodeAgents(config, agent_factory(config), make_setup(None, 0, "Book", 1.0, 0))
     assert prior.exists()  # built from the sim house and cached where the config says
     return made
 
 
-def _core(factory: AgentFactory, **overrides) -> NodeCore:
+@dataclass
+class NodeAgents:
+    """The node's agent builder with the config and the simulator episode the tests drive it with."""
+
+    config: NodeConfig
+    build: Callable
+    setup: object
+
+    def __call__(self, target, camera):
+        return self.build(target, camera)
+
+
+def _core(factory: NodeAgents, **overrides) -> NodeCore:
     config = factory.config.model_copy(update=overrides)
     return NodeCore(config, factory, target="Book", camera=factory.setup.camera)
 
 
-def _env(factory: AgentFactory):
+def _env(factory: NodeAgents):
     s = factory.setup
     return make_env(s.world_T, s.world_t, s.episode, camera=s.camera)
 
@@ -304,7 +330,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 from igv.perception.geometry import focal_length
-from igv.planning.search import make_setup
+from igv.runs.episode import make_setup
 from igv.ros.control import action_from_twist
 from igv.ros.convert import numpy_to_image_fields, quaternion_from_yaw
 from igv.sim.env import make_env

@@ -1,13 +1,16 @@
-"""FrameSynchronizer: frames form only from messages within the tolerance, in any arrival order; stale
-messages are dropped, counted and reported by a rate-limited warning."""
+"""FrameSynchronizer (live): frames form only from messages within the tolerance, in any arrival order;
+stale messages are dropped, counted and reported by a rate-limited warning. StampIndex and
+LookaheadSynchronizer (bags): the nearest partner within the tolerance, decided once nothing nearer can
+come."""
 
 from __future__ import annotations
 
 import logging
+import math
 
 import pytest
 
-from igv.ros.sync import FrameSynchronizer
+from igv.ros.sync import FrameSynchronizer, LookaheadSynchronizer, StampIndex
 
 
 class ManualClock:
@@ -116,3 +119,27 @@ def test_bad_arguments_are_rejected_with_their_names():
         FrameSynchronizer(["rgb"], tolerance_s=0.5, max_age_s=0.1)
     with pytest.raises(KeyError, match="'odom'"):
         _sync().push("odom", 0.0, None)
+
+
+# --- from a bag: the nearest partner, looking ahead ------------------------------------------------------
+def test_stamp_index_gives_the_nearest_value_within_the_tolerance_earlier_on_a_tie():
+    index = StampIndex([(30, "c"), (10, "a"), (20, "b")])  # any order in
+    assert [index.near(ns, 4) for ns in (9, 16, 24, 31)] == ["a", "b", "b", "c"]
+    assert index.near(15, 5) == "a"  # 10 and 20 are both 5 away
+    assert index.near(15, 4) is None and index.near(100, 69) is None
+    assert index.near(1000, math.inf) == "c" and len(index) == 3
+
+
+def test_lookahead_pairs_the_nearest_partner_not_the_first_within_tolerance():
+    sync = LookaheadSynchronizer("depth", ["rgb"], tol=10, max_wait=1000)
+    assert list(sync.push("depth", 100, "d100")) == []
+    assert list(sync.push("rgb", 92, "far")) == []  # within tolerance, but a nearer one may come
+    assert list(sync.push("rgb", 103, "near")) == []  # still not beyond 100 + 10
+    assert list(sync.push("rgb", 111, "late")) == [(100, {"depth": "d100", "rgb": "near"})]
+
+
+def test_lookahead_gives_up_on_a_stalled_partner_and_flushes_at_the_end():
+    sync = LookaheadSynchronizer("depth", ["rgb"], tol=10, max_wait=50)
+    assert list(sync.push("depth", 100, "a")) == []
+    assert list(sync.push("depth", 150, "b")) == [(100, {"depth": "a", "rgb": None})]  # 50 past: decided
+    assert list(sync.finish()) == [(150, {"depth": "b", "rgb": None})]

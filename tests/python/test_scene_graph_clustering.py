@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from igv.scene_graph import instances as inst
-from igv.scene_graph.reference import euclidean_components, reference_clusters, voxelise
+from reference.scene_graph_reference import euclidean_components, reference_clusters, voxelise
 
 
 def blob_cloud(seed: int, n_blobs: int = 12, n_categories: int = 4, per_blob: int = 800):

@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from sim_test_worlds import shared_data
 
 from igv.sim.calibration import rearrangement_statistics
 from igv.sim.change import (
@@ -19,6 +18,7 @@ from igv.sim.change import (
 )
 from igv.sim.geometry import box_footprint, footprints_overlap, points_in_polygon
 from igv.sim.procthor import load_procthor
+from sim_test_worlds import shared_data
 
 REARRANGEMENT = shared_data() / "rearrangement"
 

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from sim_test_worlds import corridor, l_room
 
-from igv.sim.env import MAX_FORWARD, STOP, make_env
+from igv.core.motion import MAX_FORWARD, STOP
+from igv.sim.env import make_env
 from igv.sim.episodes import Episode, EpisodeError, yaw_quaternion
 from igv.sim.metrics import FAILURE_BUDGET, FAILURE_STUCK, FAILURE_WRONG_STOP, soft_spl, spl
+from sim_test_worlds import corridor, l_room
 
 
 def episode(x: float, y: float, yaw: float = 0.0, category: str = "Vase") -> Episode:

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gibson_test_maps import CUP, ORIGIN_CM, SOFA, VASE, write_map
 from scipy import ndimage
-from sim_test_worlds import shared_data
 
+from gibson_test_maps import CUP, ORIGIN_CM, SOFA, VASE, write_map
 from igv.sim.geometry import box_bottom, box_top
 from igv.sim.gibson import (
     CATEGORIES,
@@ -27,6 +26,7 @@ from igv.sim.gibson import (
     rectangles,
     world_name,
 )
+from sim_test_worlds import shared_data
 
 NPZ = shared_data() / "gibson" / "gibson_train_semmaps.npz"
 

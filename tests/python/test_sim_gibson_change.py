@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gibson_test_maps import write_map
 
+from gibson_test_maps import write_map
 from igv.sim.change import PlacementRules
 from igv.sim.episodes import apply_relocations, generate_episodes, validate_episode
 from igv.sim.geometry import box_bottom, box_footprint, box_top, points_in_polygon

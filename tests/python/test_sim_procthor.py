@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
-from sim_test_worlds import shared_data
 
 from igv.sim.geometry import box_footprint, footprints_overlap, make_box, points_in_polygon
 from igv.sim.procthor import (
@@ -21,6 +20,7 @@ from igv.sim.procthor import (
     load_procthor,
 )
 from igv.sim.world import FLOOR, WALL
+from sim_test_worlds import shared_data
 
 PROCTHOR = shared_data() / "procthor"
 needs_procthor = pytest.mark.skipif(

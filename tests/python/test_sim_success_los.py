@@ -1,10 +1,10 @@
 """Success needs line of sight to the object: to its centre or to the middle of its top face."""
 
 import numpy as np
-from sim_test_worlds import build_world
 
 from igv.sim.geometry import make_box
 from igv.sim.metrics import success_mask
+from sim_test_worlds import build_world
 
 EYE = 0.88
 

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from sim_test_worlds import CATEGORIES, build_world
 
 from igv.sim.geometry import (
     box_footprint,
@@ -18,6 +17,7 @@ from igv.sim.geometry import (
     wall_panel_boxes,
 )
 from igv.sim.world import FLOOR, Instance, World
+from sim_test_worlds import CATEGORIES, build_world
 
 
 def test_distance_to_rotated_footprint_matches_dense_sampling():

@@ -1,20 +1,54 @@
 #include "igv/planning/planner_config.hpp"
 
 #include <cmath>
+#include <cstddef>
+#include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
+#include <utility>
 
 namespace igv::planning {
 namespace {
 
 void require(bool ok, const char* field, const char* expected, double value) {
   if (!ok) {
-    throw std::invalid_argument(std::string("PlannerConfig.") + field + " must be " + expected + ", got " +
-                                std::to_string(value));
+    std::ostringstream message;  // shortest form: "got 1", "got 0.4", "got nan"
+    message << "PlannerConfig." << field << " must be " << expected << ", got " << value;
+    throw std::invalid_argument(message.str());
   }
 }
 
 bool finite(double v) { return std::isfinite(v); }
+
+// Counts an aggregate's members: T{a1, ..., aN} compiles for every N up to the member count.
+struct AnyValue {
+  template <typename T>
+  operator T() const;  // NOLINT(google-explicit-constructor): converts to each member's type
+};
+
+template <typename T, typename... A>
+auto brace_initialisable(int) -> decltype(T{std::declval<A>()...}, std::true_type{});
+template <typename T, typename... A>
+std::false_type brace_initialisable(...);
+
+template <typename T, typename... A>
+constexpr std::size_t member_count() {
+  if constexpr (decltype(brace_initialisable<T, A..., AnyValue>(0))::value) {
+    return member_count<T, A..., AnyValue>();
+  } else {
+    return sizeof...(A);
+  }
+}
+
+#define IGV_PLANNER_CONFIG_COUNT(type, name, value, description) +1
+constexpr std::size_t kListedFields = 0 IGV_PLANNER_CONFIG_FIELDS(IGV_PLANNER_CONFIG_COUNT);
+#undef IGV_PLANNER_CONFIG_COUNT
+
+// The bindings and the Python model see only the listed fields; a member added beside the list would be
+// invisible to them.
+static_assert(std::is_aggregate_v<PlannerConfig> && member_count<PlannerConfig>() == kListedFields,
+              "declare PlannerConfig members in IGV_PLANNER_CONFIG_FIELDS only");
 
 }  // namespace
 

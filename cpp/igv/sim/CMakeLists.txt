@@ -1,3 +1,3 @@
 igv_add_module(sim
-  SOURCES box_world.cpp box_camera.cpp geodesic.cpp
+  SOURCES box_world.cpp box_camera.cpp
   LIBS igv::mapping Eigen3::Eigen)

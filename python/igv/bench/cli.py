@@ -46,8 +46,13 @@ def bench(
     list_methods: bool = typer.Option(False, "--list-methods", help="List the methods and exit."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
     retry_errors: bool = typer.Option(False, "--retry-errors", help="Run pairs recorded as errors again."),
+    config_file: Path | None = typer.Option(
+        None, "--config", help="Run config YAML (agent, maps, planner, perception; docs/config.md)."
+    ),
 ) -> None:
-    """Run every (episode, method) pair; resumable (finished pairs in OUT/results.jsonl are skipped)."""
+    """Run every (episode, method) pair; resumable (finished pairs in OUT/results.jsonl are skipped).
+
+    The methods' planner switches (Table II) apply on top of the run config's planner."""
     from igv.bench.methods import available_methods, parse_methods
 
     if list_methods:
@@ -57,8 +62,12 @@ def bench(
         raise typer.Exit()
     if out is None:
         raise typer.BadParameter("--out is required", param_hint="--out")
-    from igv.bench.runner import BenchConfig, BenchError, run_bench
+    from igv.bench.runner import run_bench
+    from igv.bench.tasks import BenchConfig, BenchError
+    from igv.cli import load_config_or_exit
     from igv.sim.episodes import EpisodeError
+
+    run_config = load_config_or_exit(config_file)
 
     try:
         counts = [int(c) for c in count.split(",") if c.strip()]
@@ -78,6 +87,7 @@ def bench(
             ray_address=ray_address,
             max_steps=max_steps,
             prior_tour_steps=prior_tour_steps,
+            run=run_config,
         )
         summary = run_bench(config, out, progress=not no_progress, retry_errors=retry_errors)
     except (BenchError, EpisodeError, KeyError, ValueError, FileNotFoundError) as exc:
@@ -97,7 +107,7 @@ def report(
 ) -> None:
     """Write OUT/report.md, OUT/summary.json and the plots from OUT/results.jsonl."""
     from igv.bench.report import write_report
-    from igv.bench.runner import BenchError
+    from igv.bench.tasks import BenchError
 
     try:
         paths = write_report(out, reference=reference, resamples=resamples, seed=seed)
@@ -116,7 +126,7 @@ def compare(
 ) -> None:
     """Rerun one episode's pairs and draw every method's path on the house (checks the rerun matches)."""
     from igv.bench.compare import compare_episode
-    from igv.bench.runner import BenchError
+    from igv.bench.tasks import BenchError
 
     figure = figure or out / "compare" / f"{episode}.png"
     names = None if methods == "all" else [m.strip() for m in methods.split(",") if m.strip()]

@@ -14,16 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from igv.bench.runner import (
-    RESULTS_FILE,
-    BenchConfig,
-    BenchError,
-    latest_records,
-    load_results,
-    load_run,
-    make_tasks,
-    run_pair,
-)
+from igv.bench.pairs import run_pair
+from igv.bench.store import RESULTS_FILE, latest_records, load_results, load_run
+from igv.bench.tasks import BenchConfig, BenchError, make_tasks
 
 # What a rerun must reproduce of the stored record.
 REPRODUCED_FIELDS = ("success", "steps", "spl", "path_length", "failure_cause")
@@ -117,13 +110,13 @@ def episode_figure_grid(
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from igv.bench.runner import _world
+    from igv.bench.worker import get_world
     from igv.sim.episodes import Episode, apply_relocations
     from igv.sim.render import draw_house
     from igv.viz import save_figure
 
     ep = Episode.from_dict(episode)
-    world_T = _world(config.houses_path(), ep.house, config.dataset_name())
+    world_T = get_world(config.houses_path(), ep.house, config.dataset_name())
     world_t = apply_relocations(world_T, ep.relocations)
     cols = min(4, len(runs))
     rows = math.ceil(len(runs) / cols)

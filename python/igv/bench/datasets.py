@@ -121,7 +121,7 @@ def episode_options(dataset: str) -> EpisodeOptions:
 def prior_config(dataset: str, seed: int, tour_steps: int):
     """The prior build settings. Gibson has no room labels: rooms are segmented from the free space the
     tour observed (``scene_graph.rooms``), not read from the dataset, and named from their anchors."""
-    from igv.scene_graph.prior import PriorBuildConfig, TourConfig
+    from igv.runs.prior import PriorBuildConfig, TourConfig
 
     rooms = "segmented" if dataset == "gibson" else "dataset"
     return PriorBuildConfig(tour=TourConfig(seed=seed, max_steps=tour_steps), rooms=rooms)

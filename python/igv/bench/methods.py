@@ -30,6 +30,7 @@ class MethodContext:
 
     seed: int
     lookahead: float
+    planner: Any  # igv.planning.planner_config.PlannerConfig of the run; the method's overrides go on top
     world_t: Any
     category: str
     eye_height: float
@@ -84,11 +85,11 @@ def parse_methods(text: str) -> list[str]:
 
 def _igv_rrt(overrides: dict[str, Any]) -> Callable[[MethodContext], Any]:
     def build(ctx: MethodContext):
-        from igv.planning.agent import IgvRrtPolicy
-        from igv.planning.planner import PlannerConfig
+        from igv.planning.planner_config import PlannerConfig
+        from igv.planning.policy import IgvRrtPolicy
 
-        config = PlannerConfig(seed=ctx.seed % (2**31), **overrides)
-        return IgvRrtPolicy(config.to_native(), lookahead=ctx.lookahead)
+        settings = {**ctx.planner.model_dump(), **overrides, "seed": ctx.seed % (2**31)}
+        return IgvRrtPolicy(PlannerConfig(**settings), lookahead=ctx.lookahead)
 
     return build
 
@@ -100,7 +101,7 @@ def _random(ctx: MethodContext):
 
 
 def _oracle(ctx: MethodContext):
-    from igv.planning.baselines import OraclePolicy
+    from igv.sim.oracle_policy import OraclePolicy
 
     return OraclePolicy(ctx.world_t, ctx.category, ctx.eye_height)
 

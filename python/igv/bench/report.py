@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 
 from igv.bench.methods import REFERENCE_METHOD, available_methods
-from igv.bench.runner import CONFIG_FILE, RESULTS_FILE, BenchError, latest_records, load_results
 from igv.bench.stats import bootstrap_ci, paired_bootstrap
+from igv.bench.store import CONFIG_FILE, RESULTS_FILE, latest_records, load_results
+from igv.bench.tasks import BenchError
 
 FAILURE_CAUSES = ("budget", "stuck", "wrong_stop", "error")
 DISTANCE_BINS = (0.0, 3.0, 6.0, 9.0, math.inf)  # metres of geodesic start -> goal region

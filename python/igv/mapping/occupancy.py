@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from igv import native_core
-from igv.sim.observation import CameraConfig, Observation
+from igv.core.observation import CameraConfig, Observation
 
 _native = native_core().mapping
 

@@ -1,9 +1,9 @@
-"""Perception: VLM scorers (sim(I_t, Q_k) of eq. 6) and target detectors, real and simulated.
+"""Perception on the robot: VLM scorers (sim(I_t, Q_k) of eq. 6) and target detectors.
 
-The interfaces import cheaply. The simulator backends (:class:`CaptionEmbeddingScorer`,
-:class:`OracleScorer`, :class:`SimDetector`) and the transformers-backed real models
-(:class:`Blip2ItmScorer`, :class:`GroundingDinoSamDetector`) are imported on first use, so that a
-simulation run never pays for importing transformers.
+The interfaces import cheaply; the transformers-backed models (:class:`Blip2ItmScorer`,
+:class:`GroundingDinoSamDetector`) are imported on first use, so that a run with other backends never pays
+for importing transformers. The simulator's backends, which read ground truth, are in
+``igv.sim.perception``; ``igv.runs.backends`` builds any of them by name.
 """
 
 from __future__ import annotations
@@ -17,14 +17,6 @@ from igv.perception.geometry import back_project
 _LAZY = {
     "Blip2ItmScorer": "igv.perception.blip2",
     "GroundingDinoSamDetector": "igv.perception.grounded_sam",
-    "CaptionEmbeddingScorer": "igv.perception.caption",
-    "CaptionNoise": "igv.perception.caption",
-    "OracleScorer": "igv.perception.oracle",
-    "OracleParams": "igv.perception.oracle",
-    "SimDetector": "igv.perception.sim_detector",
-    "SimDetectorParams": "igv.perception.sim_detector",
-    "CONFUSION_GROUPS": "igv.perception.confusion",
-    "confusable_with": "igv.perception.confusion",
 }
 
 __all__ = [

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from igv.sim.observation import CameraConfig, Observation
+from igv.core.observation import CameraConfig, Observation
 
 if TYPE_CHECKING:
     from igv.knowledge.prompts import PromptSet
@@ -52,16 +52,16 @@ def check_prompts(prompts: list[str]) -> list[str]:
     return list(prompts)
 
 
-def check_observation(
-    obs: Observation, layers: tuple[str, ...] = ("depth", "instance", "category")
-) -> tuple[int, int]:
-    """Validate the named per-pixel layers of an Observation against its rgb image; returns (H, W)."""
+def check_observation(obs: Observation, layers: tuple[str, ...] = ("depth",)) -> tuple[int, int]:
+    """Validate the named per-pixel layers of an Observation against its rgb image; returns (H, W).
+
+    The simulator's backends also name its ground-truth layers ("instance", "category")."""
     if not isinstance(obs, Observation):
-        raise TypeError(f"obs must be an igv.sim.observation.Observation, got {type(obs).__name__}")
+        raise TypeError(f"obs must be an igv.core.Observation, got {type(obs).__name__}")
     h, w = rgb_of(obs).shape[:2]
     dtypes = {"depth": np.float32, "instance": np.int32, "category": np.int32}
     for name in layers:
-        layer, dtype = getattr(obs, name), dtypes[name]
+        layer, dtype = getattr(obs, name, None), dtypes[name]
         if not isinstance(layer, np.ndarray) or layer.shape != (h, w):
             shape = getattr(layer, "shape", None)
             raise ValueError(f"obs.{name} must be ({h}, {w}) like obs.rgb, got shape {shape}")

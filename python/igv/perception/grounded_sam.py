@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from igv.core.observation import CameraConfig, Observation
 from igv.perception.base import (
     Detection,
     Detector,
@@ -27,7 +28,6 @@ from igv.perception.base import (
 )
 from igv.perception.geometry import back_project
 from igv.perception.hf_loading import resolve_device, resolve_model_source
-from igv.sim.observation import CameraConfig, Observation
 
 
 def _check_unit(name: str, value: float) -> float:

@@ -23,24 +23,21 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from igv import native_core
-from igv.sim.env import MAX_FORWARD, MAX_TURN, STOP, Action
-from igv.sim.geodesic import geodesic_distance
-from igv.sim.observation import CameraConfig, Observation
+from igv.core.motion import MAX_TURN, STOP, Action
+from igv.core.observation import CameraConfig, Observation
+from igv.mapping.geodesic import geodesic_distance
+from igv.mapping.state import MapConfig, MapState
+from igv.planning.control import steer_towards, wrap_angle
+from igv.planning.policy import IgvRrtPolicy
 
 
 class AgentConfig(BaseModel):
-    """Everything the search loop decides with; saved next to every result."""
+    """The search loop's decisions (spin, goals, verification, absences); part of the run config
+    (``agent:``). The map layers' settings are :class:`igv.mapping.state.MapConfig`, the planner's
+    :class:`igv.planning.planner_config.PlannerConfig`."""
 
     model_config = ConfigDict(extra="forbid")
 
-    map_resolution: float = Field(0.05, gt=0)
-    octree_resolution: float = Field(0.1, gt=0)
-    map_margin: float = Field(1.0, ge=0, description="metres added around the prior map's bounds")
-    robot_radius: float = Field(0.18, gt=0)
-    obstacle_band: tuple[float, float] = (0.1, 1.5)  # heights (m) that block the robot
-    explore_range: float = Field(3.0, gt=0)
-    vlm_range: float = Field(5.0, gt=0)
     query_radius: float = Field(1.0, gt=0, description="radius of the disc Omega(v) of eqs. 11-12")
     initial_spin_steps: int = Field(12, ge=0, description="30-degree turns before planning (a 360 look)")
     approach_radius: float = Field(0.8, gt=0, description="stop this close to the detected object centre")
@@ -54,9 +51,6 @@ class AgentConfig(BaseModel):
     absence_radius: float = Field(1.0, gt=0)
     lookahead: float = Field(0.35, gt=0)
     approach_replan_steps: int = Field(4, ge=1)
-    bump_radius: float = Field(
-        0.12, gt=0, description="obstacle disc assumed where a forward move was blocked"
-    )
     goal_patience_steps: int = Field(40, ge=1, description="steps without getting 0.1 m closer -> reject")
 
 
@@ -89,98 +83,6 @@ class AgentTrace:
     blacklist: list[np.ndarray] = field(default_factory=list)
     absences: list[tuple[int, np.ndarray]] = field(default_factory=list)
     v_obs: list[float] = field(default_factory=list)
-
-
-def wrap_angle(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def steer_towards(pose: np.ndarray, target: np.ndarray, allow_forward: bool = True) -> Action:
-    """Unicycle command towards a point: turn first (at most 30 degrees), drive once roughly aligned."""
-    dx, dy = target[0] - pose[0], target[1] - pose[1]
-    distance = math.hypot(dx, dy)
-    error = wrap_angle(math.atan2(dy, dx) - pose[2])
-    turn = float(np.clip(error, -MAX_TURN, MAX_TURN))
-    residual = abs(error - turn)
-    forward = 0.0
-    if allow_forward and residual < math.radians(30.0):
-        forward = min(MAX_FORWARD, distance) * math.cos(residual)
-    return Action(forward=forward, turn=turn)
-
-
-def lookahead_point(path: np.ndarray, position: np.ndarray, lookahead: float) -> np.ndarray:
-    """The first path point at least ``lookahead`` from the robot, else the path's end."""
-    far = np.linalg.norm(path - position[None, :], axis=1) >= lookahead
-    return path[int(np.argmax(far))] if far.any() else path[-1]
-
-
-class MapState:
-    """The robot's maps on one grid: occupancy (OctoMap), M_exp, VLM-SM, IGM."""
-
-    def __init__(self, igm, camera: CameraConfig, config: AgentConfig) -> None:
-        core = native_core().mapping
-        self.grid = igm.grid
-        self.camera = camera
-        self.config = config
-        self.igm = igm
-        z_lo, z_hi = config.obstacle_band
-        self.occupancy = core.OccupancyMap(self.grid, config.octree_resolution)
-        # A column without any return is open only up to the sensor's blind zone: NaN means "beyond
-        # range" but also "closer than min_depth", and a wall in the blind zone must not let the
-        # explored mask (or the VLM-SM) see through it.
-        blind = camera.min_depth
-        self.explored = core.ExploredMask(self.grid, config.explore_range, z_lo, 2.0, blind)
-        self.vlm = core.VlmScoreMap(self.grid, z_lo, 2.0, blind)
-        self.navigable = np.zeros(self.grid.shape, dtype=np.uint8)
-        self.projection = np.full(self.grid.shape, -1, dtype=np.int8)
-        self._robot_disc = self._disc_offsets(config.robot_radius)
-        # Cells where the robot's centre cannot go because a forward move was blocked there: what
-        # the camera missed (grazing views of low furniture tops, the 0.5 m blind zone) still blocks.
-        self.bumped = np.zeros(self.grid.shape, dtype=bool)
-        self._bump_disc = self._disc_offsets(config.robot_radius + config.bump_radius)
-
-    def _disc_offsets(self, radius: float) -> np.ndarray:
-        r = int(math.ceil(radius / self.grid.resolution))
-        rows, cols = np.mgrid[-r : r + 1, -r : r + 1]
-        keep = np.hypot(rows, cols) * self.grid.resolution <= radius
-        return np.column_stack([rows[keep], cols[keep]])
-
-    def update(self, obs: Observation, v_obs: float) -> None:
-        cfg, cam = self.config, self.camera
-        self.occupancy.insert_depth(obs.depth, obs.camera, cam.hfov, cam.max_depth)
-        z_lo, z_hi = cfg.obstacle_band
-        self.projection = self.occupancy.project(z_lo, z_hi)
-        self.navigable = self.occupancy.navigable(cfg.robot_radius, z_lo, z_hi)
-        self.navigable[self.bumped] = 0
-        self._mark_footprint_free(obs.pose)  # last: the robot's own cells are free whatever was bumped
-        self.explored.update(obs.depth, obs.camera, cam.hfov)
-        self.vlm.update(obs.camera, obs.depth, v_obs, cam.hfov, cfg.vlm_range)  # eqs. 7-9
-        self.igm.refresh(self.explored, self.vlm)
-
-    def _disc_cells(self, xy: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        cells = offsets + self.cell_of(xy)
-        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0)
-        inside &= (cells[:, 0] < self.grid.height) & (cells[:, 1] < self.grid.width)
-        return cells[inside]
-
-    def _mark_footprint_free(self, pose: np.ndarray) -> None:
-        """The robot stands here, so its own footprint is traversable even where the camera is blind."""
-        cells = self._disc_cells(pose[:2], self._robot_disc)
-        self.navigable[cells[:, 0], cells[:, 1]] = 1
-
-    def record_bump(self, pose: np.ndarray) -> None:
-        """A forward move from ``pose`` was blocked: an obstacle touches the robot's front."""
-        ahead = pose[:2] + (self.config.robot_radius + 0.5 * self.config.bump_radius) * np.array(
-            [math.cos(pose[2]), math.sin(pose[2])]
-        )
-        cells = self._disc_cells(ahead, self._bump_disc)
-        self.bumped[cells[:, 0], cells[:, 1]] = True
-        mine = self._disc_cells(pose[:2], self._robot_disc)  # never wall the robot in where it stands
-        self.bumped[mine[:, 0], mine[:, 1]] = False
-        self.navigable[self.bumped] = 0
-
-    def cell_of(self, xy: np.ndarray) -> np.ndarray:
-        return self.grid.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(1, 2))[0]
 
 
 class GoalTracker:
@@ -312,47 +214,6 @@ def _cell_centres(grid) -> np.ndarray:
     return _CENTRES_CACHE[key]
 
 
-class IgvRrtPolicy:
-    """The IGV-RRT decision (eqs. 10-13): one planner cycle, then follow the executed prefix.
-
-    The same class with switched-off terms gives the paper's Table II ablations (``PlannerConfig``:
-    use_semantic, use_gating, ...). Other exploration policies (baselines) implement the same two
-    methods, ``reset()`` and ``decide(obs, maps) -> (Action, mode)``.
-    """
-
-    def __init__(self, planner_config=None, lookahead: float = 0.35) -> None:
-        core = native_core().planning
-        self.planner = core.IgvPlanner(planner_config or core.PlannerConfig())
-        self.lookahead = lookahead
-        self.last_plan = None
-        self.latency_ms: list[float] = []
-
-    def reset(self) -> None:
-        self.planner.reset()
-        self.last_plan = None
-        self.latency_ms = []
-
-    def decide(self, obs: Observation, maps: MapState) -> tuple[Action, str]:
-        z_lo, z_hi = maps.config.obstacle_band
-        result = self.planner.plan(
-            maps.grid,
-            maps.navigable,
-            (float(obs.pose[0]), float(obs.pose[1]), float(obs.pose[2])),
-            explored=maps.explored.mask(),
-            occupancy=maps.projection,
-            vlm_value=maps.vlm.value(),
-            igm=maps.igm,
-            frontiers=maps.occupancy.frontiers(z_lo, z_hi),
-        )
-        self.last_plan = result
-        self.latency_ms.append(result.cycle_ms)
-        mode = native_core().planning.mode_name(result.mode)
-        prefix = np.asarray(result.prefix)
-        if len(prefix) == 0 or mode == "idle":
-            return Action(turn=MAX_TURN), mode
-        return steer_towards(obs.pose, lookahead_point(prefix, obs.pose[:2], self.lookahead)), mode
-
-
 class IGVAgent:
     """Object search: ``reset()``, then ``act(obs) -> Action`` every step.
 
@@ -371,6 +232,7 @@ class IGVAgent:
         config: AgentConfig | None = None,
         policy=None,
         prior_locations: np.ndarray | None = None,
+        maps: MapConfig | None = None,
     ) -> None:
         self.target = target
         self.scorer = scorer
@@ -379,7 +241,7 @@ class IGVAgent:
         self.camera = camera or CameraConfig()
         self.config = config or AgentConfig()
         self.policy = policy or IgvRrtPolicy(lookahead=self.config.lookahead)
-        self.maps = MapState(igm, self.camera, self.config)
+        self.maps = MapState(igm, self.camera, maps)
         self.goals = GoalTracker(self.maps, self.config)
         self.prior_locations = np.zeros((0, 2)) if prior_locations is None else np.asarray(prior_locations)
         self._absent = np.zeros(len(self.prior_locations), dtype=bool)

@@ -10,8 +10,9 @@ Status ``found`` on ``/igv/status`` steps STOP. When the episode ends the metric
 
 Lock-step makes a ROS run deterministic: the node sees exactly the frames ``igv search`` would feed
 the agent, in the same order, and the environment executes exactly the agent's actions. Everything
-that does not need a master (intrinsics, twist <-> action, image encoding, the episode bookkeeping) is
-plain Python below :class:`SimBridge` and is tested without ROS.
+that does not need a master (twist <-> action, image encoding, the episode bookkeeping; the intrinsics
+come from ``igv.ros.messages.camera_info_fields``) is plain Python below :class:`SimBridge` and is tested
+without ROS.
 """
 
 from __future__ import annotations
@@ -28,10 +29,11 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from igv.core.motion import STOP, Action
+from igv.core.observation import Observation
 from igv.ros import topics
 from igv.ros.control import action_from_twist
-from igv.sim.env import STOP, Action
-from igv.sim.observation import CameraConfig, Observation
+from igv.ros.messages import FRAME_BASE, FRAME_CAMERA, FRAME_MAP, camera_info_fields
 
 DepthEncoding = Literal["32FC1", "16UC1"]
 
@@ -46,9 +48,9 @@ class BridgeTopics(topics.SensorTopics):
 class BridgeFrames(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    map: str = "map"
-    base: str = "base_link"
-    camera: str = "camera_link"
+    map: str = FRAME_MAP
+    base: str = FRAME_BASE
+    camera: str = FRAME_CAMERA
 
 
 class BridgeConfig(BaseModel):
@@ -77,25 +79,6 @@ class BridgeConfig(BaseModel):
 
 
 # --- ROS-free pieces (tested without a master) --------------------------------------------------------
-
-
-def camera_info_fields(camera: CameraConfig) -> dict[str, Any]:
-    """sensor_msgs/CameraInfo fields of the project's pinhole (``cpp/igv/mapping/pinhole.hpp``).
-
-    fx = fy = (W/2) / tan(hfov/2) and the principal point at the image centre, no distortion; P = [K | 0].
-    The pinhole puts pixel centres at (u + 0.5, v + 0.5), ROS (OpenCV) at integers, so the centre W/2 of
-    the pinhole is (W - 1)/2 in K (and likewise for y); ``igv.ros.convert`` reads it back the same way."""
-    focal = (camera.width / 2.0) / math.tan(camera.hfov / 2.0)
-    cx, cy = (camera.width - 1) / 2.0, (camera.height - 1) / 2.0
-    return {
-        "width": camera.width,
-        "height": camera.height,
-        "distortion_model": "plumb_bob",
-        "D": [0.0] * 5,
-        "K": [focal, 0.0, cx, 0.0, focal, cy, 0.0, 0.0, 1.0],
-        "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        "P": [focal, 0.0, cx, 0.0, 0.0, focal, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-    }
 
 
 def _ulp_steps(value: float, count: int) -> list[float]:
@@ -233,7 +216,7 @@ class SimBridge:
         from igv.ros.system import ensure_ros_modules
 
         self.rospy, _ = ensure_ros_modules(["rospy", "tf2_ros"])
-        from igv.planning.search import make_setup
+        from igv.runs.episode import make_setup
 
         self.config = config
         setup = make_setup(config.houses, config.index, config.target, config.relocation, config.seed)

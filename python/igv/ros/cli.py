@@ -145,7 +145,7 @@ def record(
 ) -> None:
     """Drive one simulated episode and write it as a ROS 1 bag (rosbags; needs no ROS install)."""
     try:
-        from igv.ros.bag import record_bag
+        from igv.runs.record import record_bag
     except ImportError as exc:  # rosbags is the optional extra `igv[ros]`
         typer.echo(f"error: {exc}; install the extra: pip install 'igv[ros]' (rosbags)", err=True)
         raise typer.Exit(3) from exc

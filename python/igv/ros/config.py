@@ -5,10 +5,13 @@ file, not a silently ignored setting. A minimal config names the target (or a ta
 scene graph and the backends; everything else has the defaults of the contract (``docs/robot.md``)::
 
     target: vase
-    prior: /data/home_prior.json          # scene-graph JSON of time T (igv scene-graph build)
-    backends:
+    prior: /data/home_prior.json          # scene-graph JSON of time T (igv prior build)
+    perception:
       scorer: {kind: blip2, weights: /models/blip2-itm-vit-g}
-      detector: {kind: grounded_sam, grounding_weights: /models/gdino-tiny, sam_weights: /models/mobilesam}
+      detector: {kind: grounded-sam, grounding_weights: /models/gdino-tiny, sam_weights: /models/mobilesam}
+
+The node config is a run config (``igv.config.RunConfig``: ``agent``, ``maps``, ``planner``,
+``perception``) plus the node's own keys, so one file can serve ``igv search --config`` and the robot.
 
 The simulated backends (``scorer: caption|oracle``, ``detector: sim``) read the simulator's semantic
 camera and world: they are privileged stand-ins for the real models, usable only with the ``sim:`` block
@@ -21,12 +24,20 @@ import math
 from pathlib import Path
 from typing import Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from igv.planning.agent import AgentConfig
+from igv.config import (
+    ConfigError,
+    RunConfig,
+    SimConfig,
+    describe_validation_error,
+    read_yaml_mapping,
+    resolve_relative_paths,
+)
+from igv.core.motion import MAX_FORWARD, MAX_TURN
 from igv.ros import topics
-from igv.sim.env import MAX_FORWARD, MAX_TURN
+
+__all__ = ["ConfigError", "NodeConfig", "load_node_config"]
 
 
 class _Strict(BaseModel):
@@ -80,71 +91,9 @@ class CameraBlock(_Strict):
         return self
 
 
-class ScorerConfig(_Strict):
-    """The VLM scorer of eq. 6: ``blip2`` (local weights) or the simulator's ``caption`` / ``oracle``."""
-
-    kind: Literal["caption", "oracle", "blip2"] = "caption"
-    weights: Path | None = Field(None, description="BLIP-2 directory written by save_pretrained")
-    mode: Literal["itc", "itm"] = "itc"
-    device: str = "auto"
-
-    @model_validator(mode="after")
-    def _weights(self) -> ScorerConfig:
-        if self.kind == "blip2" and self.weights is None:
-            raise ValueError("scorer kind 'blip2' needs weights: a local BLIP-2 directory")
-        return self
-
-
-class DetectorConfig(_Strict):
-    """The target detector: ``grounded_sam`` (local GroundingDINO + SAM weights) or the simulated ``sim``."""
-
-    kind: Literal["sim", "grounded_sam"] = "sim"
-    grounding_weights: Path | None = None
-    sam_weights: Path | None = None
-    box_threshold: float = Field(0.35, ge=0, le=1)
-    text_threshold: float = Field(0.25, ge=0, le=1)
-    device: str = "auto"
-
-    @model_validator(mode="after")
-    def _weights(self) -> DetectorConfig:
-        if self.kind == "grounded_sam" and (self.grounding_weights is None or self.sam_weights is None):
-            raise ValueError(
-                "detector kind 'grounded_sam' needs grounding_weights and sam_weights (local dirs)"
-            )
-        return self
-
-
-class EmbedderConfig(_Strict):
-    """The text embedder of the IGM (eq. 1) and the prompts: the bundled MiniLM or Numberbatch."""
-
-    kind: Literal["minilm", "numberbatch"] = "minilm"
-    model_dir: Path | None = None
-    numberbatch_path: Path | None = None
-
-
-class BackendConfig(_Strict):
-    scorer: ScorerConfig = ScorerConfig()
-    detector: DetectorConfig = DetectorConfig()
-    embedder: EmbedderConfig = EmbedderConfig()
-
-    @property
-    def simulated(self) -> bool:
-        """True when a backend reads the simulator's world / semantic camera (privileged stand-ins)."""
-        return self.scorer.kind in ("caption", "oracle") or self.detector.kind == "sim"
-
-
-class SimConfig(_Strict):
-    """The world the simulated backends read: ``make_setup(houses, index, target, relocation, seed)``."""
-
-    houses: str | None = Field(None, description="ProcTHOR houses file; null = the bundled houses")
-    index: int = Field(0, ge=0)
-    target: str | None = Field(None, description="null: the node's target")
-    relocation: float = Field(1.0, ge=0, le=1)
-    seed: int = 0
-
-
-class NodeConfig(_Strict):
-    """Everything ``igv ros run`` needs (see the module docstring for a minimal file)."""
+class NodeConfig(RunConfig):
+    """Everything ``igv ros run`` needs: the run config (agent, maps, planner, perception) and the
+    node's own settings (see the module docstring for a minimal file)."""
 
     topics: TopicConfig = TopicConfig()
     pose: PoseConfig = PoseConfig()
@@ -169,11 +118,9 @@ class NodeConfig(_Strict):
         None, description="scene-graph JSON of time T (built there from sim: if absent)"
     )
     map_bounds: tuple[float, float, float, float] | None = Field(
-        None, description="x_min, y_min, x_max, y_max (m); null: the scene graph's extent + agent.map_margin"
+        None, description="x_min, y_min, x_max, y_max (m); null: the scene graph's extent + maps.map_margin"
     )
-    backends: BackendConfig = BackendConfig()
     sim: SimConfig | None = None
-    agent: AgentConfig = AgentConfig()
     max_steps: int | None = Field(None, gt=0, description="stop spinning after this many frames")
     rerun: Path | None = Field(
         None, description="log every processed frame to this rerun recording (.rrd; igv.viz.rerun_log)"
@@ -181,10 +128,10 @@ class NodeConfig(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> NodeConfig:
-        if self.backends.simulated and self.sim is None:
+        if self.perception.simulated and self.sim is None:
             raise ValueError(
                 "the simulated backends (scorer caption/oracle, detector sim) need a sim: block "
-                "(they read the simulated world); use blip2 / grounded_sam on a real robot"
+                "(they read the simulated world); use blip2 / grounded-sam on a real robot"
             )
         if self.prior is None and self.sim is None:
             raise ValueError("prior (a scene-graph JSON path) is required without a sim: block")
@@ -207,67 +154,18 @@ class NodeConfig(_Strict):
     @property
     def needs_semantics(self) -> bool:
         """Whether the node subscribes to the simulator's semantic images."""
-        return self.backends.simulated
-
-
-class ConfigError(ValueError):
-    """A node config file that cannot be used: names the file and the offending key."""
-
-
-def _location(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc) or "<root>"
+        return self.perception.simulated
 
 
 def load_node_config(path: str | Path) -> NodeConfig:
     """Reads and validates a YAML node config; relative paths in it resolve against the file's folder."""
     path = Path(path)
+    data = resolve_relative_paths(read_yaml_mapping(path, "node config"), path.parent)
+    for key in ("prior", "rerun"):
+        value = data.get(key)
+        if isinstance(value, str) and not Path(value).is_absolute():
+            data[key] = str((path.parent / value).resolve())
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise ConfigError(f"cannot read node config {path}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"node config {path} is not valid YAML: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"node config {path} must be a mapping of keys, got {type(data).__name__}")
-    try:
-        config = NodeConfig.model_validate(data)
+        return NodeConfig.model_validate(data)
     except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            where = _location(err["loc"])
-            if err["type"] == "extra_forbidden":
-                problems.append(f"unknown key {where!r}")
-            else:
-                problems.append(f"{where}: {err['msg']}")
-        raise ConfigError(f"node config {path}: " + "; ".join(problems)) from exc
-    return _resolve_paths(config, path.parent)
-
-
-def _resolve_paths(config: NodeConfig, folder: Path) -> NodeConfig:
-    """Relative prior / weight paths are relative to the config file, as a user reading it expects."""
-
-    def resolve(p: Path | None) -> Path | None:
-        return p if p is None or p.is_absolute() else (folder / p).resolve()
-
-    scorer, detector = config.backends.scorer, config.backends.detector
-    embedder = config.backends.embedder
-    backends = config.backends.model_copy(
-        update={
-            "embedder": embedder.model_copy(
-                update={
-                    "model_dir": resolve(embedder.model_dir),
-                    "numberbatch_path": resolve(embedder.numberbatch_path),
-                }
-            ),
-            "scorer": scorer.model_copy(update={"weights": resolve(scorer.weights)}),
-            "detector": detector.model_copy(
-                update={
-                    "grounding_weights": resolve(detector.grounding_weights),
-                    "sam_weights": resolve(detector.sam_weights),
-                }
-            ),
-        }
-    )
-    return config.model_copy(
-        update={"prior": resolve(config.prior), "rerun": resolve(config.rerun), "backends": backends}
-    )
+        raise ConfigError(describe_validation_error(exc, f"node config {path}")) from exc

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from igv.sim.env import Action
+from igv.core.motion import Action
 
 # The IGV-RRT modes whose decision has a tree sub-goal (``igv._core.planning.mode_name``).
 PLANNER_MODES = ("local", "global_fallback", "escape")

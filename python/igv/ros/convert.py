@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from igv.sim.observation import CameraConfig, Observation
+from igv.core.observation import CameraConfig, Observation
+from igv.sim.observation import SimObservation
 
 # encoding -> (numpy dtype without byte order, channels)
 _ENCODINGS: dict[str, tuple[str, int]] = {
@@ -341,11 +342,13 @@ def observation_from_frame(
     instance: np.ndarray | None = None,
     category: np.ndarray | None = None,
     step: int = 0,
+    stamp: float = 0.0,
 ) -> Observation:
     """An :class:`Observation` from converted images and the robot pose (x, y, yaw).
 
     The camera row is the pose lifted to the mount height with pitch 0 (the project's robot camera).
-    Missing semantic layers (a real camera) are -1 everywhere."""
+    With the semantic layers of the simulator bridge (both or neither) the frame is a
+    :class:`~igv.sim.observation.SimObservation`."""
     h, w = camera_config.height, camera_config.width
     if rgb.shape != (h, w, 3) or rgb.dtype != np.uint8:
         raise ValueError(
@@ -357,20 +360,24 @@ def observation_from_frame(
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"pose must be 3 finite values (x, y, yaw), got {pose.tolist()}")
 
-    def layer(values: np.ndarray | None, name: str) -> np.ndarray:
-        if values is None:
-            return np.full((h, w), -1, dtype=np.int32)
-        if values.shape != (h, w):
-            raise ValueError(f"{name} must be ({h}, {w}) like rgb, got shape {values.shape}")
-        return values.astype(np.int32, copy=False)
-
     camera = np.array([pose[0], pose[1], camera_config.mount_height, pose[2], 0.0], dtype=np.float64)
-    return Observation(
+    obs = Observation(
         rgb=rgb,
         depth=depth.astype(np.float32, copy=False),
-        instance=layer(instance, "instance"),
-        category=layer(category, "category"),
         pose=pose.copy(),
         camera=camera,
         step=int(step),
+        stamp=float(stamp),
+    )
+    if instance is None and category is None:
+        return obs
+    # The simulator bridge's semantic camera: its ground truth feeds the simulated backends.
+    for values, name in ((instance, "instance"), (category, "category")):
+        if values is None or values.shape != (h, w):
+            shape = None if values is None else values.shape
+            raise ValueError(f"{name} must be ({h}, {w}) like rgb, got {shape}")
+    return SimObservation(
+        **vars(obs),
+        instance=instance.astype(np.int32, copy=False),
+        category=category.astype(np.int32, copy=False),
     )

@@ -29,16 +29,15 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from igv.core.motion import Action
+from igv.core.observation import CameraConfig
 from igv.planning.agent import IGVAgent
 from igv.ros.config import NodeConfig
 from igv.ros.control import subgoal_pose, twist_from_action
 from igv.ros.convert import observation_from_frame
-from igv.sim.env import Action
-from igv.sim.observation import CameraConfig
 
 LOG = logging.getLogger("igv.ros.node")
 
@@ -350,99 +349,23 @@ class NodeCore:
 
 
 # --- building the agent from the config -------------------------------------------------------------------
-def scene_graph_bounds(graph) -> tuple[float, float, float, float]:
-    """(x_min, y_min, x_max, y_max) of a scene graph's rooms and anchor boxes (the prior map's extent)."""
-    points = [r.polygon for r in graph.rooms]
-    points += [np.array([a.box_min[:2], a.box_max[:2]]) for a in graph.anchors]
-    if not points:
-        raise ValueError("the scene graph has no rooms or anchors: set map_bounds in the node config")
-    xy = np.concatenate(points, axis=0)
-    return float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max())
+def agent_factory(config: NodeConfig, embedder=None):
+    """The node's agent builder: ``factory(target, camera) -> IGVAgent`` with guarded backends."""
+    from igv.runs.robot import robot_agent_factory
 
+    factory = robot_agent_factory(
+        config, config.prior, config.sim, config.target, config.map_bounds, embedder=embedder
+    )
+    names = config.perception.scorer.kind, config.perception.detector.kind
 
-class AgentFactory:
-    """Builds the node's ``IGVAgent`` from a :class:`NodeConfig` (call with a target and a camera).
+    def build(target: str, camera: CameraConfig) -> IGVAgent:
+        def guard(scorer, detector):
+            return GuardedScorer(scorer, names[0]), GuardedDetector(detector, names[1])
 
-    Loads once: the prior scene graph (built and cached at ``config.prior`` from the ``sim:`` house when the
-    file does not exist yet), the text embedder, and the simulated world for the simulated backends (the
-    same ``make_setup`` call as the sim bridge). Per target: the IGM, the prompts and the backends."""
+        return factory(target, camera, wrap=guard)
 
-    def __init__(self, config: NodeConfig, embedder=None) -> None:
-        from igv.knowledge.embeddings import make_embedder
-        from igv.planning.search import grid_covering, load_or_build_prior, make_setup
-        from igv.scene_graph.graph import SceneGraph
-
-        self.config = config
-        self.setup = None
-        if config.sim is not None:
-            sim = config.sim
-            if config.sim_target is None:
-                raise ValueError(
-                    "the sim: block needs a target (sim.target or target): the world at t depends on it"
-                )
-            self.setup = make_setup(sim.houses, sim.index, config.sim_target, sim.relocation, sim.seed)
-        if config.prior is not None and Path(config.prior).exists():
-            self.graph = SceneGraph.load(config.prior)
-        elif self.setup is not None:
-            cache = Path(config.prior) if config.prior is not None else None
-            if cache is None:
-                cache = Path.cwd() / f"prior_{self.setup.world_T.name}_seed{config.sim.seed}.json"
-            self.graph = load_or_build_prior(self.setup, cache, config.sim.seed)
-        else:
-            raise FileNotFoundError(f"prior scene graph {config.prior} does not exist")
-        e = config.backends.embedder
-        self.embedder = embedder or make_embedder(
-            e.kind, model_dir=e.model_dir, numberbatch_path=e.numberbatch_path
-        )
-        bounds = config.map_bounds or scene_graph_bounds(self.graph)
-        agent_cfg = config.agent
-        self.grid = grid_covering(bounds, agent_cfg.map_resolution, agent_cfg.map_margin)
-
-    def scorer(self, target: str):
-        b = self.config.backends.scorer
-        if b.kind == "caption":
-            from igv.perception.caption import CaptionEmbeddingScorer
-
-            return CaptionEmbeddingScorer(self.setup.world_t, self.embedder)
-        if b.kind == "oracle":
-            from igv.perception.oracle import OracleScorer
-
-            return OracleScorer(self.setup.world_t, target)
-        from igv.perception.blip2 import Blip2ItmScorer
-
-        return Blip2ItmScorer(b.weights, mode=b.mode, device=b.device)
-
-    def detector(self, camera: CameraConfig):
-        d = self.config.backends.detector
-        if d.kind == "sim":
-            from igv.perception.sim_detector import SimDetector
-
-            return SimDetector(self.setup.world_t, camera)
-        from igv.perception.grounded_sam import GroundingDinoSamDetector
-
-        return GroundingDinoSamDetector(
-            d.grounding_weights,
-            d.sam_weights,
-            camera=camera,
-            box_threshold=d.box_threshold,
-            text_threshold=d.text_threshold,
-            device=d.device,
-        )
-
-    def __call__(self, target: str, camera: CameraConfig) -> IGVAgent:
-        from igv.planning.search import agent_from_prior
-
-        backends = self.config.backends
-        return agent_from_prior(
-            target=target,
-            graph=self.graph,
-            grid=self.grid,
-            embedder=self.embedder,
-            scorer=GuardedScorer(self.scorer(target), backends.scorer.kind),
-            detector=GuardedDetector(self.detector(camera), backends.detector.kind),
-            camera=camera,
-            config=self.config.agent,
-        )
+    build.factory = factory  # the loaded prior, embedder and grid, for tests and tools
+    return build
 
 
 def base_camera(config: NodeConfig) -> CameraConfig:
@@ -741,7 +664,7 @@ def run_node(config: NodeConfig) -> int:
     from igv.ros.system import ensure_rospy
 
     rospy = ensure_rospy()
-    factory = AgentFactory(config)
+    factory = agent_factory(config)
     camera = None if config.topics.camera_info is not None else base_camera(config)
     logger = None
     if config.rerun is not None:
@@ -774,7 +697,7 @@ def run_node(config: NodeConfig) -> int:
 
 
 __all__ = [
-    "AgentFactory",
+    "agent_factory",
     "BackendError",
     "Command",
     "IgvNode",

@@ -1,7 +1,10 @@
 """Prior knowledge (paper Sec. II-A): labelled point clouds -> anchor instances -> 3D scene graph.
 
-Modules: ``instances`` (native clustering and cross-frame merging), ``graph`` (the SceneGraph
-data model, edge rules, versioned JSON), ``rooms`` (room segmentation of an explored map),
-``plot`` (top-down figure), ``reference`` (independent numpy/scipy clustering for checks).
+Modules: ``builder`` (labelled RGB-D frames from any labeller -> anchors -> scene graph),
+``instances`` (native clustering and cross-frame merging), ``graph`` (the SceneGraph data model, edge
+rules, versioned JSON), ``rooms`` (room segmentation of an explored map), ``igm`` (the information gain
+map), ``sizes`` (category size priors), ``plot`` (top-down figure), ``cli`` (``igv prior``). Nothing here
+imports the simulator except ``cli``; the simulator's tour, labeller and ground-truth evaluation live
+in the simulator package (``tour``, ``labeller``, ``prior_eval``), their wiring in ``igv.runs.prior``.
 Submodules are imported on demand so that ``graph`` works without the native extension.
 """

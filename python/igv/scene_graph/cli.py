@@ -52,9 +52,11 @@ def build(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     """Tour a house at time T, label and cluster its frames, and write the scene graph JSON."""
-    from igv.scene_graph.prior import LabelNoise, PriorBuildConfig, TourConfig, build_prior
-    from igv.sim.observation import CameraConfig
+    from igv.core.observation import CameraConfig
+    from igv.runs.prior import PriorBuildConfig, build_prior
+    from igv.sim.labeller import LabelNoise
     from igv.sim.procthor import bundled_houses_path, load_procthor
+    from igv.sim.tour import TourConfig
 
     path = houses or bundled_houses_path()
     try:
@@ -115,14 +117,14 @@ def evaluate(
     """Instance precision / recall per group and centroid error against the world at T (and the IGM)."""
     import json
 
-    from igv.scene_graph.evaluate import (
+    from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
+    from igv.sim.prior_eval import (
         GroupScore,
         evaluate_igm,
         evaluate_instances,
         small_object_targets,
         summarise_igm,
     )
-    from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
     from igv.sim.procthor import bundled_houses_path, load_procthor
 
     if index is not None and len(graphs) != 1:

@@ -134,8 +134,8 @@ CATEGORY_SIZES: dict[str, tuple[float, float, float]] = {
 
 def size_prior_from_assets(database, largest: bool = True) -> dict[str, tuple[float, float, float]]:
     """(long, short, height) maxima (``largest``, rounded up to 1 cm) or minima (rounded down) per object
-    type of an ``igv.sim.procthor.AssetDatabase`` (ProcTHOR's boundingBox is (x, height, z): the
-    footprint is (x, z))."""
+    type of an asset database (``assets`` by id, each with a ProcTHOR ``size``, e.g. the simulator's
+    ``AssetDatabase``; ProcTHOR's boundingBox is (x, height, z): the footprint is (x, z))."""
     pick = max if largest else min
     out: dict[str, tuple[float, ...]] = {}
     for asset in database.assets.values():

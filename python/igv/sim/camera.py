@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from igv.sim.observation import CameraConfig
+from igv.core.observation import CameraConfig
 
 BACKGROUND_RGB = (24, 24, 28)  # pixels with no return (sky through a door, beyond max depth)
 

@@ -11,11 +11,12 @@ The prior snapshot world_T is kept for the planner's memory; the camera sees wor
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from igv.core.motion import MAX_FORWARD, MAX_STEPS, MAX_TURN, Action
+from igv.core.observation import CameraConfig
 from igv.sim.camera import Camera, default_palette
 from igv.sim.episodes import Episode, validate_episode
 from igv.sim.metrics import (
@@ -26,37 +27,8 @@ from igv.sim.metrics import (
     spl,
     success_mask,
 )
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.observation import SimObservation
 from igv.sim.world import World
-
-MAX_FORWARD = 0.25  # metres per step
-MAX_TURN = math.radians(30.0)  # radians per step
-MAX_STEPS = 500
-
-
-@dataclass(frozen=True)
-class Action:
-    """Turn (radians, counter-clockwise positive), then forward (metres); ``stop`` ends the episode."""
-
-    forward: float = 0.0
-    turn: float = 0.0
-    stop: bool = False
-
-    @classmethod
-    def parse(cls, action: Action | str | tuple | list | np.ndarray) -> Action:
-        if isinstance(action, Action):
-            return action
-        if isinstance(action, str):
-            if action.lower() == "stop":
-                return cls(stop=True)
-            raise ValueError(f"unknown action {action!r}: use 'stop', Action(...) or (forward, turn)")
-        values = np.asarray(action, dtype=np.float64).ravel()
-        if values.shape != (2,):
-            raise ValueError(f"action must be (forward, turn), got shape {values.shape}")
-        return cls(float(values[0]), float(values[1]))
-
-
-STOP = Action(stop=True)
 
 
 class ObjectNavEnv:
@@ -90,7 +62,7 @@ class ObjectNavEnv:
         self.positions: list[np.ndarray] = []
 
     # --- episode -----------------------------------------------------------------------------------
-    def reset(self) -> Observation:
+    def reset(self) -> SimObservation:
         x, y = self.episode.start_position[:2]
         self.pose = np.array([x, y, self.episode.start_yaw], dtype=np.float64)
         self.steps = 0
@@ -101,7 +73,7 @@ class ObjectNavEnv:
 
     def step(
         self, action: Action | str | tuple | list | np.ndarray
-    ) -> tuple[Observation, bool, dict[str, Any]]:
+    ) -> tuple[SimObservation, bool, dict[str, Any]]:
         if self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
         act = Action.parse(action)
@@ -150,11 +122,11 @@ class ObjectNavEnv:
     def camera_pose(self) -> np.ndarray:
         return self.camera.pose_from_robot(float(self.pose[0]), float(self.pose[1]), float(self.pose[2]))
 
-    def observe(self) -> Observation:
+    def observe(self) -> SimObservation:
         cam = self.camera_pose()
         frame = self.camera.render(cam)
         rgb = self.camera.render_rgb(frame["category"], frame["depth"], self.palette)
-        return Observation(
+        return SimObservation(
             rgb=rgb,
             depth=frame["depth"],
             instance=frame["instance"],

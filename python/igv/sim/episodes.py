@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from igv.core.observation import CameraConfig
 from igv.sim.change import ChangeModel, PlacementRules, Relocation, relocate
 from igv.sim.geometry import distance_to_footprint
 from igv.sim.metrics import goal_distance_field
-from igv.sim.observation import CameraConfig
 from igv.sim.world import FLOOR, World
 
 # Small objects the benchmark searches for: the paper's ObjectNav-style targets that ProcTHOR places on

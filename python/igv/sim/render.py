@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from igv.core.observation import CameraConfig
 from igv.sim.episodes import Episode
 from igv.sim.geometry import box_footprint
-from igv.sim.observation import CameraConfig
 from igv.sim.world import FLOOR, WALL, World
 from igv.viz import save_figure
 

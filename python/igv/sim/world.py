@@ -270,7 +270,7 @@ class World:
 
     def geodesic_from_cells(self, cells: np.ndarray) -> np.ndarray:
         """(H, W) float32 geodesic distance (metres) on the navigable grid from the nearest source cell."""
-        from igv.sim.geodesic import geodesic_distance
+        from igv.mapping.geodesic import geodesic_distance
 
         return geodesic_distance(self.navigable, np.atleast_2d(cells), self.grid.resolution)
 

@@ -1,22 +1,39 @@
-"""The mapping figure: occupancy, explored mask, VLM score map and IGM side by side (``igv demo``).
+"""The mapping figure: occupancy, explored mask, VLM score map and IGM side by side (``igv demo --mapping``).
 
 Every panel is drawn in world metres (x right, y up; grid row = y index, so ``origin="lower"``) with the
-robot's trajectory on top, so the layers can be compared cell for cell.
+robot's trajectory on top, so the layers can be compared cell for cell. The figure takes plain arrays
+(:class:`MappingLayers`), whoever produced them: the demo sweep (``igv.runs.demo``) fills one.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from igv.viz import save_figure
 
-if TYPE_CHECKING:
-    from igv.demo import DemoLayers
-
 UNKNOWN_GREY = 0.6
+
+
+@dataclass
+class MappingLayers:
+    """Copies of the map layers after a run (arrays are (H, W) on ``grid``), with the robot's path."""
+
+    grid: Any  # igv._core.mapping.Grid2D (origin_x, origin_y, resolution, width, height, cell_to_world)
+    occupancy: np.ndarray  # int8: -1 unknown, 0 free, 1 occupied
+    frontiers: np.ndarray  # (N, 2) int32 (row, col)
+    explored: np.ndarray  # uint8 M_exp
+    vlm_confidence: np.ndarray  # float32 C_t
+    vlm_value: np.ndarray  # float32 V_t
+    igm_mass: np.ndarray  # float64 P(x), sums to 1
+    igm_entropy: np.ndarray  # float64 h(x) = -P log2 P
+    best_mode: tuple[float, float] | None  # the IGM's best unexplored mode
+    trajectory: np.ndarray  # (N, 3) robot (x, y, yaw)
+    v_obs: np.ndarray  # (N,) per-frame VLM observation score (eq. 6)
+    last_rgb: np.ndarray  # (H, W, 3) uint8, the final camera frame
 
 
 def _extent(grid) -> tuple[float, float, float, float]:
@@ -32,7 +49,7 @@ def occupancy_rgb(occupancy: np.ndarray) -> np.ndarray:
     return rgb
 
 
-def save_mapping_figure(layers: DemoLayers, path: Path, title: str = "") -> Path:
+def save_mapping_figure(layers: MappingLayers, path: Path, title: str = "") -> Path:
     """Writes the four-panel PNG (plus the last camera frame) to ``path`` and returns it."""
     import matplotlib
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.sim.observation import Observation
+from igv.core.observation import Observation
 
 OCCUPANCY_CLASSES = (
     (0, "unknown", (128, 128, 128)),

@@ -13,6 +13,11 @@ Contrast is reported two ways, per (house, target) and pooled: Cohen's d between
 context) and other frames, using v_obs standardised within the (house, target) so prompt sets with
 different score scales compare fairly, and the AUC (probability that a relevant frame outscores an
 other frame; 0.5 = no contrast), which is scale-free.
+
+An experiment on the simulator (ground-truth instance layers label the frames), so it lives beside the
+benchmarks rather than in the installed package:
+
+    .venv/bin/python benchmarks/perception_contrast.py --houses PATH --json outputs/bench/contrast.json
 """
 
 from __future__ import annotations
@@ -30,8 +35,8 @@ from igv.knowledge.categories import normalise_category
 from igv.knowledge.embeddings import TextEmbedder
 from igv.knowledge.prompts import PromptSet
 from igv.perception.base import VlmScorer
-from igv.perception.frames import category_matches
-from igv.sim.observation import Observation
+from igv.sim.observation import SimObservation
+from igv.sim.perception.frames import category_matches
 from igv.sim.world import World
 
 LABELS = ("target", "context", "other")
@@ -73,7 +78,7 @@ HANDWRITTEN_KNOWLEDGE: dict[str, dict[str, list[str]]] = {
 }
 
 
-def label_frame(obs: Observation, world: World, target: str, min_fraction: float = 0.002) -> str:
+def label_frame(obs: SimObservation, world: World, target: str, min_fraction: float = 0.002) -> str:
     """``target`` / ``context`` / ``other`` for one frame (module docstring)."""
     ids, counts = np.unique(obs.instance[obs.instance >= 0], return_counts=True)
     visible = {int(i) for i, c in zip(ids, counts, strict=True) if c >= min_fraction * obs.instance.size}
@@ -133,7 +138,7 @@ class ContrastRecord:
 
 def measure(
     world: World,
-    frames: Sequence[Observation],
+    frames: Sequence[SimObservation],
     target: str,
     scorer: VlmScorer,
     prompt_sets: dict[str, PromptSet],
@@ -183,8 +188,8 @@ def run(
 ) -> dict:
     """Measure single vs multi-prompt contrast over ``n_houses`` houses and the targets each contains."""
     from igv.knowledge.prompts import ContextKnowledge, build_prompt_set, derive_offline_knowledge
-    from igv.perception.caption import CaptionEmbeddingScorer
-    from igv.perception.frame_sampler import random_walk_frames
+    from igv.sim.perception.caption import CaptionEmbeddingScorer
+    from igv.sim.perception.frame_sampler import random_walk_frames
     from igv.sim.procthor import load_procthor
 
     prompt_sets = {}
@@ -219,7 +224,7 @@ def run(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m igv.perception.contrast --houses PATH --json OUT``: the Fig. 3 numbers as JSON."""
+    """``benchmarks/perception_contrast.py --houses PATH --json OUT``: the Fig. 3 numbers as JSON."""
     parser = argparse.ArgumentParser(description="Fig. 3: single vs multi-prompt v_obs contrast")
     parser.add_argument("--houses", type=Path, required=True, help="ProcTHOR houses .jsonl(.gz)")
     parser.add_argument("--n-houses", type=int, default=5)

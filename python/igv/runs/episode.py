@@ -1,8 +1,9 @@
 """One search episode end to end: the house at T and t, the prior, perception, the agent, the metrics.
 
 ``run_search`` is what ``igv search`` and ``make demo`` call. The prior (scene graph of time T) is
-built by a prior exploration of the house as loaded (``igv.scene_graph.prior.build_prior``) and
-cached as JSON next to the results, so a rerun with the same house and seed reuses it.
+built by a prior exploration of the house as loaded (``igv.runs.prior.build_prior``) and cached as
+JSON next to the results, so a rerun with the same house and seed reuses it. The agent, its planner and
+its backends come from one :class:`~igv.config.RunConfig`, saved whole in ``config.json``.
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.planning.agent import AgentConfig, IGVAgent
-from igv.sim.observation import CameraConfig
+from igv.config import RunConfig
+from igv.core.observation import CameraConfig
+from igv.planning.agent import IGVAgent
+from igv.runs.agent import agent_from_prior, grid_covering
 
 # The bundled default of `igv demo` / `make demo`: one episode at full relocation (the prior is stale).
 DEMO_EPISODE = {"index": 0, "target": "Book", "relocation": 1.0, "seed": 0}
@@ -48,8 +51,9 @@ def make_setup(houses: str | None, index: int, target: str, relocation: float, s
 
 def load_or_build_prior(setup: SearchSetup, cache: Path, seed: int, progress: bool = False):
     """The scene graph of time T: built by a prior exploration, cached at ``cache``."""
+    from igv.runs.prior import PriorBuildConfig, build_prior
     from igv.scene_graph.graph import SceneGraph
-    from igv.scene_graph.prior import PriorBuildConfig, TourConfig, build_prior
+    from igv.sim.tour import TourConfig
 
     if cache.exists():
         return SceneGraph.load(cache)
@@ -65,80 +69,29 @@ def agent_grid(world_T, resolution: float, margin: float):
     return grid_covering(world_T.bounds(), resolution, margin)
 
 
-def grid_covering(bounds: tuple[float, float, float, float], resolution: float, margin: float):
-    """A ``Grid2D`` over (x_min, y_min, x_max, y_max) grown by ``margin`` on every side."""
-    from igv import native_core
+def build_agent(setup: SearchSetup, graph, config: RunConfig, embedder=None, policy=None) -> IGVAgent:
+    """The agent of ``config`` for the episode's target, its backends built from ``config.perception``
+    (the simulator's read ``setup.world_t``).
 
-    x0, y0, x1, y1 = bounds
-    return native_core().mapping.Grid2D.covering(
-        x0 - margin, y0 - margin, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin, resolution
+    ``policy``: the exploration decision (default IGV-RRT with ``config.planner``); the benchmark passes
+    its baselines here."""
+    from igv.runs.backends import make_backends, make_embedder
+
+    embedder = embedder or make_embedder(config.perception.embedder)
+    target = setup.episode.object_category
+    scorer, detector = make_backends(
+        config.perception, target=target, camera=setup.camera, embedder=embedder, world_t=setup.world_t
     )
-
-
-def build_agent(setup: SearchSetup, graph, config: AgentConfig, embedder=None, policy=None):
-    """The IGV-RRT agent with the simulator's perception backends (caption scorer, sim detector).
-
-    ``policy``: the exploration decision (default IGV-RRT); the benchmark passes its baselines here."""
-    from igv.knowledge.embeddings import MiniLMEmbedder
-    from igv.perception.caption import CaptionEmbeddingScorer
-    from igv.perception.sim_detector import SimDetector
-
-    embedder = embedder or MiniLMEmbedder()
     return agent_from_prior(
-        target=setup.episode.object_category,
+        target=target,
         graph=graph,
-        grid=agent_grid(setup.world_T, config.map_resolution, config.map_margin),
+        grid=agent_grid(setup.world_T, config.maps.map_resolution, config.maps.map_margin),
         embedder=embedder,
-        scorer=CaptionEmbeddingScorer(setup.world_t, embedder),
-        detector=SimDetector(setup.world_t, setup.camera),
+        scorer=scorer,
+        detector=detector,
         camera=setup.camera,
         config=config,
         policy=policy,
-    )
-
-
-def agent_from_prior(
-    target: str,
-    graph,
-    grid,
-    embedder,
-    scorer,
-    detector,
-    camera: CameraConfig,
-    config: AgentConfig,
-    policy=None,
-) -> IGVAgent:
-    """The agent for ``target`` from a scene graph of time T on ``grid``, with any perception backends.
-
-    Shared by the simulator (``build_agent``) and the ROS node: IGM from the prior (eqs. 1-5), offline
-    prompts (eq. 6) from ``embedder``, and the prior's strongest components as the locations whose
-    absence the agent records."""
-    from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
-    from igv.scene_graph.igm import build_igm, igm_from_components, prior_components
-
-    components = prior_components(graph, target, embedder)
-    # No usable prior: build_igm warns and falls back to a uniform IGM (no prior locations to check).
-    igm = (
-        build_igm(graph, target, grid, embedder)
-        if components is None
-        else igm_from_components(components, grid)
-    )
-    knowledge = derive_offline_knowledge(target, embedder)
-    prompts = build_prompt_set(target, knowledge, source=f"offline:{embedder.name}")
-    prior_locations = None
-    if components is not None:
-        top = np.argsort(-components.phi)[:8]  # the strongest components: where the prior predicts the target
-        prior_locations = components.mu[top]
-    return IGVAgent(
-        target=target,
-        igm=igm,
-        scorer=scorer,
-        prompts=prompts,
-        detector=detector,
-        camera=camera,
-        config=config,
-        policy=policy,
-        prior_locations=prior_locations,
     )
 
 
@@ -183,6 +136,14 @@ def run_episode(
     return metrics
 
 
+def native_planner_settings(agent: IGVAgent) -> dict | None:
+    """What the native planner actually runs with (read back from C++), or None for a baseline policy."""
+    from igv.planning.planner_config import PlannerConfig
+
+    planner = getattr(agent.policy, "planner", None)
+    return None if planner is None else PlannerConfig.from_native(planner.config).model_dump(mode="json")
+
+
 def _percentiles(values: list[float]) -> dict[str, float]:
     if not values:
         return {"p50": 0.0, "p90": 0.0, "p99": 0.0, "max": 0.0}
@@ -199,7 +160,7 @@ def run_search(
     relocation: float,
     seed: int,
     out: Path,
-    config: AgentConfig | None = None,
+    config: RunConfig | None = None,
     progress: bool = True,
     max_steps: int = 500,
     on_step=None,
@@ -211,7 +172,7 @@ def run_search(
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    config = config or AgentConfig()
+    config = config or RunConfig()
     setup = make_setup(houses, index, target, relocation, seed)
     graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
     agent = build_agent(setup, graph, config)
@@ -226,7 +187,8 @@ def run_search(
                 "target": target,
                 "relocation": relocation,
                 "seed": seed,
-                "agent": config.model_dump(),
+                "run": config.model_dump(mode="json"),
+                "planner_native": native_planner_settings(agent),
                 "prompts": agent.prompts.prompts,
             },
             indent=2,

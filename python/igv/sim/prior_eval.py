@@ -1,5 +1,8 @@
 """Quality of the prior against the world's ground truth at time T: scene-graph instances and the IGM.
 
+Also the ground-truth diagnostic the instance recall needs (:class:`SeenPixels`: which objects the tour
+ever had in view), recorded by ``igv.runs.prior.build_prior`` in ``metadata.diagnostics.seen_pixels``.
+
 Instances (``evaluate_instances``). A predicted anchor matches a ground-truth instance of the *same
 category* whose box centre lies within ``match_distance`` (0.5 m) of the anchor's centroid, measured in
 2D (x, y): the IGM only uses the ground projection mu_k, and the anchor's height is biased by the robot's
@@ -40,6 +43,7 @@ from scipy.optimize import linear_sum_assignment
 from igv.knowledge.categories import PROCTHOR_FURNITURE_TYPES, normalise_category
 from igv.scene_graph.graph import SceneGraph
 from igv.sim.geometry import distance_to_footprint
+from igv.sim.observation import SimObservation
 from igv.sim.world import Instance, World
 
 GROUPS = ("furniture", "small")
@@ -50,6 +54,23 @@ P_RADIUS = 1.0  # metres: P@1m, the ObjectNav success radius
 
 # ---------------------------------------------------------------------------------------------------
 # Instances
+
+
+class SeenPixels:
+    """The most pixels each ground-truth instance showed in one frame (evaluation only: instance layer)."""
+
+    def __init__(self) -> None:
+        self.counts: dict[int, int] = {}
+
+    def update(self, obs: SimObservation) -> None:
+        ids, counts = np.unique(obs.instance[obs.instance >= 0], return_counts=True)
+        for iid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+            if count > self.counts.get(iid, 0):
+                self.counts[iid] = count
+
+    def to_metadata(self) -> dict[str, int]:
+        """The ``diagnostics.seen_pixels`` entry: instance id (str) -> pixels, sorted by id."""
+        return {str(k): v for k, v in sorted(self.counts.items())}
 
 
 def instance_group(inst: Instance) -> str:
@@ -410,6 +431,7 @@ __all__ = [
     "GroupScore",
     "IgmScore",
     "InstanceReport",
+    "SeenPixels",
     "evaluate_igm",
     "evaluate_instances",
     "igm_modes",

@@ -1,10 +1,10 @@
 """Bag replay (``igv replay BAG --target vase --prior SG.json``): recorded RGB-D + pose through mapping
 and perception, no planning (the robot's motion is in the bag).
 
-Each synchronised frame of a ROS 1 / ROS 2 bag (``igv.ros.bag``) goes through the agent's own pieces:
+Each synchronised frame of a ROS 1 / ROS 2 bag (``igv.ros.bag_reader``) goes through the agent's own pieces:
 the multi-prompt VLM score v_obs (eq. 6), the target detector, and ``MapState.update`` (occupancy,
 M_exp, VLM-SM eqs. 7-9, IGM refresh); the IGM comes from the prior scene graph exactly as in
-``igv search`` (``igv.planning.search.agent_from_prior``). Detections are logged, not acted on.
+``igv search`` (``igv.runs.agent.agent_from_prior``). Detections are logged, not acted on.
 
 Backends: ``caption`` / ``oracle`` scorers and the ``sim`` detector are the simulator's privileged
 stand-ins: they read the semantic images and need the simulated world at time t, which a bag written by
@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.planning.agent import AgentConfig
-from igv.ros.bag import BagError, BagFrames, BagTopics, read_latched_string, read_poses
-from igv.sim.observation import CameraConfig
+from igv.config import DetectorConfig, PerceptionConfig, RunConfig, ScorerConfig
+from igv.core.observation import CameraConfig
+from igv.ros.bag_reader import BagError, BagFrames, BagTopics, read_latched_string, read_poses
 from igv.viz import save_figure
 
-SCORERS = ("auto", "caption", "oracle", "blip2", "none")
+SCORERS = ("auto", "caption", "oracle", "blip2", "none")  # the run config's names and "auto"
 DETECTORS = ("auto", "sim", "grounded-sam", "none")
 SIM_KEYS = ("houses", "index", "relocation", "seed")
 
@@ -53,7 +53,7 @@ class ReplayResult:
     target: str
     scorer: str
     detector: str
-    maps: object  # igv.planning.agent.MapState
+    maps: object  # igv.mapping.state.MapState
     trajectory: np.ndarray  # (N, 3) x, y, yaw per frame
     stamps_ns: np.ndarray  # (N,)
     v_obs: np.ndarray  # (N,)
@@ -94,47 +94,45 @@ def _sim_episode(bag: Path, topics: BagTopics, overrides: dict | None) -> dict |
     return sim
 
 
-def _make_scorer(name: str, world_t, target: str, embedder, models: ModelPaths):
-    if name == "caption":
-        from igv.perception.caption import CaptionEmbeddingScorer
-
-        return CaptionEmbeddingScorer(world_t, embedder)
-    if name == "oracle":
-        from igv.perception.oracle import OracleScorer
-
-        return OracleScorer(world_t, target)
-    if name == "blip2":
-        from igv.perception.blip2 import Blip2ItmScorer
-
-        return Blip2ItmScorer(models.blip2, device=models.device)
-    return None
-
-
-def _make_detector(name: str, world_t, camera: CameraConfig, models: ModelPaths):
-    if name == "sim":
-        from igv.perception.sim_detector import SimDetector
-
-        return SimDetector(world_t, camera)
-    if name == "grounded-sam":
-        from igv.perception.grounded_sam import GroundingDinoSamDetector
-
-        return GroundingDinoSamDetector(models.grounding, models.sam, camera=camera, device=models.device)
-    return None
+def replay_perception(
+    scorer: str, detector: str, models: ModelPaths, base: PerceptionConfig | None = None
+) -> PerceptionConfig:
+    """The run config's perception section for the resolved backend names and the local model folders;
+    thresholds, modes and the embedder come from ``base`` (the run config's)."""
+    base = base or PerceptionConfig()
+    return PerceptionConfig(
+        scorer=ScorerConfig(
+            kind=scorer,
+            weights=models.blip2 if scorer == "blip2" else None,
+            mode=base.scorer.mode,
+            device=models.device,
+        ),
+        detector=DetectorConfig(
+            kind=detector,
+            grounding_weights=models.grounding if detector == "grounded-sam" else None,
+            sam_weights=models.sam if detector == "grounded-sam" else None,
+            box_threshold=base.detector.box_threshold,
+            text_threshold=base.detector.text_threshold,
+            device=models.device,
+        ),
+        embedder=base.embedder,
+    )
 
 
-def replay_grid(graph, poses: np.ndarray, config: AgentConfig, camera: CameraConfig):
+def replay_grid(graph, poses: np.ndarray, config: RunConfig, camera: CameraConfig):
     """A map grid over the prior scene graph and the recorded trajectory, grown by the camera's range.
 
     Used when no simulated house gives the prior map's extent: the camera sees up to ``max_depth``
     beyond the trajectory, and the prior's rooms and anchors must lie on the grid for the IGM."""
-    from igv.planning.search import grid_covering
+    from igv.runs.agent import grid_covering
 
     points = [np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, :2]]
     points += [room.polygon for room in graph.rooms]
     points += [np.stack([a.box_min[:2], a.box_max[:2]]) for a in graph.anchors]
     xy = np.concatenate(points, axis=0)
     bounds = (float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max()))
-    return grid_covering(bounds, config.map_resolution, max(config.map_margin, camera.max_depth))
+    maps = config.maps
+    return grid_covering(bounds, maps.map_resolution, max(maps.map_margin, camera.max_depth))
 
 
 def _detection_record(step: int, stamp_ns: int, det) -> dict:
@@ -153,22 +151,25 @@ def _detection_record(step: int, stamp_ns: int, det) -> dict:
 class _Replayer:
     """Holds the backends and the maps; built on the first frame (its camera sizes everything)."""
 
-    def __init__(self, bag, graph, target, scorer, detector, sim_setup, models, config, embedder) -> None:
+    def __init__(self, bag, graph, target, sim_setup, config: RunConfig, embedder) -> None:
         self.bag, self.graph, self.target = bag, graph, target
-        self.scorer_name, self.detector_name = scorer, detector
-        self.setup, self.models, self.config, self.embedder = sim_setup, models, config, embedder
+        self.setup, self.config, self.embedder = sim_setup, config, embedder
         self.agent = None
 
     def start(self, camera: CameraConfig, topics: BagTopics):
-        from igv.planning.search import agent_from_prior, agent_grid
+        from igv.runs.agent import agent_from_prior
+        from igv.runs.backends import make_backends
+        from igv.runs.episode import agent_grid
 
         world_t = self.setup.world_t if self.setup is not None else None
+        maps = self.config.maps
         if self.setup is not None:
-            grid = agent_grid(self.setup.world_T, self.config.map_resolution, self.config.map_margin)
+            grid = agent_grid(self.setup.world_T, maps.map_resolution, maps.map_margin)
         else:
             grid = replay_grid(self.graph, read_poses(self.bag, topics), self.config, camera)
-        scorer = _make_scorer(self.scorer_name, world_t, self.target, self.embedder, self.models)
-        detector = _make_detector(self.detector_name, world_t, camera, self.models)
+        scorer, detector = make_backends(
+            self.config.perception, target=self.target, camera=camera, embedder=self.embedder, world_t=world_t
+        )
         self.agent = agent_from_prior(
             self.target, self.graph, grid, self.embedder, scorer, detector, camera, self.config
         )
@@ -176,11 +177,8 @@ class _Replayer:
 
     def perceive(self, obs) -> tuple[float, list]:
         agent = self.agent
-        v_obs = 0.0
-        if agent.scorer is not None:
-            v_obs = float(agent.prompts.fuse(agent.scorer.scores(obs, agent.prompts.prompts)))  # eq. 6
-        detections = agent.detector.detect(obs, self.target) if agent.detector is not None else []
-        return v_obs, detections
+        v_obs = float(agent.prompts.fuse(agent.scorer.scores(obs, agent.prompts.prompts)))  # eq. 6
+        return v_obs, agent.detector.detect(obs, self.target)
 
 
 def replay_bag(
@@ -195,7 +193,7 @@ def replay_bag(
     models: ModelPaths | None = None,
     topics: BagTopics = BagTopics(),
     tolerance_s: float = 0.05,
-    config: AgentConfig | None = None,
+    config: RunConfig | None = None,
     camera: CameraConfig | None = None,
     embedder=None,
     rerun: Path | None = None,
@@ -208,12 +206,14 @@ def replay_bag(
     target: the object category (default: the bag's ``/igv/target``); sim: overrides of the simulated
     episode (keys houses, index, relocation, seed; default from the bag's ``/igv/sim_episode``);
     camera: base camera (mount height, depth range; intrinsics come from the bag's CameraInfo);
-    embedder: the text embedder for the IGM and the prompts (default: the bundled MiniLM)."""
+    config: the run config (agent, maps, planner; its perception gives thresholds and the embedder,
+    the backends are the resolved ``scorer`` / ``detector`` names with ``models``);
+    embedder: the text embedder for the IGM and the prompts (default: the run config's)."""
     from igv.scene_graph.graph import SceneGraph
 
     bag, out, prior = Path(bag), Path(out), Path(prior)
     models = models or ModelPaths()
-    config = config or AgentConfig()
+    config = config or RunConfig()
     frames = BagFrames(bag, topics, camera=camera, tolerance_s=tolerance_s)
     target = target or read_latched_string(bag, topics.target)
     if not target:
@@ -224,12 +224,14 @@ def replay_bag(
     if scorer in ("caption", "oracle") or detector == "sim":
         setup = _simulated_setup(bag, topics, frames, sim_episode, target, scorer, detector)
         target = setup.episode.object_category  # the world's spelling of the category
+    perception = replay_perception(scorer, detector, models, config.perception)
+    config = config.model_copy(update={"perception": perception})
     if embedder is None:
-        from igv.knowledge.embeddings import MiniLMEmbedder
+        from igv.runs.backends import make_embedder
 
-        embedder = MiniLMEmbedder()
+        embedder = make_embedder(perception.embedder)
     graph = SceneGraph.load(prior)
-    replayer = _Replayer(bag, graph, target, scorer, detector, setup, models, config, embedder)
+    replayer = _Replayer(bag, graph, target, setup, config, embedder)
     logger = None
     if rerun is not None:
         from igv.viz.rerun_log import RerunLogger
@@ -265,7 +267,7 @@ def _simulated_setup(
     bag: Path, topics: BagTopics, frames, sim_episode, target: str, scorer: str, detector: str
 ):
     """The simulated world the simulated backends read (privileged stand-ins for a VLM and a detector)."""
-    from igv.planning.search import make_setup
+    from igv.runs.episode import make_setup
 
     if sim_episode is None:
         raise ValueError(
@@ -367,7 +369,7 @@ def _write_outputs(
         "detections": len(dets),
         "trustworthy_detections": int(sum(d["trustworthy"] for d in dets)),
         "explored_m2": float(result.maps.explored.mask().sum()) * result.maps.grid.resolution**2,
-        "agent": config.model_dump(),
+        "run": config.model_dump(mode="json"),
     }
     (out / "replay.json").write_text(json.dumps(summary, indent=2))
     result.outputs["summary"] = out / "replay.json"

@@ -13,8 +13,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from igv.core.observation import CameraConfig
 from igv.sim.camera import Camera, default_palette, render_rgb
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.observation import SimObservation
 from igv.sim.world import World
 
 STEP_M = 0.25
@@ -23,7 +24,7 @@ TURN_RAD = math.radians(30.0)
 
 def random_walk_frames(
     world: World, steps: int, seed: int, camera: CameraConfig | None = None, forward_prob: float = 0.6
-) -> Iterator[Observation]:
+) -> Iterator[SimObservation]:
     """Yield ``steps`` Observations (step = 0..steps-1) of one seeded random walk in ``world``."""
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
@@ -42,8 +43,14 @@ def random_walk_frames(
         pose = cam.pose_from_robot(x, y, yaw)
         frame = cam.render(pose)
         rgb = render_rgb(frame["category"], frame["depth"], palette, cam.config.max_depth)
-        yield Observation(
-            rgb, frame["depth"], frame["instance"], frame["category"], np.array([x, y, yaw]), pose, step
+        yield SimObservation(
+            rgb=rgb,
+            depth=frame["depth"],
+            pose=np.array([x, y, yaw]),
+            camera=pose,
+            step=step,
+            instance=frame["instance"],
+            category=frame["category"],
         )
         if rng.random() < forward_prob:
             nx, ny = x + STEP_M * math.cos(yaw), y + STEP_M * math.sin(yaw)

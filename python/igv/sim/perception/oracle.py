@@ -22,8 +22,8 @@ import numpy as np
 
 from igv.knowledge.categories import PROCTHOR_ROOM_TYPES, normalise_category
 from igv.perception.base import VlmScorer, check_observation, check_prompts, check_target
-from igv.perception.frames import frame_rng, room_type_at_camera, visible_instances
-from igv.sim.observation import Observation
+from igv.sim.observation import GROUND_TRUTH_LAYERS, SimObservation
+from igv.sim.perception.frames import frame_rng, room_type_at_camera, visible_instances
 from igv.sim.world import STRUCTURE_CATEGORIES, World
 
 
@@ -83,9 +83,9 @@ class OracleScorer(VlmScorer):
         self._mentions[prompt] = result
         return result
 
-    def presence(self, obs: Observation) -> dict[str, float]:
+    def presence(self, obs: SimObservation) -> dict[str, float]:
         """Evidence in [0, 1] per visible object category and for the room type at the camera."""
-        h, w = check_observation(obs)
+        h, w = check_observation(obs, GROUND_TRUTH_LAYERS)
         pixels: dict[str, int] = {}
         for v in visible_instances(obs, self.world):
             name = normalise_category(v.category)
@@ -97,10 +97,10 @@ class OracleScorer(VlmScorer):
             evidence[room] = 1.0
         return evidence
 
-    def scores(self, obs_or_image: Observation | np.ndarray, prompts: list[str]) -> np.ndarray:
+    def scores(self, obs_or_image: SimObservation | np.ndarray, prompts: list[str]) -> np.ndarray:
         """float32 (K,) oracle similarities in [0, 1]."""
-        if not isinstance(obs_or_image, Observation):
-            raise TypeError(f"OracleScorer needs an Observation, got {type(obs_or_image).__name__}")
+        if not isinstance(obs_or_image, SimObservation):
+            raise TypeError(f"OracleScorer needs a SimObservation, got {type(obs_or_image).__name__}")
         texts = check_prompts(prompts)
         p = self.params
         evidence = self.presence(obs_or_image)

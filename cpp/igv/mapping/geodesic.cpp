@@ -1,4 +1,4 @@
-#include "igv/sim/geodesic.hpp"
+#include "igv/mapping/geodesic.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 #include <string>
 #include <utility>
 
-namespace igv::sim {
+namespace igv::mapping {
 
 namespace {
 
@@ -60,7 +60,7 @@ const std::vector<Move>& moves() {
   return table;
 }
 
-void check_source(const NavGrid& grid, const mapping::Cell& s, const std::string& name) {
+void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
   if (s.row < 0 || s.col < 0 || s.row >= grid.height || s.col >= grid.width) {
     throw std::invalid_argument(name + " (row=" + std::to_string(s.row) + ", col=" + std::to_string(s.col) +
                                 ") lies outside the " + std::to_string(grid.height) + "x" +
@@ -74,7 +74,7 @@ void check_source(const NavGrid& grid, const mapping::Cell& s, const std::string
 
 // Multi-source Dijkstra in cell units; stops early once `stop` (if >= 0) is settled.
 // parent (optional) receives the predecessor cell index of each reached cell.
-std::vector<double> dijkstra(const NavGrid& grid, const std::vector<mapping::Cell>& sources, long stop,
+std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sources, long stop,
                              std::vector<long>* parent) {
   const long n = static_cast<long>(grid.height) * grid.width;
   std::vector<double> dist(static_cast<std::size_t>(n), std::numeric_limits<double>::infinity());
@@ -122,7 +122,7 @@ void NavGrid::validate() const {
   }
 }
 
-std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapping::Cell>& sources) {
+std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<Cell>& sources) {
   grid.validate();
   for (std::size_t i = 0; i < sources.size(); ++i)
     check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
@@ -133,7 +133,7 @@ std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapp
   return metres;
 }
 
-std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell start, mapping::Cell goal) {
+std::vector<Cell> geodesic_path(const NavGrid& grid, Cell start, Cell goal) {
   grid.validate();
   check_source(grid, start, "start");
   check_source(grid, goal, "goal");
@@ -141,7 +141,7 @@ std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell star
   std::vector<long> parent;
   const std::vector<double> dist = dijkstra(grid, {start}, goal_k, &parent);
   if (!std::isfinite(dist[goal_k])) return {};
-  std::vector<mapping::Cell> path;
+  std::vector<Cell> path;
   for (long k = goal_k; k >= 0; k = parent[k]) {
     path.push_back({static_cast<int>(k / grid.width), static_cast<int>(k % grid.width)});
   }
@@ -149,4 +149,4 @@ std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell star
   return path;
 }
 
-}  // namespace igv::sim
+}  // namespace igv::mapping

@@ -13,22 +13,23 @@ the full pipeline builds it from a prior exploration and text embeddings (``igv.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from igv import native_core
+from igv.core.observation import CameraConfig
 from igv.knowledge.categories import normalise_category
 from igv.knowledge.prompts import ContextKnowledge, PromptSet, build_prompt_set
 from igv.mapping.occupancy import OccupancyMap
-from igv.perception.oracle import OracleScorer
 from igv.scene_graph.graph import Anchor
 from igv.scene_graph.igm import IgmParams, anchor_covariance
 from igv.sim.camera import Camera, default_palette
 from igv.sim.geometry import make_box, wall_panel_boxes
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.observation import SimObservation
+from igv.sim.perception.oracle import OracleScorer
 from igv.sim.world import FLOOR, WALL, Instance, Room, World
+from igv.viz.mapping_figure import MappingLayers, save_mapping_figure
 
 TARGET = "Mug"
 KNOWLEDGE = ContextKnowledge(
@@ -79,7 +80,7 @@ def demo_world() -> World:
             np.array([(DIVIDER_X, 0), (HOUSE_X, 0), (HOUSE_X, HOUSE_Y), (DIVIDER_X, HOUSE_Y)]),
         ),
     ]
-    return World("demo-two-rooms", categories, instances, rooms, source="igv.demo")
+    return World("demo-two-rooms", categories, instances, rooms, source="igv.runs.demo")
 
 
 def sweep_path() -> np.ndarray:
@@ -115,25 +116,7 @@ def demo_anchors(world: World, knowledge: ContextKnowledge) -> tuple[np.ndarray,
     return np.asarray(mu), np.asarray(sigma), phi
 
 
-@dataclass
-class DemoLayers:
-    """The demo's map layers after the sweep (arrays are (H, W) on ``grid``)."""
-
-    grid: object  # igv._core.mapping.Grid2D
-    occupancy: np.ndarray  # int8: -1 unknown, 0 free, 1 occupied
-    frontiers: np.ndarray  # (N, 2) int32 (row, col)
-    explored: np.ndarray  # uint8 M_exp
-    vlm_confidence: np.ndarray  # float32 C_t
-    vlm_value: np.ndarray  # float32 V_t
-    igm_mass: np.ndarray  # float64 P(x), sums to 1
-    igm_entropy: np.ndarray  # float64 h(x) = -P log2 P
-    best_mode: tuple[float, float] | None  # the IGM's best unexplored mode
-    trajectory: np.ndarray  # (N, 3) robot (x, y, yaw)
-    v_obs: np.ndarray  # (N,) per-frame VLM observation score (eq. 6)
-    last_rgb: np.ndarray  # (H, W, 3) uint8, the final camera frame
-
-
-def run_sweep(camera_config: CameraConfig | None = None) -> DemoLayers:
+def run_sweep(camera_config: CameraConfig | None = None) -> MappingLayers:
     """Renders the scripted sweep and feeds every frame to the four layers."""
     mapping = native_core().mapping
     world = demo_world()
@@ -156,8 +139,14 @@ def run_sweep(camera_config: CameraConfig | None = None) -> DemoLayers:
         pose = camera.pose_from_robot(x, y, yaw)
         frame = camera.render(pose)
         rgb = camera.render_rgb(frame["category"], frame["depth"], palette)
-        obs = Observation(
-            rgb, frame["depth"], frame["instance"], frame["category"], np.array([x, y, yaw]), pose, step
+        obs = SimObservation(
+            rgb=rgb,
+            depth=frame["depth"],
+            pose=np.array([x, y, yaw]),
+            camera=pose,
+            step=step,
+            instance=frame["instance"],
+            category=frame["category"],
         )
         occupancy.insert_observation(obs, cfg)
         explored.update(obs.depth, pose, cfg.hfov)
@@ -165,7 +154,7 @@ def run_sweep(camera_config: CameraConfig | None = None) -> DemoLayers:
         vlm.update(pose, obs.depth, v_obs[step], cfg.hfov, cfg.max_depth)  # eqs. 7-9
     igm.refresh(explored, vlm)
     mode = igm.best_unexplored_mode()
-    return DemoLayers(
+    return MappingLayers(
         grid=grid,
         occupancy=occupancy.project(),
         frontiers=occupancy.frontiers(),
@@ -183,8 +172,6 @@ def run_sweep(camera_config: CameraConfig | None = None) -> DemoLayers:
 
 def run_demo(out: Path) -> Path:
     """Runs the sweep and writes ``out/mapping.png`` (the four layers side by side); returns its path."""
-    from igv.viz.mapping_figure import save_mapping_figure
-
     layers = run_sweep()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from igv.core.observation import CameraConfig
 from igv.perception.base import (
     Detection,
     Detector,
@@ -29,10 +30,10 @@ from igv.perception.base import (
     check_target,
     mask_box,
 )
-from igv.perception.confusion import are_confusable
-from igv.perception.frames import category_matches, frame_rng, visible_instances
 from igv.perception.geometry import back_project
-from igv.sim.observation import CameraConfig, Observation
+from igv.sim.observation import GROUND_TRUTH_LAYERS, SimObservation
+from igv.sim.perception.confusion import are_confusable
+from igv.sim.perception.frames import category_matches, frame_rng, visible_instances
 from igv.sim.world import World
 
 
@@ -78,7 +79,7 @@ class SimDetectorParams:
 
 
 class SimDetector(Detector):
-    """Seeded detector over a simulated Observation of ``world`` (category names come from the world)."""
+    """Seeded detector over a simulated SimObservation of ``world`` (category names come from the world)."""
 
     def __init__(
         self, world: World, camera: CameraConfig | None = None, params: SimDetectorParams | None = None
@@ -87,9 +88,9 @@ class SimDetector(Detector):
         self.camera = camera or CameraConfig()
         self.params = params or SimDetectorParams()
 
-    def detect(self, obs: Observation, target: str) -> list[Detection]:
+    def detect(self, obs: SimObservation, target: str) -> list[Detection]:
         """Detections of ``target`` (true ones and confusions), best score first."""
-        h, w = check_observation(obs)
+        h, w = check_observation(obs, GROUND_TRUTH_LAYERS)
         check_camera_size(self.camera, h, w)
         name = check_target(target)
         p = self.params
@@ -115,7 +116,7 @@ class SimDetector(Detector):
         return detections
 
     def _detection(
-        self, obs: Observation, instance_id: int, category: str, target: str, score: float
+        self, obs: SimObservation, instance_id: int, category: str, target: str, score: float
     ) -> Detection:
         mask = obs.instance == instance_id
         points = back_project(obs.depth, mask, obs.camera, self.camera.hfov)

@@ -1,4 +1,4 @@
-"""Geodesic distances and shortest paths on a 2D navigable grid (thin wrapper of ``igv._core.sim``).
+"""Geodesic distances and shortest paths on a 2D navigable grid (thin wrapper of ``igv._core.mapping``).
 
 Dijkstra over a 32-connected neighbourhood (moves (dr, dc) with |dr|, |dc| <= 3, gcd 1) whose long moves
 are checked cell by cell so they never cut an obstacle corner. In open space the result exceeds the
@@ -28,7 +28,7 @@ def geodesic_distance(
     src = np.asarray(sources, dtype=np.int32)
     if src.size == 0:
         src = np.zeros((0, 2), dtype=np.int32)
-    return native_core().sim.geodesic_distance(free_u8, src, float(resolution))
+    return native_core().mapping.geodesic_distance(free_u8, src, float(resolution))
 
 
 def geodesic_path(
@@ -37,7 +37,7 @@ def geodesic_path(
     """(M, 2) int32 waypoint cells of a shortest path from ``start`` to ``goal`` (row, col), both included;
     consecutive waypoints are at most 3 cells apart with a free straight segment between them. (0, 2)
     when the goal is unreachable."""
-    return native_core().sim.geodesic_path(
+    return native_core().mapping.geodesic_path(
         _as_mask(free), np.asarray(start, dtype=np.int32), np.asarray(goal, dtype=np.int32), float(resolution)
     )
 

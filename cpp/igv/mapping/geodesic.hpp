@@ -1,7 +1,7 @@
 #pragma once
-// Geodesic (shortest navigable path) distances on a 2D grid, for episode
-// generation (start at geodesic distance >= 1 m) and SPL (eq. of the success
-// weighted by path length: SPL = S * l / max(p, l), l geodesic).
+// Geodesic (shortest navigable path) distances on a 2D grid: the agent's approach fields and
+// frontier distances on its own map, and the simulator's episode generation (start at geodesic
+// distance >= 1 m) and SPL (SPL = S * l / max(p, l), l geodesic) on the ground-truth map.
 //
 // Method: Dijkstra over a 32-connected neighbourhood: the moves (dr, dc) with
 // |dr|, |dc| <= 3 and gcd(|dr|, |dc|) = 1, costed by their Euclidean length.
@@ -18,7 +18,7 @@
 
 #include "igv/mapping/grid2d.hpp"
 
-namespace igv::sim {
+namespace igv::mapping {
 
 // A navigability mask: free[row * width + col] != 0 means the robot centre may be there.
 struct NavGrid {
@@ -36,11 +36,11 @@ struct NavGrid {
 
 // Distance (m) from the nearest source to every cell, +inf where unreachable or blocked. Throws
 // std::invalid_argument naming the source index when a source lies outside the grid or on a blocked cell.
-std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<mapping::Cell>& sources);
+std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<Cell>& sources);
 
 // A shortest path from start to goal as waypoint cells (start first, goal last); consecutive
 // waypoints are one move apart (at most 3 cells), the straight segment between them free.
 // Empty when the goal is unreachable. Throws like geodesic_distance for bad start/goal.
-std::vector<mapping::Cell> geodesic_path(const NavGrid& grid, mapping::Cell start, mapping::Cell goal);
+std::vector<Cell> geodesic_path(const NavGrid& grid, Cell start, Cell goal);
 
-}  // namespace igv::sim
+}  // namespace igv::mapping

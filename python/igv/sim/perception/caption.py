@@ -24,9 +24,9 @@ from igv.knowledge.categories import normalise_category
 from igv.knowledge.embeddings import TextEmbedder
 from igv.knowledge.prompts import join_together, with_article
 from igv.perception.base import VlmScorer, check_observation, check_prompts
-from igv.perception.confusion import confusable_with
-from igv.perception.frames import content_rng, room_type_at_camera, visible_instances
-from igv.sim.observation import Observation
+from igv.sim.observation import GROUND_TRUTH_LAYERS, SimObservation
+from igv.sim.perception.confusion import confusable_with
+from igv.sim.perception.frames import content_rng, room_type_at_camera, visible_instances
 from igv.sim.world import World
 
 
@@ -98,12 +98,12 @@ class CaptionEmbeddingScorer(VlmScorer):
         self.noise = noise or CaptionNoise()
         self._prompt_rows: dict[tuple[str, ...], np.ndarray] = {}
 
-    def caption(self, obs: Observation) -> str:
+    def caption(self, obs: SimObservation) -> str:
         """The (noisy, seeded) caption of an observation, e.g. "a photo of a kitchen with a mug and a pan"."""
         room, named = self.describe_parts(obs)
         return describe(room, named)
 
-    def views(self, obs: Observation) -> list[str]:
+    def views(self, obs: SimObservation) -> list[str]:
         """The texts a frame is matched through: the caption, one per named object, and the room alone.
 
         BLIP-2's ITC score is the best match over its 32 query tokens, each attending to a part of the
@@ -116,14 +116,14 @@ class CaptionEmbeddingScorer(VlmScorer):
             texts.append(describe(room, []))
         return list(dict.fromkeys(texts))
 
-    def describe_parts(self, obs: Observation) -> tuple[str | None, list[str]]:
+    def describe_parts(self, obs: SimObservation) -> tuple[str | None, list[str]]:
         """(room type or None, named object categories) of the frame's caption, noise applied.
 
         The noise is keyed by the seed and by *what is visible* (room, nameable categories in area order),
         not by time: like a real captioner, the same view gets the same description, so captions along a
         trajectory repeat and their embeddings come from the cache.
         """
-        h, w = check_observation(obs)
+        h, w = check_observation(obs, GROUND_TRUTH_LAYERS)
         noise = self.noise
         pixels: dict[str, int] = {}
         for v in visible_instances(obs, self.world):
@@ -158,11 +158,11 @@ class CaptionEmbeddingScorer(VlmScorer):
             self._prompt_rows[key] = rows
         return rows
 
-    def scores(self, obs_or_image: Observation | np.ndarray, prompts: list[str]) -> np.ndarray:
+    def scores(self, obs_or_image: SimObservation | np.ndarray, prompts: list[str]) -> np.ndarray:
         """float32 (K,) cosines between the frame's caption (best view) and each prompt, in [-1, 1]."""
-        if not isinstance(obs_or_image, Observation):
+        if not isinstance(obs_or_image, SimObservation):
             raise TypeError(
-                "CaptionEmbeddingScorer needs an Observation (it captions from the instance and category "
+                "CaptionEmbeddingScorer needs a SimObservation (it captions from the instance and category "
                 f"layers), got {type(obs_or_image).__name__}"
             )
         rows = self.prompt_embeddings(prompts)

@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from igv.knowledge.categories import normalise_category
-from igv.sim.observation import Observation
+from igv.sim.observation import SimObservation
 from igv.sim.world import STRUCTURE_CATEGORIES, World
 
 
-def frame_rng(seed: int, salt: str, obs: Observation) -> np.random.Generator:
+def frame_rng(seed: int, salt: str, obs: SimObservation) -> np.random.Generator:
     """Generator determined by the seed, a per-backend salt and the frame (step and camera pose)."""
     digest = hashlib.blake2b(digest_size=8)
     digest.update(salt.encode())
@@ -48,7 +48,7 @@ class VisibleInstance:
 
 
 def visible_instances(
-    obs: Observation, world: World, include_structure: bool = False
+    obs: SimObservation, world: World, include_structure: bool = False
 ) -> list[VisibleInstance]:
     """Instances with at least one pixel in the frame, largest first (ties by id).
 
@@ -80,7 +80,7 @@ def visible_instances(
     return result
 
 
-def room_type_at_camera(obs: Observation, world: World) -> str | None:
+def room_type_at_camera(obs: SimObservation, world: World) -> str | None:
     """Natural-language type of the room holding the camera ("living room"), None outside every room."""
     room_id = world.room_at(np.asarray(obs.camera, dtype=np.float64)[:2])
     return None if room_id is None else normalise_category(world.room(room_id).room_type)

@@ -1,0 +1,74 @@
+// igv._core.mapping geodesic distances and paths on a navigability grid.
+// Conversion and forwarding only; the logic lives in cpp/igv/mapping/geodesic.cpp.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "igv/mapping/geodesic.hpp"
+#include "numpy_checks.hpp"
+
+namespace py = pybind11;
+using igv::bindings::CArray;
+using igv::bindings::owned_array;
+using igv::bindings::require_shape;
+using igv::mapping::Cell;
+
+namespace {
+
+Cell to_cell(const CArray<int>& a, const char* name) {
+  require_shape(a, name, {2}, "(2,) int (row, col)");
+  return {a.data()[0], a.data()[1]};
+}
+
+igv::mapping::NavGrid nav_grid(const CArray<std::uint8_t>& free, double resolution) {
+  require_shape(free, "free", {-1, -1}, "(H, W) uint8/bool navigability mask");
+  return {free.data(), static_cast<int>(free.shape(0)), static_cast<int>(free.shape(1)), resolution};
+}
+
+py::array_t<float> geodesic_distance(const CArray<std::uint8_t>& free, const CArray<int>& sources,
+                                     double resolution) {
+  const auto grid = nav_grid(free, resolution);
+  require_shape(sources, "sources", {-1, 2}, "(N, 2) int (row, col)");
+  std::vector<Cell> cells(static_cast<std::size_t>(sources.shape(0)));
+  for (std::size_t i = 0; i < cells.size(); ++i)
+    cells[i] = {sources.data()[2 * i], sources.data()[2 * i + 1]};
+  std::vector<float> dist;
+  {
+    py::gil_scoped_release release;
+    dist = igv::mapping::geodesic_distance(grid, cells);
+  }
+  return owned_array(std::move(dist), {free.shape(0), free.shape(1)});
+}
+
+py::array_t<std::int32_t> geodesic_path(const CArray<std::uint8_t>& free, const CArray<int>& start,
+                                        const CArray<int>& goal, double resolution) {
+  const auto grid = nav_grid(free, resolution);
+  const Cell s = to_cell(start, "start"), g = to_cell(goal, "goal");
+  std::vector<Cell> path;
+  {
+    py::gil_scoped_release release;
+    path = igv::mapping::geodesic_path(grid, s, g);
+  }
+  std::vector<std::int32_t> flat;
+  flat.reserve(2 * path.size());
+  for (const Cell& c : path) {
+    flat.push_back(c.row);
+    flat.push_back(c.col);
+  }
+  return owned_array(std::move(flat), {static_cast<py::ssize_t>(path.size()), 2});
+}
+
+}  // namespace
+
+void init_geodesic(py::module_& m) {
+  m.def("geodesic_distance", &geodesic_distance, py::arg("free"), py::arg("sources"), py::arg("resolution"),
+        "free (H, W) navigability, sources (N, 2) (row, col) -> float32 (H, W) metres to the nearest source, "
+        "inf = unreachable (32-connected Dijkstra, <= 1.31 % above Euclidean in open space).");
+  m.def("geodesic_path", &geodesic_path, py::arg("free"), py::arg("start"), py::arg("goal"),
+        py::arg("resolution"),
+        "Shortest path start -> goal as (M, 2) int32 waypoint cells (consecutive ones <= 3 cells apart); "
+        "(0, 2) when unreachable.");
+}

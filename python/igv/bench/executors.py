@@ -1,0 +1,119 @@
+"""Where the tasks run: in this process, in a spawn-based process pool, or on a Ray cluster.
+
+Every executor first builds the missing priors (pairs need their house's prior), then runs the pairs, and
+hands each result to the driver's callbacks as it arrives (``on_prior``, ``on_result``). A worker process
+that dies is recorded as an error for the pairs it held (after one retry), and the run goes on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from igv.bench.pairs import build_prior_task, failed_record, run_pair
+from igv.bench.tasks import BenchConfig, BenchError, PairTask
+from igv.bench.worker import init_pool_worker, init_worker
+
+OnResult = Callable[[dict[str, Any]], None]
+
+
+def execute(
+    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+) -> None:
+    """Runs the tasks where the config says: ``ray_address`` set: Ray; ``workers = K > 1``: a pool of K
+    processes; otherwise this process."""
+    if config.ray_address is not None:
+        run_ray(config, priors, pending, on_result, on_prior)
+    elif config.workers > 1:
+        run_pool(config, priors, pending, on_result, on_prior)
+    else:
+        run_here(config, priors, pending, on_result, on_prior)
+
+
+def run_here(
+    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+) -> None:
+    """In this process, one task after the other."""
+    init_worker(config.torch_threads)
+    for args in priors:
+        on_prior(build_prior_task(*args))
+    for task in pending:
+        on_result(run_pair(task))
+
+
+def run_pool(
+    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+) -> None:
+    """Spawn-based pool (no fork after torch/OpenMP threads exist). A worker that dies breaks the pool:
+    the pool is rebuilt and its in-flight pairs are retried once, then recorded as errors."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")
+    attempts: dict[str, int] = {}
+    queue = list(pending)
+    prior_jobs = list(priors)
+    while queue or prior_jobs:
+        slots = ctx.Queue()  # one embedding-cache slot per worker: no two processes write one cache
+        for k in range(config.workers):
+            slots.put(k)
+        with ProcessPoolExecutor(
+            config.workers,
+            mp_context=ctx,
+            initializer=init_pool_worker,
+            initargs=(config.torch_threads, slots),
+        ) as pool:
+            try:
+                jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
+                for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
+                    on_prior(fut.result())
+                futures = {pool.submit(run_pair, t): t for t in queue}
+                remaining = set(futures)
+                while remaining:
+                    finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        task = futures[fut]
+                        on_result(fut.result())
+                        queue.remove(task)
+            except BrokenProcessPool:
+                for task in list(queue):
+                    attempts[task.key] = attempts.get(task.key, 0) + 1
+                    if attempts[task.key] >= 2:
+                        on_result(failed_record(task, "worker process died (twice) while running this pair"))
+                        queue.remove(task)
+
+
+def run_ray(
+    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+) -> None:
+    """The same tasks as Ray tasks (one CPU each) on the cluster at ``ray_address``."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise BenchError("--ray-address needs ray: pip install 'igv[ray]'") from exc
+    if not ray.is_initialized():
+        ray.init(address=config.ray_address, log_to_driver=False)
+
+    @ray.remote(num_cpus=1)
+    def remote_prior(args: tuple) -> dict[str, Any]:
+        init_worker(config.torch_threads)
+        return build_prior_task(*args)
+
+    @ray.remote(num_cpus=1, max_retries=1)
+    def remote_pair(task: PairTask) -> dict[str, Any]:
+        init_worker(config.torch_threads)
+        return run_pair(task)
+
+    for result in ray.get([remote_prior.remote(args) for args in priors]):
+        on_prior(result)
+    refs = {remote_pair.remote(t): t for t in pending}
+    waiting = list(refs)
+    while waiting:
+        ready, waiting = ray.wait(waiting, num_returns=1)
+        task = refs[ready[0]]
+        try:
+            record = ray.get(ready[0])
+        except Exception as exc:  # noqa: BLE001 - a lost worker or node is a failed pair, not a failed run
+            record = failed_record(task, f"ray task failed: {type(exc).__name__}: {exc}")
+        on_result(record)
