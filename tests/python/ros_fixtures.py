@@ -102,8 +102,11 @@ def ros_env(port: int, home: Path) -> dict[str, str]:
     return env
 
 
-def stop(process: subprocess.Popen, timeout: float = 10.0) -> None:
-    """SIGINT (rospy shuts down cleanly), then SIGKILL if it does not exit."""
+def stop(process: subprocess.Popen, timeout: float = 120.0) -> None:
+    """SIGINT (rospy shuts down cleanly), then SIGKILL if it does not exit.
+
+    The wait is only an upper bound for a hung process: on a loaded machine a node finishing its current
+    step and shutting rospy down has taken more than 10 s, and a kill then failed tests that had passed."""
     if process.poll() is not None:
         return
     process.send_signal(signal.SIGINT)

@@ -314,7 +314,7 @@ def test_cli_errors(tmp_path, toy_numberbatch):
             str(tmp_path / "z.json"),
         ],
     )
-    assert unknown.exit_code == 1 and "zebra" in unknown.output
+    assert unknown.exit_code == 2 and "zebra" in unknown.output
     bad_w = runner.invoke(
         app,
         [

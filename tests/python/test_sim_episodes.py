@@ -82,7 +82,7 @@ def test_cli_episodes_and_render(tmp_path):
     assert result.exit_code == 0, result.output
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     result = runner.invoke(app, ["sim", "render", "--index", "1", "--episode", str(out), "--out", str(png)])
-    assert result.exit_code == 1 and "no episode for house 'procthor-dev-57'" in result.output
+    assert result.exit_code == 2 and "no episode for house 'procthor-dev-57'" in result.output
 
 
 def test_a_house_that_cannot_host_an_episode_is_skipped_with_a_warning(worlds):

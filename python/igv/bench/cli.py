@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import typer
+
+from igv.cli_errors import fail, output_dir, output_file
 
 
 def _floats(text: str, option: str) -> list[float]:
@@ -38,7 +41,9 @@ def bench(
     seed: int = typer.Option(0, "--seed", help="Episode-generation seed."),
     max_houses: int | None = typer.Option(None, "--max-houses", min=1, help="Use only the first N houses."),
     methods: str = typer.Option("all", "--methods", help="Comma-separated method names, or 'all'."),
-    workers: int = typer.Option(1, "--workers", min=0, help="Local worker processes (1 = in this process)."),
+    workers: int = typer.Option(
+        1, "--workers", help="Worker processes: 1 = in this process, K > 1 = a pool of K spawned processes."
+    ),
     ray_address: str | None = typer.Option(None, "--ray-address", help="Run on Ray: 'auto' or host:port."),
     max_steps: int = typer.Option(500, "--max-steps", min=1, help="Step budget per episode."),
     prior_tour_steps: int = typer.Option(1500, "--prior-tour-steps", min=1, help="Prior exploration length."),
@@ -62,17 +67,21 @@ def bench(
         raise typer.Exit()
     if out is None:
         raise typer.BadParameter("--out is required", param_hint="--out")
-    from igv.bench.runner import run_bench
-    from igv.bench.tasks import BenchConfig, BenchError
-    from igv.cli import load_config_or_exit
-    from igv.sim.episodes import EpisodeError
-
-    run_config = load_config_or_exit(config_file)
-
+    output_dir(out)
     try:
         counts = [int(c) for c in count.split(",") if c.strip()]
-    except ValueError as exc:
-        raise typer.BadParameter(f"{count!r} is not a list of integers", param_hint="--count") from exc
+    except ValueError:
+        fail(f"--count {count!r} is not an integer or a comma-separated list of integers")
+    if not counts or any(c < 1 for c in counts):
+        fail(f"--count must be >= 1 (episodes per relocation level), got {count!r}")
+    if workers < 1:
+        fail(f"--workers must be >= 1 (1 = in this process, K > 1 = K spawned processes), got {workers}")
+    from igv.bench.runner import run_bench
+    from igv.bench.tasks import BenchConfig
+    from igv.cli import load_config_or_exit
+
+    run_config = load_config_or_exit(config_file)
+    created = not out.exists()
     try:
         config = BenchConfig(
             houses=str(houses) if houses else "bundled",
@@ -90,13 +99,22 @@ def bench(
             run=run_config,
         )
         summary = run_bench(config, out, progress=not no_progress, retry_errors=retry_errors)
-    except (BenchError, EpisodeError, KeyError, ValueError, FileNotFoundError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    except KeyError as exc:  # an unknown method name (the other bad input is mapped by igv.cli_errors)
+        _remove_if_empty(out, created)
+        fail(exc)
+    except Exception:
+        _remove_if_empty(out, created)  # refused input (e.g. a bad --episodes) leaves no new empty folder
+        raise
     typer.echo(
         f"{summary['ran']} pairs run, {summary['skipped']} already done, {summary['pairs']} in all, "
         f"{summary['wall_s']:.0f} s; results in {out / 'results.jsonl'}"
     )
+
+
+def _remove_if_empty(folder: Path, created: bool) -> None:
+    if created:
+        with contextlib.suppress(OSError):  # not empty (or gone): keep it
+            folder.rmdir()
 
 
 def report(
@@ -107,13 +125,10 @@ def report(
 ) -> None:
     """Write OUT/report.md, OUT/summary.json and the plots from OUT/results.jsonl."""
     from igv.bench.report import write_report
-    from igv.bench.tasks import BenchError
 
-    try:
-        paths = write_report(out, reference=reference, resamples=resamples, seed=seed)
-    except (BenchError, FileNotFoundError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    if out.exists() and not out.is_dir():
+        fail(f"{out} is a file; give a benchmark folder written by igv bench")
+    paths = write_report(out, reference=reference, resamples=resamples, seed=seed)
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
 
 
@@ -126,15 +141,15 @@ def compare(
 ) -> None:
     """Rerun one episode's pairs and draw every method's path on the house (checks the rerun matches)."""
     from igv.bench.compare import compare_episode
-    from igv.bench.tasks import BenchError
 
-    figure = figure or out / "compare" / f"{episode}.png"
+    if out.exists() and not out.is_dir():
+        fail(f"{out} is a file; give a benchmark folder written by igv bench")
+    figure = output_file(figure or out / "compare" / f"{episode}.png", "--figure")
     names = None if methods == "all" else [m.strip() for m in methods.split(",") if m.strip()]
     try:
         result = compare_episode(out, episode, names, relocation, figure)
-    except (BenchError, FileNotFoundError, ValueError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    except KeyError as exc:  # an unknown method name
+        fail(exc)
     for run in result.runs:
         r = run.record
         check = {True: "reproduces the run", False: "DIFFERS from the run", None: "not in the run"}

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from igv.config import RunConfig
 
@@ -54,6 +54,13 @@ class BenchConfig(BaseModel):
         if isinstance(data, dict) and "agent" in data and "run" not in data:
             data = {k: v for k, v in data.items() if k != "agent"} | {"run": {"agent": data["agent"]}}
         return data
+
+    @field_validator("count")
+    @classmethod
+    def _positive_counts(cls, value: list[int]) -> list[int]:
+        if not value or any(c < 1 for c in value):
+            raise ValueError(f"count: episodes per relocation level must be >= 1, got {value}")
+        return value
 
     def houses_path(self) -> str | None:
         return None if self.houses == "bundled" else self.houses
@@ -113,12 +120,44 @@ def make_episodes(config: BenchConfig) -> list:
     from the houses; BenchError when two share a pair key (their results would overwrite each other)."""
     from igv.sim.episodes import load_episodes
 
-    episodes = _generate(config) if config.episodes_file is None else load_episodes(config.episodes_file)
+    if config.episodes_file is None:
+        episodes = _generate(config)
+    else:
+        episodes = load_episodes(config.episodes_file)
+        check_episode_file(config, episodes)
     keys = [pair_key(e.to_dict(), "") for e in episodes]
     if len(set(keys)) != len(keys):
         dup = next(k for k in keys if keys.count(k) > 1)
         raise BenchError(f"duplicate episode (relocation, id) {dup!r} in the episodes")
     return episodes
+
+
+def check_episode_file(config: BenchConfig, episodes: list) -> None:
+    """EpisodeError (naming the file, the episode and the field) when an episode of ``--episodes`` cannot
+    run in the config's houses: an unknown house or target category, a start off the map or not
+    navigable, relocations of another house. Checked before any pair runs (a goal that cannot be reached
+    is found by the pair: that check costs a goal-distance field per episode)."""
+    from igv.bench.datasets import load_world
+    from igv.sim.episodes import check_episodes
+
+    dataset = config.dataset_name()
+    houses = config.houses_path()
+    if dataset == "procthor":
+        from igv.sim.procthor import HouseIndexError, bundled_houses_path, load_houses_by_id
+
+        path = houses or bundled_houses_path()
+        found = load_houses_by_id(path, {e.house for e in episodes})
+
+        def world_of(name: str):
+            if name not in found:
+                raise HouseIndexError(f"{path} holds no house with id {name!r}")
+            return found[name]
+    else:
+
+        def world_of(name: str):
+            return load_world(dataset, houses, name)
+
+    check_episodes(episodes, world_of, source=str(config.episodes_file))
 
 
 def _generate(config: BenchConfig) -> list:

@@ -7,7 +7,11 @@ from pathlib import Path
 
 import typer
 
-prompts_app = typer.Typer(help="Multi-prompt query sets for the VLM score map (eq. 6).", no_args_is_help=True)
+from igv.cli_errors import CleanErrorsGroup, fail, output_file
+
+prompts_app = typer.Typer(
+    help="Multi-prompt query sets for the VLM score map (eq. 6).", no_args_is_help=True, cls=CleanErrorsGroup
+)
 
 
 def default_cache_dir() -> Path:
@@ -55,6 +59,7 @@ def build(
     ),
 ) -> None:
     """Build the prompt set Q1..Q4 for TARGET from an LLM, or offline from the text embedder."""
+    output_file(out)
     from igv.knowledge.categories import Vocabulary
     from igv.knowledge.llm import LLMConfig, LLMError, ask_context_knowledge
     from igv.knowledge.prompts import (
@@ -99,10 +104,10 @@ def build(
             text_embedder.flush()
             source = f"offline:{text_embedder.name}"
         prompt_set = build_prompt_set(target, knowledge, source=source, weights=w)
-    except (LLMError, ValueError, KeyError, FileNotFoundError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc  # KeyError quotes its str()
-        typer.echo(f"error: {message}", err=True)
-        raise typer.Exit(1) from exc
+    except LLMError as exc:  # the endpoint failed: not bad input, exit 1
+        fail(exc, 1)
+    except KeyError as exc:  # a target or term the knowledge source does not know
+        fail(exc)
     prompt_set.save(out)
     for prompt, weight in zip(prompt_set.prompts, prompt_set.weights, strict=True):
         typer.echo(f"  {weight:.3f}  {prompt}")
@@ -114,11 +119,7 @@ def show(path: Path = typer.Argument(..., help="A prompts.json written by 'igv p
     """Print a prompt set's provenance, knowledge, prompts and weights."""
     from igv.knowledge.prompts import PromptSet
 
-    try:
-        prompt_set = PromptSet.load(path)
-    except (OSError, ValueError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(1) from exc
+    prompt_set = PromptSet.load(path)
     typer.echo(f"target: {prompt_set.target}   source: {prompt_set.source}")
     if prompt_set.knowledge is not None:
         for key, values in prompt_set.knowledge.to_dict().items():

@@ -20,6 +20,7 @@ import abc
 import contextlib
 import gzip
 import hashlib
+import importlib
 import importlib.util
 import json
 import os
@@ -220,6 +221,20 @@ def check_model_dir(model_dir: Path) -> None:
         raise FileNotFoundError(f"model directory {model_dir} lacks weights ('model.safetensors')")
 
 
+MODELS_EXTRA_HINT = "MiniLMEmbedder needs sentence-transformers and torch (pip install 'igv[models]')"
+
+
+def require_models_extra() -> None:
+    """ImportError with the install hint when torch or sentence-transformers (``igv[models]``) is missing;
+    commands call it before any work so that the hint, not a traceback, is what the user sees."""
+    try:
+        with _hub_offline():  # huggingface_hub reads HF_HUB_OFFLINE when first imported
+            importlib.import_module("torch")  # first: without it transformers warns before failing
+            importlib.import_module("sentence_transformers")
+    except ImportError as exc:
+        raise ImportError(f"{MODELS_EXTRA_HINT}: {exc}") from exc
+
+
 class MiniLMEmbedder(TextEmbedder):
     """Sentence-transformers embedder loaded offline from a local directory (default: the bundled MiniLM).
 
@@ -250,6 +265,7 @@ class MiniLMEmbedder(TextEmbedder):
         if cpu_threads is not None:
             if cpu_threads < 1:
                 raise ValueError(f"cpu_threads must be >= 1 or None, got {cpu_threads}")
+            require_models_extra()
             import torch
 
             torch.set_num_threads(cpu_threads)
@@ -292,13 +308,10 @@ def _load_sentence_transformer(model_dir: Path, device: str):  # -> SentenceTran
     # HF_HUB_OFFLINE=1 while loading (restored afterwards, so a caller that explicitly allowed
     # downloads elsewhere in the process is not overridden).
     with _hub_offline():
-        try:
-            import torch
-            from sentence_transformers import SentenceTransformer
-        except ImportError as exc:
-            raise ImportError(
-                "MiniLMEmbedder needs sentence-transformers and torch (pip install 'igv[models]')"
-            ) from exc
+        require_models_extra()
+        import torch
+        from sentence_transformers import SentenceTransformer
+
         if device.startswith("cuda") and not torch.cuda.is_available():
             raise RuntimeError(f"device={device!r} requested but CUDA is not available; use device='cpu'")
         from transformers.utils import logging as hf_logging

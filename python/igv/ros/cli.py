@@ -13,8 +13,12 @@ from pathlib import Path
 
 import typer
 
+from igv.cli_errors import CleanErrorsGroup, fail, output_file
+
 ros_app = typer.Typer(
-    help="ROS 1: the IGV node, the simulator as a ROS robot, bag recording.", no_args_is_help=True
+    help="ROS 1: the IGV node, the simulator as a ROS robot, bag recording.",
+    no_args_is_help=True,
+    cls=CleanErrorsGroup,
 )
 
 # roslaunch appends remapping arguments (`__name:=x`, `__log:=y`) to every node's command line.
@@ -25,10 +29,7 @@ def _check_ros_args(ctx: typer.Context) -> None:
     """Extra command-line words must be ROS remappings; anything else is a typo worth reporting."""
     stray = [a for a in ctx.args if ":=" not in a]
     if stray:
-        typer.echo(
-            f"error: unexpected argument(s) {stray} (only ROS remappings name:=value are passed on)", err=True
-        )
-        raise typer.Exit(2)
+        fail(f"unexpected argument(s) {stray} (only ROS remappings name:=value are passed on)")
 
 
 def _ros_or_exit() -> None:
@@ -37,8 +38,7 @@ def _ros_or_exit() -> None:
     try:
         ensure_rospy()
     except RuntimeError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(3) from exc
+        fail(exc, 3)
 
 
 @ros_app.command("run", context_settings=_ROS_ARGS)
@@ -49,26 +49,21 @@ def run(
         None, "--rerun", help="Log every processed frame to this rerun recording (.rrd)."
     ),
 ) -> None:
-    """The IGV node: camera + pose in, cmd_vel (or a sub-goal), map layers, markers and status out."""
-    _check_ros_args(ctx)
-    from igv.ros.config import ConfigError, load_node_config
+    """The IGV node: camera + pose in, cmd_vel (or a sub-goal), map layers, markers and status out.
 
-    try:
-        node_config = load_node_config(config)
-        if rerun is not None:
-            node_config = node_config.model_copy(update={"rerun": rerun.resolve()})
-    except ConfigError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    The config (model directories included) is checked before ROS is touched; the prior and the models
+    load before the node subscribes, so a bad one fails at once instead of after the first frames."""
+    _check_ros_args(ctx)
+    from igv.ros.config import load_node_config
+
+    output_file(rerun, "--rerun")
+    node_config = load_node_config(config)  # ConfigError (exit 2) names the file, the key and the path
+    if rerun is not None:
+        node_config = node_config.model_copy(update={"rerun": rerun.resolve()})
     _ros_or_exit()
     from igv.ros.node import run_node
 
-    try:
-        code = run_node(node_config)
-    except (ValueError, FileNotFoundError) as exc:  # a prior or weights that cannot be loaded
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
-    raise typer.Exit(code)
+    raise typer.Exit(run_node(node_config))  # a prior or weights that cannot be loaded: exit 2
 
 
 @ros_app.command("sim-bridge", context_settings=_ROS_ARGS)
@@ -98,7 +93,6 @@ def sim_bridge(
     from pydantic import ValidationError
 
     from igv.ros.bridge import BridgeConfig, run_sim_bridge
-    from igv.sim.episodes import EpisodeError
 
     try:
         config = BridgeConfig(
@@ -115,9 +109,8 @@ def sim_bridge(
             connect_timeout_s=connect_timeout,
         )
         outcome = run_sim_bridge(config)
-    except (ValidationError, EpisodeError, ValueError, FileNotFoundError, TimeoutError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    except (ValidationError, TimeoutError) as exc:
+        fail(exc)
     summary = {k: outcome[k] for k in ("success", "spl", "steps", "path_length", "failure_cause")}
     typer.echo(json.dumps(summary))
 
@@ -144,33 +137,28 @@ def record(
     compress: bool = typer.Option(False, help="lz4-compress the bag's chunks."),
 ) -> None:
     """Drive one simulated episode and write it as a ROS 1 bag (rosbags; needs no ROS install)."""
+    output_file(out)
     try:
         from igv.runs.record import record_bag
     except ImportError as exc:  # rosbags is the optional extra `igv[ros]`
-        typer.echo(f"error: {exc}; install the extra: pip install 'igv[ros]' (rosbags)", err=True)
-        raise typer.Exit(3) from exc
-    from igv.sim.episodes import EpisodeError
+        fail(f"{exc}; install the extra: pip install 'igv[ros]' (rosbags)", 3)
 
-    try:
-        written = record_bag(
-            str(houses) if houses else None,
-            index,
-            target,
-            relocation,
-            seed,
-            out,
-            steps=steps,
-            policy=policy,
-            prior=prior,
-            depth_encoding=depth_encoding,
-            semantics=semantics,
-            tf=tf,
-            control_period_s=control_period,
-            compress=compress,
-            progress=True,
-        )
-    except (EpisodeError, ValueError, FileNotFoundError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    written = record_bag(
+        str(houses) if houses else None,
+        index,
+        target,
+        relocation,
+        seed,
+        out,
+        steps=steps,
+        policy=policy,
+        prior=prior,
+        depth_encoding=depth_encoding,
+        semantics=semantics,
+        tf=tf,
+        control_period_s=control_period,
+        compress=compress,
+        progress=True,
+    )
     outcome = "" if written.metrics is None else f" (episode ended: success {written.metrics['success']})"
     typer.echo(f"wrote {written.path}: {written.frames} frames{outcome}")

@@ -164,16 +164,19 @@ def run_search(
     progress: bool = True,
     max_steps: int = 500,
     on_step=None,
+    setup: SearchSetup | None = None,
 ) -> dict:
     """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png.
 
-    ``on_step``: per-step hook passed to :func:`run_episode` (``igv search --rerun`` logs with it)."""
+    ``on_step``: per-step hook passed to :func:`run_episode` (``igv search --rerun`` logs with it);
+    ``setup``: the episode of these arguments when the caller already made it (``make_setup``)."""
     from igv.viz.episode_figure import episode_figure
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     config = config or RunConfig()
-    setup = make_setup(houses, index, target, relocation, seed)
+    # Bad input fails here, before anything is written.
+    setup = setup or make_setup(houses, index, target, relocation, seed)
+    out.mkdir(parents=True, exist_ok=True)
     graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
     agent = build_agent(setup, graph, config)
     metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps, on_step=on_step)

@@ -9,9 +9,12 @@ from pathlib import Path
 
 import typer
 
+from igv.cli_errors import CleanErrorsGroup, fail, output_file
 from igv.scene_graph.igm import DEFAULT_TEMPERATURE
 
-prior_app = typer.Typer(help="Prior knowledge at time T: scene graph and IGM.", no_args_is_help=True)
+prior_app = typer.Typer(
+    help="Prior knowledge at time T: scene graph and IGM.", no_args_is_help=True, cls=CleanErrorsGroup
+)
 
 
 @prior_app.command("show")
@@ -20,14 +23,11 @@ def show(
     out: Path = typer.Option(..., "--out", help="Output PNG."),
 ) -> None:
     """Draw a scene graph top-down: rooms by type, anchor boxes by category, support edges."""
-    from igv.scene_graph.graph import SceneGraph, SceneGraphFormatError
+    output_file(out)
+    from igv.scene_graph.graph import SceneGraph
     from igv.scene_graph.plot import plot_scene_graph
 
-    try:
-        sg = SceneGraph.load(graph)
-    except SceneGraphFormatError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    sg = SceneGraph.load(graph)
     figure = plot_scene_graph(sg, out)
     typer.echo(f"wrote {figure} ({len(sg.rooms)} rooms, {len(sg.anchors)} anchors)")
 
@@ -52,6 +52,7 @@ def build(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     """Tour a house at time T, label and cluster its frames, and write the scene graph JSON."""
+    output_file(out)
     from igv.core.observation import CameraConfig
     from igv.runs.prior import PriorBuildConfig, build_prior
     from igv.sim.labeller import LabelNoise
@@ -59,27 +60,23 @@ def build(
     from igv.sim.tour import TourConfig
 
     path = houses or bundled_houses_path()
-    try:
-        config = PriorBuildConfig(
-            tour=TourConfig(
-                coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
-            ),
-            noise=LabelNoise(
-                dropout=label_dropout,
-                confusion=label_noise,
-                score_jitter=score_jitter,
-                visibility_model=visibility_model,
-                seed=seed,
-            ),
-            rooms=rooms,
-            fusion=fusion,
-            label_range=label_range,
-            camera=CameraConfig(mount_height=camera_height),
-        )
-        world = load_procthor(path, index=index)
-    except (ValueError, IndexError, OSError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    config = PriorBuildConfig(
+        tour=TourConfig(
+            coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
+        ),
+        noise=LabelNoise(
+            dropout=label_dropout,
+            confusion=label_noise,
+            score_jitter=score_jitter,
+            visibility_model=visibility_model,
+            seed=seed,
+        ),
+        rooms=rooms,
+        fusion=fusion,
+        label_range=label_range,
+        camera=CameraConfig(mount_height=camera_height),
+    )
+    world = load_procthor(path, index=index)
     embedder = None
     if rooms == "segmented":
         from igv.knowledge.embeddings import MiniLMEmbedder
@@ -127,42 +124,28 @@ def evaluate(
     )
     from igv.sim.procthor import bundled_houses_path, load_procthor
 
+    output_file(json_out, "--json")
     if index is not None and len(graphs) != 1:
-        typer.echo("error: --index applies to a single graph", err=True)
-        raise typer.Exit(2)
+        fail("--index applies to a single graph")
     from igv.scene_graph.igm import IgmParams
 
-    try:
-        params = IgmParams(temperature=temperature)
-    except ValueError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    params = IgmParams(temperature=temperature)
     path = houses or bundled_houses_path()
     embedder = None
     totals = {"furniture": GroupScore(), "small": GroupScore()}
     reports, igm_scores = [], []
     for graph_path in graphs:
-        try:
-            graph = SceneGraph.load(graph_path)
-            house_index = index if index is not None else graph.metadata.get("house_index")
-            if house_index is None:
-                raise SceneGraphFormatError(f"{graph_path}: metadata has no house_index; pass --index")
-            world = load_procthor(path, index=int(house_index))
-        except (SceneGraphFormatError, ValueError, IndexError, OSError) as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from exc
+        graph = SceneGraph.load(graph_path)
+        house_index = index if index is not None else graph.metadata.get("house_index")
+        if house_index is None:
+            raise SceneGraphFormatError(f"{graph_path}: metadata has no house_index; pass --index")
+        world = load_procthor(path, index=int(house_index))
         if graph.metadata.get("house") not in (None, world.name):
-            typer.echo(
-                f"error: {graph_path} was built for {graph.metadata['house']}, index {house_index} of "
-                f"{path} is {world.name}",
-                err=True,
+            fail(
+                f"{graph_path} was built for {graph.metadata['house']}, index {house_index} of "
+                f"{path} is {world.name}"
             )
-            raise typer.Exit(2)
-        try:
-            report = evaluate_instances(graph, world, min_seen_pixels=min_visible_pixels)
-        except ValueError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from exc
+        report = evaluate_instances(graph, world, min_seen_pixels=min_visible_pixels)
         for g, score in report.groups.items():
             totals[g].merge(score)
         reports.append(report.to_dict())

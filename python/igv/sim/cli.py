@@ -7,8 +7,12 @@ from pathlib import Path
 
 import typer
 
+from igv.cli_errors import CleanErrorsGroup, fail, output_dir, output_file
+
 app = typer.Typer(
-    help="Benchmark worlds: ProcTHOR/Gibson houses, temporal change, episodes.", no_args_is_help=True
+    help="Benchmark worlds: ProcTHOR/Gibson houses, temporal change, episodes.",
+    no_args_is_help=True,
+    cls=CleanErrorsGroup,
 )
 
 
@@ -21,7 +25,7 @@ def _houses_option() -> Path | None:
 @app.command()
 def episodes(
     houses: Path | None = _houses_option(),
-    count: int = typer.Option(10, "--count", min=0, help="Number of episodes."),
+    count: int = typer.Option(10, "--count", min=1, help="Number of episodes."),
     relocation: float = typer.Option(
         0.0, "--relocation", min=0.0, max=1.0, help="Fraction of targets moved."
     ),
@@ -31,6 +35,7 @@ def episodes(
     out: Path = typer.Option(..., "--out", help="Episodes JSON file to write."),
 ) -> None:
     """Generate seeded ObjectNav episodes with temporal change."""
+    output_file(out)
     from igv.sim.change import ChangeModel
     from igv.sim.episodes import generate_episodes, save_episodes
     from igv.sim.procthor import bundled_houses_path, load_houses
@@ -54,7 +59,8 @@ def render(
     out: Path = typer.Option(..., "--out", help="PNG to write."),
 ) -> None:
     """Top-down map of a house (and an episode) with camera frames from the start pose."""
-    from igv.sim.episodes import apply_relocations, load_episodes
+    output_file(out)
+    from igv.sim.episodes import apply_relocations, check_episodes, load_episodes
     from igv.sim.procthor import bundled_houses_path, load_procthor
     from igv.sim.render import render_topdown
 
@@ -63,8 +69,8 @@ def render(
     if episode is not None:
         matching = [e for e in load_episodes(episode) if e.house == world.name]
         if not matching:
-            typer.echo(f"error: {episode} has no episode for house {world.name!r}", err=True)
-            raise typer.Exit(1)
+            fail(f"{episode} has no episode for house {world.name!r} (index {index} of the houses file)")
+        check_episodes(matching, {world.name: world}.__getitem__, str(episode))
         chosen = matching[0]
     world_t = apply_relocations(world, chosen.relocations) if chosen else None
     typer.echo(f"wrote {render_topdown(world, out, chosen, world_t)}")
@@ -78,6 +84,7 @@ def calibrate(
     """Recompute the temporal-change statistics from the AI2-THOR rearrangement episodes."""
     from igv.sim.calibration import rearrangement_statistics
 
+    output_file(out)
     files = sorted(data.glob("rearrangement_*.json*"))
     if not files:
         raise typer.BadParameter(f"no rearrangement_*.json(.gz) in {data}", param_hint="--data")
@@ -96,6 +103,7 @@ def make_sample(
     count: int = typer.Option(10, "--count", min=1),
 ) -> None:
     """Rebuild the bundled ProcTHOR sample."""
+    output_dir(out)
     from igv.sim.sample_data import write_sample
 
     typer.echo("\n".join(write_sample(houses, out, count)))

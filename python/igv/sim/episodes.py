@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,12 +72,43 @@ class Episode:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "episode") -> Episode:
+        """The episode of a JSON object; EpisodeError naming ``where`` and the field when one is wrong."""
+        if not isinstance(data, dict):
+            raise EpisodeError(f"{where}: expected an episode object, got {type(data).__name__}")
         required = ("episode_id", "house", "start_position", "start_rotation", "object_category")
         missing = [k for k in required if k not in data]
         if missing:
             raise EpisodeError(f"{where}: missing field(s) {missing}")
+        if "episode_id" in data and isinstance(data["episode_id"], str | int):
+            where = f"{where} (id {data['episode_id']!r})"
+        for key in ("episode_id", "house", "object_category"):
+            if not isinstance(data[key], str) or not data[key]:
+                raise EpisodeError(f"{where}: field {key!r} must be a non-empty string, got {data[key]!r}")
+        _finite_list(data["start_position"], 3, "start_position", where)
+        rotation = _finite_list(data["start_rotation"], 4, "start_rotation", where)
+        if not any(rotation):
+            raise EpisodeError(f"{where}: field 'start_rotation' is the zero quaternion")
+        level = data.get("relocation_level", 0.0)
+        if isinstance(level, bool) or not isinstance(level, int | float) or not 0.0 <= level <= 1.0:
+            raise EpisodeError(f"{where}: field 'relocation_level' must be a number in [0, 1], got {level!r}")
+        seed = data.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise EpisodeError(f"{where}: field 'seed' must be an integer, got {seed!r}")
+        relocations = data.get("relocations", [])
+        if not isinstance(relocations, list) or not all(isinstance(r, dict) for r in relocations):
+            raise EpisodeError(f"{where}: field 'relocations' must be a list of objects")
+        if not isinstance(data.get("info", {}), dict):
+            raise EpisodeError(f"{where}: field 'info' must be an object")
         known = {f for f in cls.__dataclass_fields__}
         return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def _finite_list(value: Any, length: int, key: str, where: str) -> list[float]:
+    ok = isinstance(value, list) and len(value) == length
+    ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    if not ok or not all(math.isfinite(v) for v in value):
+        raise EpisodeError(f"{where}: field {key!r} must be {length} finite numbers, got {value!r}")
+    return [float(v) for v in value]
 
 
 def yaw_quaternion(yaw: float) -> list[float]:
@@ -103,36 +134,88 @@ def apply_relocations(world_T: World, relocations: Sequence[dict[str, Any]]) -> 
 
 
 def validate_episode(
-    world_T: World, world_t: World, episode: Episode, camera: CameraConfig | None = None
+    world_T: World,
+    world_t: World,
+    episode: Episode,
+    camera: CameraConfig | None = None,
+    reachable: bool = True,
 ) -> float:
     """Check an episode can be run; returns the geodesic distance start -> goal region at t.
 
-    Raises EpisodeError when the target category has no instance, the start is not on a navigable cell
-    (naming the nearest obstacle), or the goal region is unreachable from the start.
+    Raises EpisodeError, naming the episode and the field, when the target category is not one of the
+    house's or has no instance, the start is not finite, off the map or not on a navigable cell (naming
+    the nearest obstacle), or (``reachable``; the costly check) the goal region is unreachable from the
+    start. Without ``reachable`` the return value is NaN.
     """
     camera = camera or CameraConfig()
-    if world_T.find_category_id(episode.object_category) is None or not world_t.instances_of(
-        episode.object_category
-    ):
+    name = f"episode {episode.episode_id}"
+    category = episode.object_category
+    if world_T.find_category_id(category) is None:
         raise EpisodeError(
-            f"episode {episode.episode_id}: target category {episode.object_category!r} has no "
-            f"instance in house {world_t.name!r}"
+            f"{name}: object_category {category!r} has no instance in house {world_T.name!r}: it is not "
+            f"one of its categories (present: {', '.join(world_T.present_categories())})"
         )
+    if not world_t.instances_of(category):
+        raise EpisodeError(f"{name}: object_category {category!r} has no instance in house {world_t.name!r}")
     xy = np.asarray(episode.start_position[:2], dtype=np.float64)
+    if not np.isfinite(xy).all():
+        raise EpisodeError(f"{name}: start_position {list(episode.start_position)} is not finite")
+    if not world_t.grid.contains_world(float(xy[0]), float(xy[1])):
+        raise EpisodeError(
+            f"{name}: start_position ({xy[0]:.2f}, {xy[1]:.2f}) is off the map of house {world_t.name!r}"
+        )
     if not world_t.is_navigable(xy):
         raise EpisodeError(
-            f"episode {episode.episode_id}: start ({xy[0]:.2f}, {xy[1]:.2f}) is not navigable "
+            f"{name}: start_position ({xy[0]:.2f}, {xy[1]:.2f}) is not navigable "
             f"({_obstacle_near(world_t, xy)})"
         )
+    if not reachable:
+        return math.nan
     field_t = goal_distance_field(world_t, episode.object_category, camera.mount_height)
     row, col = world_t.world_to_cells(xy)[0]
     distance = float(field_t[row, col])
     if not math.isfinite(distance):
         raise EpisodeError(
-            f"episode {episode.episode_id}: no {episode.object_category} can be reached and seen "
-            f"from the start ({xy[0]:.2f}, {xy[1]:.2f})"
+            f"{name}: no {episode.object_category} can be reached and seen "
+            f"from the start_position ({xy[0]:.2f}, {xy[1]:.2f})"
         )
     return distance
+
+
+def check_episodes(
+    episodes: Sequence[Episode],
+    world_of: Callable[[str], World],
+    source: str,
+    camera: CameraConfig | None = None,
+    reachable: bool = False,
+) -> None:
+    """Refuse a set of episodes before anything runs: EpisodeError naming ``source`` (the file), the
+    episode and the field of the first episode that cannot run in its house.
+
+    ``world_of(house)`` is the house at T (a LookupError or ValueError when there is no such house).
+    Each episode's relocations must apply to it and :func:`validate_episode` must pass (the reachability
+    check only with ``reachable``: it takes a goal-distance field per episode)."""
+    worlds: dict[str, World | BaseException] = {}
+    for k, episode in enumerate(episodes):
+        where = f"{source}: episodes[{k}] (id {episode.episode_id!r})"
+        if episode.house not in worlds:
+            try:
+                worlds[episode.house] = world_of(episode.house)
+            except (LookupError, ValueError) as exc:
+                worlds[episode.house] = exc
+        world_T = worlds[episode.house]
+        if isinstance(world_T, BaseException):
+            raise EpisodeError(f"{where}: house {episode.house!r} cannot be loaded: {world_T}")
+        try:
+            world_t = apply_relocations(world_T, episode.relocations)
+        except (EpisodeError, KeyError, TypeError, ValueError) as exc:
+            message = exc.args[0] if exc.args else type(exc).__name__
+            raise EpisodeError(f"{where}: {message}") from exc
+        try:
+            validate_episode(world_T, world_t, episode, camera, reachable=reachable)
+        except EpisodeError as exc:
+            message = str(exc).removeprefix(f"episode {episode.episode_id}: ")
+            raise EpisodeError(f"{where}: {message}") from exc
 
 
 def _obstacle_near(world: World, xy: np.ndarray) -> str:
@@ -264,15 +347,26 @@ def save_episodes(episodes: Sequence[Episode], path: str | Path, houses: str = "
 
 
 def load_episodes(path: str | Path) -> list[Episode]:
+    """The episodes of an episodes JSON (``save_episodes``); EpisodeError naming the file, the episode
+    and the field when it is not one, or holds no episode. Whether the episodes fit their houses is
+    :func:`check_episodes`' job."""
     path = Path(path)
+    if path.is_dir():
+        raise EpisodeError(f"{path}: a folder, not an episodes JSON file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise EpisodeError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+    except UnicodeDecodeError as exc:
+        raise EpisodeError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     if not isinstance(data, dict) or data.get("format") != EPISODES_FORMAT:
         raise EpisodeError(f"{path}: not an {EPISODES_FORMAT} file (field 'format')")
     if data.get("version") != EPISODES_VERSION:
         raise EpisodeError(f"{path}: version {data.get('version')!r}, this code reads {EPISODES_VERSION}")
-    return [
-        Episode.from_dict(e, where=f"{path}: episodes[{i}]") for i, e in enumerate(data.get("episodes", []))
-    ]
+    if "episodes" not in data:
+        raise EpisodeError(f"{path}: missing field 'episodes' (the list of episodes)")
+    if not isinstance(data["episodes"], list):
+        raise EpisodeError(f"{path}: field 'episodes' must be a list, got {type(data['episodes']).__name__}")
+    if not data["episodes"]:
+        raise EpisodeError(f"{path}: field 'episodes' is empty (no episode to run)")
+    return [Episode.from_dict(e, where=f"{path}: episodes[{i}]") for i, e in enumerate(data["episodes"])]

@@ -42,7 +42,12 @@ Gibson data is under academic terms of use: it is never bundled with this packag
 
 from __future__ import annotations
 
+import contextlib
+import zipfile
+import zlib
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -129,14 +134,46 @@ def disk_structure(radius: int) -> np.ndarray:
     return xx**2 + yy**2 <= radius**2
 
 
+class GibsonFormatError(ValueError):
+    """A semantic-map file that cannot be read or lacks the expected arrays (the message names it)."""
+
+
+@contextlib.contextmanager
+def _open_npz(npz_path: str | Path) -> Iterator[Any]:
+    """``np.load`` of an .npz archive; GibsonFormatError naming the file when it is not one."""
+    path = Path(npz_path)
+    if not path.exists():
+        raise FileNotFoundError(2, "no such file", str(path))
+    if path.is_dir():
+        raise IsADirectoryError(21, "a folder, not an .npz file", str(path))
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise GibsonFormatError(f"{path}: not an .npz archive of semantic maps ({exc})") from exc
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise GibsonFormatError(f"{path}: a single .npy array, not an .npz archive of semantic maps")
+    with data:
+        yield data
+
+
+def _array(data: Any, key: str, path: Path) -> np.ndarray:
+    """One member of an open archive; GibsonFormatError when it is corrupt or truncated."""
+    try:
+        return data[key]
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise GibsonFormatError(f"{path}: array {key!r} cannot be read ({exc})") from exc
+
+
 def gibson_keys(npz_path: str | Path) -> list[tuple[str, int]]:
     """(scene, floor) pairs available in the file, sorted."""
-    with np.load(npz_path) as data:
+    with _open_npz(npz_path) as data:
         names = [k for k in data.files if k.endswith("__sem_map")]
     out = []
     for k in names:
-        scene, floor, _ = k.split("__")
-        out.append((scene, int(floor.removeprefix("floor"))))
+        parts = k.split("__")
+        if len(parts) != 3 or not parts[1].removeprefix("floor").isdigit():
+            raise GibsonFormatError(f"{npz_path}: array {k!r} is not named <Scene>__floor<N>__sem_map")
+        out.append((parts[0], int(parts[1].removeprefix("floor"))))
     return sorted(out)
 
 
@@ -157,7 +194,7 @@ def is_gibson_file(path: str | Path) -> bool:
     path = Path(path)
     if path.suffix != ".npz" or not path.is_file():
         return False
-    with np.load(path) as data:
+    with _open_npz(path) as data:
         return any(k.endswith("__sem_map") for k in data.files)
 
 
@@ -251,17 +288,19 @@ def load_gibson(
     """One Gibson floor as a World (see the module docstring for the conversion)."""
     npz_path = Path(npz_path)
     key = f"{scene}__floor{floor}__"
-    with np.load(npz_path) as data:
+    with _open_npz(npz_path) as data:
         if key + "sem_map" not in data.files:
             raise KeyError(f"{npz_path}: no map {key}sem_map (available: {gibson_keys(npz_path)})")
-        sem = data[key + "sem_map"].astype(bool)
+        sem = _array(data, key + "sem_map", npz_path).astype(bool)
         if key + "origin_cm" not in data.files:
             raise KeyError(f"{npz_path}: no {key}origin_cm for map {key}sem_map")
-        origin = np.asarray(data[key + "origin_cm"], dtype=np.float64).reshape(-1) / 100.0
+        origin = np.asarray(_array(data, key + "origin_cm", npz_path), dtype=np.float64).reshape(-1) / 100.0
     if sem.ndim != 3 or sem.shape[0] != 1 + len(CATEGORIES):
-        raise ValueError(f"{npz_path}: {key}sem_map must be (16, H, W), got {sem.shape}")
+        raise GibsonFormatError(f"{npz_path}: {key}sem_map must be (16, H, W), got {sem.shape}")
     if origin.shape != (2,) or not np.isfinite(origin).all():
-        raise ValueError(f"{npz_path}: {key}origin_cm must be 2 finite values, got {origin * 100}")
+        raise GibsonFormatError(f"{npz_path}: {key}origin_cm must be 2 finite values, got {origin * 100}")
+    if not sem.any():
+        raise GibsonFormatError(f"{npz_path}: {key}sem_map has no floor or object cell (an empty map)")
     floor_mask = ndimage.binary_dilation(sem[0], structure=disk_structure(FLOOR_DILATION))
     objects = sem[1:]
     any_object = objects.any(axis=0)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from importlib import resources
@@ -53,6 +54,10 @@ LIFT_TOLERANCE = 0.02  # a child whose bottom is more than this below its parent
 
 class ProcthorFormatError(ValueError):
     """A house or asset file that does not have the expected structure (message names file/line/field)."""
+
+
+class HouseIndexError(ProcthorFormatError, IndexError):
+    """No house with the asked index or id in the file (the message says how many houses it holds)."""
 
 
 @dataclass(frozen=True)
@@ -90,7 +95,27 @@ def bundled_houses_path() -> Path:
 
 
 def _open_text(path: Path):
+    if not path.exists():
+        raise FileNotFoundError(2, "no such file", str(path))
+    if path.is_dir():
+        raise IsADirectoryError(21, "a folder, not a file", str(path))
     return gzip.open(path, "rt", encoding="utf-8") if path.suffix == ".gz" else open(path, encoding="utf-8")
+
+
+def _read_error(path: Path, exc: BaseException, lines_read: int) -> ProcthorFormatError:
+    """The error of a file that cannot be read to its end: not gzip, truncated, corrupt, not UTF-8."""
+    after = f"after {lines_read} lines were read" if lines_read else "before a whole line was read"
+    if isinstance(exc, gzip.BadGzipFile):
+        why = "not a gzip file (a .gz file must be gzip-compressed)"
+    elif isinstance(exc, EOFError):
+        why = f"the gzip stream ends early, {after} (truncated file?)"
+    elif isinstance(exc, zlib.error):
+        why = f"corrupt gzip data {after} ({exc})"
+    elif isinstance(exc, UnicodeDecodeError):
+        why = f"not UTF-8 text {after} ({exc.reason} at byte {exc.start} of the line)"
+    else:
+        why = f"cannot be read {after} ({exc})"
+    return ProcthorFormatError(f"{path}: {why}")
 
 
 def load_assets(path: str | Path) -> AssetDatabase:
@@ -101,6 +126,8 @@ def load_assets(path: str | Path) -> AssetDatabase:
             raw = json.load(f)
         except json.JSONDecodeError as exc:
             raise ProcthorFormatError(f"{path}: not valid JSON ({exc})") from exc
+        except (EOFError, OSError, zlib.error, UnicodeDecodeError) as exc:
+            raise _read_error(path, exc, 0) from exc
     if not isinstance(raw, dict):
         raise ProcthorFormatError(
             f"{path}: expected an object objectType -> [assets], got {type(raw).__name__}"
@@ -127,7 +154,16 @@ def iter_house_lines(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
     """(1-based line number, house dict) for each non-empty line; a bad line names file and line."""
     path = Path(path)
     with _open_text(path) as f:
-        for line_no, line in enumerate(f, start=1):
+        line_no = 0
+        lines = iter(f)
+        while True:
+            try:
+                line = next(lines)
+            except StopIteration:
+                return
+            except (EOFError, OSError, zlib.error, UnicodeDecodeError) as exc:
+                raise _read_error(path, exc, line_no) from exc
+            line_no += 1
             if not line.strip():
                 continue
             try:
@@ -179,7 +215,8 @@ def load_procthor(
             )
         count += 1
     key = f"house_id {house_id!r}" if house_id is not None else f"index {wanted}"
-    raise IndexError(f"{path}: no house with {key} ({count} houses)")
+    holds = f"holds {count} houses, indices 0 to {count - 1}" if count else "holds no house"
+    raise HouseIndexError(f"{path}: no house with {key} (the file {holds})")
 
 
 def load_houses(
@@ -191,11 +228,36 @@ def load_houses(
 
     path = Path(path) if path is not None else bundled_houses_path()
     database = load_assets(default_assets_path(path))
-    indices = list(range(count_houses(path)) if indices is None else indices)
+    if indices is None:
+        indices = range(count_houses(path))
+        if not indices:
+            raise ProcthorFormatError(f"{path}: no houses (the file holds no non-empty line)")
+    indices = list(indices)
     return [
         load_procthor(path, i, assets=database)
         for i in tqdm(indices, desc="houses", disable=not progress or len(indices) < 5)
     ]
+
+
+def load_houses_by_id(
+    path: str | Path | None, house_ids: Iterable[str], navigation: NavigationConfig | None = None
+) -> dict[str, World]:
+    """The houses of ``path`` whose id (``load_procthor``'s ``house_id``) is in ``house_ids``, in one pass
+    over the file; an id the file does not hold is absent from the result."""
+    path = Path(path) if path is not None else bundled_houses_path()
+    wanted = set(house_ids)
+    database: AssetDatabase | None = None
+    found: dict[str, World] = {}
+    count = 0
+    for line_no, house in iter_house_lines(path):
+        hid = str(house.get("id", f"{path.name.split('.')[0]}-{count}"))
+        count += 1
+        if hid in wanted and hid not in found:
+            database = database or load_assets(default_assets_path(path))
+            found[hid] = house_to_world(
+                house, database, name=hid, where=f"{path}:{line_no}", navigation=navigation
+            )
+    return found
 
 
 def house_to_world(
