@@ -15,7 +15,6 @@ from igv.mapping.state import MapConfig, MapState
 from igv.perception.base import Detection
 from igv.planning.agent import AgentConfig, GoalTracker, IGVAgent
 from igv.planning.control import lookahead_point, steer_towards
-from igv.sim.observation import SimObservation
 
 
 def _detection(xy, score=0.9, trustworthy=True) -> Detection:
@@ -101,18 +100,7 @@ def test_trustworthy_detection_replaces_an_untrustworthy_goal(open_maps):
 def _observation(world, pose) -> Observation:
     from igv.sim.camera import Camera
 
-    camera = Camera(world.box_world, CameraConfig())
-    cam = camera.pose_from_robot(*pose)
-    frame = camera.render(cam)
-    rgb = np.zeros((*frame["depth"].shape, 3), dtype=np.uint8)
-    return SimObservation(
-        rgb=rgb,
-        depth=frame["depth"],
-        pose=np.array(pose),
-        camera=cam,
-        instance=frame["instance"],
-        category=frame["category"],
-    )
+    return Camera(world.box_world, CameraConfig()).observe(*pose)
 
 
 def test_prior_location_seen_without_target_is_recorded_absent():

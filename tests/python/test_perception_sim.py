@@ -10,9 +10,8 @@ import pytest
 
 from igv.core.observation import CameraConfig
 from igv.knowledge.categories import normalise_category
-from igv.sim.camera import Camera, default_palette, render_rgb
+from igv.sim.camera import Camera, default_palette
 from igv.sim.geometry import make_box
-from igv.sim.observation import SimObservation
 from igv.sim.perception.caption import NOISELESS, CaptionEmbeddingScorer, CaptionNoise, describe
 from igv.sim.perception.confusion import are_confusable, confusable_with
 from igv.sim.perception.frames import visible_instances
@@ -55,18 +54,7 @@ def shoot(world):
     palette = default_palette(len(world.categories))
 
     def render(x, y, yaw, step=0):
-        pose = camera.pose_from_robot(x, y, yaw)
-        f = camera.render(pose)
-        rgb = render_rgb(f["category"], f["depth"], palette)
-        return SimObservation(
-            rgb=rgb,
-            depth=f["depth"],
-            pose=np.array([x, y, yaw]),
-            camera=pose,
-            step=step,
-            instance=f["instance"],
-            category=f["category"],
-        )
+        return camera.observe(x, y, yaw, step, palette)
 
     return render
 

@@ -16,7 +16,6 @@ from igv.scene_graph.graph import SceneGraph
 from igv.sim.camera import Camera
 from igv.sim.geometry import make_box, wall_panel_boxes
 from igv.sim.labeller import LabelNoise, SimSemanticLabeller
-from igv.sim.observation import SimObservation
 from igv.sim.prior_eval import evaluate_instances
 from igv.sim.tour import RoomTour, TourConfig
 from igv.sim.world import FLOOR, WALL, Instance, Room, World
@@ -38,19 +37,7 @@ def room_world() -> World:
 
 
 def frame(world: World, x: float, y: float, yaw: float, step: int = 0) -> Observation:
-    cam = Camera(world.box_world)
-    pose = cam.pose_from_robot(x, y, yaw)
-    f = cam.render(pose)
-    rgb = np.zeros((*f["depth"].shape, 3), dtype=np.uint8)
-    return SimObservation(
-        rgb=rgb,
-        depth=f["depth"],
-        pose=np.array([x, y, yaw]),
-        camera=pose,
-        step=step,
-        instance=f["instance"],
-        category=f["category"],
-    )
+    return Camera(world.box_world).observe(x, y, yaw, step)
 
 
 def test_noiseless_labels_are_the_object_pixels():

@@ -26,7 +26,6 @@ from igv.scene_graph.graph import Anchor
 from igv.scene_graph.igm import IgmParams, anchor_covariance
 from igv.sim.camera import Camera, default_palette
 from igv.sim.geometry import make_box, wall_panel_boxes
-from igv.sim.observation import SimObservation
 from igv.sim.perception.oracle import OracleScorer
 from igv.sim.world import FLOOR, WALL, Instance, Room, World
 from igv.viz.mapping_figure import MappingLayers, save_mapping_figure
@@ -134,20 +133,9 @@ def run_sweep(camera_config: CameraConfig | None = None) -> MappingLayers:
 
     path = sweep_path()
     v_obs = np.empty(len(path))
-    rgb = np.zeros((cfg.height, cfg.width, 3), np.uint8)
     for step, (x, y, yaw) in enumerate(path):
-        pose = camera.pose_from_robot(x, y, yaw)
-        frame = camera.render(pose)
-        rgb = camera.render_rgb(frame["category"], frame["depth"], palette)
-        obs = SimObservation(
-            rgb=rgb,
-            depth=frame["depth"],
-            pose=np.array([x, y, yaw]),
-            camera=pose,
-            step=step,
-            instance=frame["instance"],
-            category=frame["category"],
-        )
+        obs = camera.observe(x, y, yaw, step, palette)
+        pose = obs.camera
         occupancy.insert_observation(obs, cfg)
         explored.update(obs.depth, pose, cfg.hfov)
         v_obs[step] = prompts.fuse(scorer.scores(obs, list(prompts.prompts)))  # eq. 6
@@ -166,7 +154,7 @@ def run_sweep(camera_config: CameraConfig | None = None) -> MappingLayers:
         best_mode=None if mode is None else (float(mode[0]), float(mode[1])),
         trajectory=path,
         v_obs=v_obs,
-        last_rgb=rgb,
+        last_rgb=obs.rgb,
     )
 
 

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from igv.core.observation import CameraConfig
+from igv.sim.observation import SimObservation
 
 BACKGROUND_RGB = (24, 24, 28)  # pixels with no return (sky through a door, beyond max depth)
 
@@ -60,6 +61,27 @@ class Camera:
             frame["depth"],
             frame["instance"],
             frame["category"],
+        )
+
+    def observe(
+        self, x: float, y: float, yaw: float, step: int = 0, palette: np.ndarray | None = None
+    ) -> SimObservation:
+        """The frame of a robot at (x, y, yaw) as the simulated robot senses it: RGB coloured with
+        ``palette`` (black without one), depth, the camera pose and the ground-truth layers."""
+        pose = self.pose_from_robot(x, y, yaw)
+        frame = self.render(pose)
+        if palette is None:
+            rgb = np.zeros((*frame["depth"].shape, 3), dtype=np.uint8)
+        else:
+            rgb = self.render_rgb(frame["category"], frame["depth"], palette)
+        return SimObservation(
+            rgb=rgb,
+            depth=frame["depth"],
+            pose=np.array([x, y, yaw], dtype=np.float64),
+            camera=pose,
+            step=step,
+            instance=frame["instance"],
+            category=frame["category"],
         )
 
     def render_rgb(self, category: np.ndarray, depth: np.ndarray, palette: np.ndarray) -> np.ndarray:

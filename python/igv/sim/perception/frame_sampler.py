@@ -14,7 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from igv.core.observation import CameraConfig
-from igv.sim.camera import Camera, default_palette, render_rgb
+from igv.sim.camera import Camera, default_palette
 from igv.sim.observation import SimObservation
 from igv.sim.world import World
 
@@ -40,18 +40,7 @@ def random_walk_frames(
     y = g.origin_y + (row + 0.5) * g.resolution
     yaw = rng.uniform(-math.pi, math.pi)
     for step in range(steps):
-        pose = cam.pose_from_robot(x, y, yaw)
-        frame = cam.render(pose)
-        rgb = render_rgb(frame["category"], frame["depth"], palette, cam.config.max_depth)
-        yield SimObservation(
-            rgb=rgb,
-            depth=frame["depth"],
-            pose=np.array([x, y, yaw]),
-            camera=pose,
-            step=step,
-            instance=frame["instance"],
-            category=frame["category"],
-        )
+        yield cam.observe(x, y, yaw, step, palette)
         if rng.random() < forward_prob:
             nx, ny = x + STEP_M * math.cos(yaw), y + STEP_M * math.sin(yaw)
             if world.is_navigable((nx, ny)):
