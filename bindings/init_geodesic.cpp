@@ -11,26 +11,41 @@
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
+using igv::bindings::ArrayArg;
 using igv::bindings::CArray;
 using igv::bindings::owned_array;
 using igv::bindings::require_shape;
+using igv::bindings::to_array;
 using igv::mapping::Cell;
 
 namespace {
 
-Cell to_cell(const CArray<int>& a, const char* name) {
+Cell to_cell(const ArrayArg<int>& arg, const char* name) {
+  const CArray<int> a = to_array(arg, name);
   require_shape(a, name, {2}, "(2,) int (row, col)");
   return {a.data()[0], a.data()[1]};
 }
 
-igv::mapping::NavGrid nav_grid(const CArray<std::uint8_t>& free, double resolution) {
-  require_shape(free, "free", {-1, -1}, "(H, W) uint8/bool navigability mask");
-  return {free.data(), static_cast<int>(free.shape(0)), static_cast<int>(free.shape(1)), resolution};
+// The mask converted to uint8, and the NavGrid viewing it (valid while `mask` lives). The size limit is
+// checked on the caller's array before any conversion copies it.
+struct FreeMask {
+  CArray<std::uint8_t> mask;
+  igv::mapping::NavGrid grid;
+};
+
+FreeMask nav_grid(const ArrayArg<std::uint8_t>& free_arg, double resolution) {
+  const py::array raw = igv::bindings::as_numpy(free_arg.obj, "free");
+  require_shape(raw, "free", {-1, -1}, "(H, W) uint8/bool navigability mask");
+  igv::mapping::check_geodesic_grid_size(raw.shape(0), raw.shape(1));
+  FreeMask f{to_array<std::uint8_t>(raw, "free"), {}};
+  f.grid = {f.mask.data(), static_cast<int>(f.mask.shape(0)), static_cast<int>(f.mask.shape(1)), resolution};
+  return f;
 }
 
-py::array_t<float> geodesic_distance(const CArray<std::uint8_t>& free, const CArray<int>& sources,
+py::array_t<float> geodesic_distance(const ArrayArg<std::uint8_t>& free, const ArrayArg<int>& sources_arg,
                                      double resolution) {
-  const auto grid = nav_grid(free, resolution);
+  const FreeMask f = nav_grid(free, resolution);
+  const CArray<int> sources = to_array(sources_arg, "sources");
   require_shape(sources, "sources", {-1, 2}, "(N, 2) int (row, col)");
   std::vector<Cell> cells(static_cast<std::size_t>(sources.shape(0)));
   for (std::size_t i = 0; i < cells.size(); ++i)
@@ -38,19 +53,19 @@ py::array_t<float> geodesic_distance(const CArray<std::uint8_t>& free, const CAr
   std::vector<float> dist;
   {
     py::gil_scoped_release release;
-    dist = igv::mapping::geodesic_distance(grid, cells);
+    dist = igv::mapping::geodesic_distance(f.grid, cells);
   }
-  return owned_array(std::move(dist), {free.shape(0), free.shape(1)});
+  return owned_array(std::move(dist), {f.mask.shape(0), f.mask.shape(1)});
 }
 
-py::array_t<std::int32_t> geodesic_path(const CArray<std::uint8_t>& free, const CArray<int>& start,
-                                        const CArray<int>& goal, double resolution) {
-  const auto grid = nav_grid(free, resolution);
+py::array_t<std::int32_t> geodesic_path(const ArrayArg<std::uint8_t>& free, const ArrayArg<int>& start,
+                                        const ArrayArg<int>& goal, double resolution) {
+  const FreeMask f = nav_grid(free, resolution);
   const Cell s = to_cell(start, "start"), g = to_cell(goal, "goal");
   std::vector<Cell> path;
   {
     py::gil_scoped_release release;
-    path = igv::mapping::geodesic_path(grid, s, g);
+    path = igv::mapping::geodesic_path(f.grid, s, g);
   }
   std::vector<std::int32_t> flat;
   flat.reserve(2 * path.size());
@@ -66,9 +81,10 @@ py::array_t<std::int32_t> geodesic_path(const CArray<std::uint8_t>& free, const 
 void init_geodesic(py::module_& m) {
   m.def("geodesic_distance", &geodesic_distance, py::arg("free"), py::arg("sources"), py::arg("resolution"),
         "free (H, W) navigability, sources (N, 2) (row, col) -> float32 (H, W) metres to the nearest source, "
-        "inf = unreachable (32-connected Dijkstra, <= 1.31 % above Euclidean in open space).");
+        "inf = unreachable (32-connected Dijkstra, <= 1.31 % above Euclidean in open space). At most "
+        "igv::mapping::kMaxGeodesicCells = 2**24 cells (e.g. 4096 x 4096), else ValueError.");
   m.def("geodesic_path", &geodesic_path, py::arg("free"), py::arg("start"), py::arg("goal"),
         py::arg("resolution"),
         "Shortest path start -> goal as (M, 2) int32 waypoint cells (consecutive ones <= 3 cells apart); "
-        "(0, 2) when unreachable.");
+        "(0, 2) when unreachable. The same 2**24-cell limit as geodesic_distance.");
 }

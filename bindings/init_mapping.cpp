@@ -18,9 +18,11 @@
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
+using igv::bindings::ArrayArg;
 using igv::bindings::CArray;
 using igv::bindings::owned_array;
 using igv::bindings::require_shape;
+using igv::bindings::to_array;
 using igv::mapping::CameraPose;
 using igv::mapping::DepthView;
 using igv::mapping::ExploredMask;
@@ -46,7 +48,8 @@ void bind_grid(py::module_& m) {
       .def_property_readonly("shape", [](const Grid2D& g) { return py::make_tuple(g.height(), g.width()); })
       .def(
           "world_to_cell",
-          [](const Grid2D& g, const CArray<double>& xy) {
+          [](const Grid2D& g, const ArrayArg<double>& points) {
+            const CArray<double> xy = to_array(points, "points");
             require_shape(xy, "points", {-1, 2}, "(N, 2) float64 world coordinates");
             auto in = xy.unchecked<2>();
             py::array_t<int> out({xy.shape(0), py::ssize_t{2}});
@@ -61,7 +64,8 @@ void bind_grid(py::module_& m) {
           py::arg("points"), "(N, 2) world (x, y) -> (N, 2) int (row, col); may lie outside the grid.")
       .def(
           "cell_to_world",
-          [](const Grid2D& g, const CArray<int>& rc) {
+          [](const Grid2D& g, const ArrayArg<int>& cells) {
+            const CArray<int> rc = to_array(cells, "cells");
             require_shape(rc, "cells", {-1, 2}, "(N, 2) int (row, col)");
             auto in = rc.unchecked<2>();
             py::array_t<double> out({rc.shape(0), py::ssize_t{2}});
@@ -86,7 +90,8 @@ void bind_grid(py::module_& m) {
 // ---- Map layers: ExploredMask, VlmScoreMap, InfoGainMap (the shared VisibleWedge inside) ----
 
 // A camera pose given as (x, y, z, yaw) or (x, y, z, yaw, pitch); non-finite values are rejected in C++.
-CameraPose layer_pose(const CArray<double>& pose) {
+CameraPose layer_pose(const ArrayArg<double>& pose_arg) {
+  const CArray<double> pose = to_array(pose_arg, "pose");
   if (pose.ndim() != 1 || (pose.shape(0) != 4 && pose.shape(0) != 5)) {
     throw std::invalid_argument("pose must be (4,) or (5,) float64 (x, y, z, yaw[, pitch]), got shape " +
                                 igv::bindings::shape_string(pose));
@@ -107,15 +112,11 @@ DepthView layer_depth(const CArray<float>& depth) {
 }
 
 // A depth frame for the layers: floating point metres only (an integer image such as uint16 millimetres
-// would be off by 1000x after a silent cast), converted to C-contiguous float32.
+// would be off by 1000x after a silent cast), converted to C-contiguous float32; a finite float64 depth
+// beyond float32's range is refused (naming the pixel) instead of becoming +inf.
 CArray<float> layer_metric_depth(const py::array& depth) {
-  if (depth.dtype().kind() != 'f') {
-    throw std::invalid_argument("depth must be (H, W) float32 metres, got dtype " +
-                                py::str(depth.dtype()).cast<std::string>());
-  }
-  CArray<float> metres = CArray<float>::ensure(depth);
-  if (!metres) throw std::invalid_argument("depth could not be converted to float32");
-  return metres;
+  igv::bindings::require_kind(depth, "depth", "f", "(H, W) float32 metres");
+  return to_array<float>(depth, "depth");
 }
 
 WedgeOptions layer_wedge_options(double z_min, double z_max, double empty_column_range) {
@@ -160,7 +161,7 @@ void bind_explored_mask(py::module_& m) {
       .def_property_readonly("explore_range", &ExploredMask::explore_range)
       .def(
           "update",
-          [](ExploredMask& self, const py::array& depth, const CArray<double>& pose, double hfov) {
+          [](ExploredMask& self, const py::array& depth, const ArrayArg<double>& pose, double hfov) {
             const CArray<float> metres = layer_metric_depth(depth);
             const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
@@ -171,7 +172,8 @@ void bind_explored_mask(py::module_& m) {
           "Marks the cells visible in this (H, W) float32 depth frame; returns how many were new.")
       .def(
           "contains",
-          [](const ExploredMask& self, const CArray<double>& points) {
+          [](const ExploredMask& self, const ArrayArg<double>& points_arg) {
+            const CArray<double> points = to_array(points_arg, "points");
             const double* xy = points_xy(points);
             const auto n = static_cast<std::size_t>(points.shape(0));
             py::array_t<bool> out(points.shape(0));
@@ -200,8 +202,8 @@ void bind_vlm_score_map(py::module_& m) {
       .def_property_readonly("grid", &VlmScoreMap::grid)
       .def(
           "update",
-          [](VlmScoreMap& self, const CArray<double>& pose, const py::array& depth, double v_obs, double hfov,
-             double max_range) {
+          [](VlmScoreMap& self, const ArrayArg<double>& pose, const py::array& depth, double v_obs,
+             double hfov, double max_range) {
             const CArray<float> metres = layer_metric_depth(depth);
             const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
@@ -209,16 +211,18 @@ void bind_vlm_score_map(py::module_& m) {
             return self.update(camera, view, v_obs, hfov, max_range);
           },
           py::arg("pose"), py::arg("depth"), py::arg("v_obs"), py::arg("hfov"), py::arg("max_range"),
-          "Fuses v_obs into the visible wedge up to max_range (eqs. 8-9); returns the number of cells "
-          "changed.")
+          "Fuses v_obs (finite, |v_obs| <= 1e6) into the visible wedge up to max_range (eqs. 8-9); returns "
+          "the number of cells changed.")
       .def("confidence", grid_view_of(&VlmScoreMap::confidence_data),
            "Zero-copy read-only (H, W) float32 view of C_t.")
       .def("value", grid_view_of(&VlmScoreMap::value_data), "Zero-copy read-only (H, W) float32 view of V_t.")
       .def("clear", &VlmScoreMap::clear);
 }
 
-std::vector<GaussianAnchor> anchors_from(const CArray<double>& mu, const CArray<double>& sigma,
-                                         const CArray<double>& phi) {
+std::vector<GaussianAnchor> anchors_from(const ArrayArg<double>& mu_arg, const ArrayArg<double>& sigma_arg,
+                                         const ArrayArg<double>& phi_arg) {
+  const CArray<double> mu = to_array(mu_arg, "mu"), sigma = to_array(sigma_arg, "sigma"),
+                       phi = to_array(phi_arg, "phi");
   require_shape(mu, "mu", {-1, 2}, "(K, 2) float64 anchor means");
   const py::ssize_t k = mu.shape(0);
   const std::string k_text = std::to_string(k);
@@ -250,8 +254,8 @@ void bind_info_gain_map(py::module_& m) {
       .def_property_readonly("has_anchors", &InfoGainMap::has_anchors)
       .def(
           "set_anchors",
-          [](InfoGainMap& self, const CArray<double>& mu, const CArray<double>& sigma,
-             const CArray<double>& phi) {
+          [](InfoGainMap& self, const ArrayArg<double>& mu, const ArrayArg<double>& sigma,
+             const ArrayArg<double>& phi) {
             const auto anchors = anchors_from(mu, sigma, phi);
             py::gil_scoped_release release;
             self.set_anchors(anchors);
@@ -270,7 +274,8 @@ void bind_info_gain_map(py::module_& m) {
           "Copies M_exp and V_t (same grid) and rebuilds the query sums and the best unexplored mode.")
       .def(
           "query",
-          [](const InfoGainMap& self, const CArray<double>& points, double radius) {
+          [](const InfoGainMap& self, const ArrayArg<double>& points_arg, double radius) {
+            const CArray<double> points = to_array(points_arg, "points");
             const double* xy = points_xy(points);
             const auto n = static_cast<std::size_t>(points.shape(0));
             py::array_t<double> entropy_gain(points.shape(0)), semantic_gain(points.shape(0));
@@ -337,13 +342,16 @@ void bind_occupancy(py::module_& m) {
   py::class_<OccupancyMap> occupancy(
       m, "OccupancyMap", "OctoMap occupancy from depth frames, projected over a height band onto a Grid2D.");
   occupancy.attr("DEFAULT_BAND") = py::make_tuple(z_lo, z_hi);
-  occupancy.def(py::init<const Grid2D&, double>(), py::arg("grid"), py::arg("octree_resolution") = 0.1)
+  occupancy
+      .def(py::init<const Grid2D&, double>(), py::arg("grid"), py::arg("octree_resolution") = 0.1,
+           "octree_resolution (m) in [0.01, 1] (ValueError otherwise); the grid must lie in the octree's key "
+           "range, +-32768 * octree_resolution m.")
       .def_property_readonly("grid", &OccupancyMap::grid)
       .def_property_readonly("octree_resolution", &OccupancyMap::octree_resolution)
       .def_property_readonly("num_nodes", [](const OccupancyMap& self) { return self.octree().size(); })
       .def(
           "insert_depth",
-          [](OccupancyMap& self, const py::array& depth, const CArray<double>& pose, double hfov,
+          [](OccupancyMap& self, const py::array& depth, const ArrayArg<double>& pose, double hfov,
              double max_range, double min_range, bool clear_no_return) {
             const CArray<float> metres = layer_metric_depth(depth);
             const DepthView view = layer_depth(metres);
@@ -353,7 +361,8 @@ void bind_occupancy(py::module_& m) {
           },
           py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("max_range"),
           py::arg("min_range") = 0.0, py::arg("clear_no_return") = false,
-          "Inserts an (H, W) float depth frame (z-buffer metres) seen from pose (x, y, z, yaw[, pitch]).")
+          "Inserts an (H, W) float depth frame (z-buffer metres) seen from pose (x, y, z, yaw[, pitch]); "
+          "ValueError, inserting nothing, when origin +- max_range leaves the octree key range.")
       .def(
           "project",
           [](OccupancyMap& self, double z_min, double z_max) {

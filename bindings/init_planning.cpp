@@ -12,8 +12,10 @@
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
+using igv::bindings::ArrayArg;
 using igv::bindings::CArray;
 using igv::bindings::require_shape;
+using igv::bindings::to_array;
 namespace ip = igv::planning;
 
 namespace {
@@ -118,12 +120,27 @@ void bind_result(py::module_& m) {
       .def_readonly("select_ms", &ip::PlanResult::select_ms);
 }
 
+// An optional layer converted by to_array (empty when None).
+template <typename T>
+std::optional<CArray<T>> optional_array(const std::optional<ArrayArg<T>>& arg, const char* name) {
+  if (!arg) return std::nullopt;
+  return to_array(*arg, name);
+}
+
 ip::PlanResult plan(ip::IgvPlanner& self, const igv::mapping::Grid2D& grid,
-                    const CArray<std::uint8_t>& navigable, const CArray<double>& robot,
-                    const std::optional<CArray<std::uint8_t>>& explored,
-                    const std::optional<CArray<std::int8_t>>& occupancy,
-                    const std::optional<CArray<float>>& vlm_value, const igv::mapping::InfoGainMap* igm,
-                    const std::optional<CArray<int>>& frontiers) {
+                    const ArrayArg<std::uint8_t>& navigable_arg, const ArrayArg<double>& robot_arg,
+                    const std::optional<ArrayArg<std::uint8_t>>& explored_arg,
+                    const std::optional<ArrayArg<std::int8_t>>& occupancy_arg,
+                    const std::optional<ArrayArg<float>>& vlm_value_arg, const igv::mapping::InfoGainMap* igm,
+                    const std::optional<ArrayArg<int>>& frontiers_arg) {
+  // Converted (and their dtype/values checked) before anything is used; they stay referenced by this
+  // frame while the GIL is released.
+  const CArray<std::uint8_t> navigable = to_array(navigable_arg, "navigable");
+  const CArray<double> robot = to_array(robot_arg, "robot");
+  const auto explored = optional_array(explored_arg, "explored");
+  const auto occupancy = optional_array(occupancy_arg, "occupancy");
+  const auto vlm_value = optional_array(vlm_value_arg, "vlm_value");
+  const auto frontiers = optional_array(frontiers_arg, "frontiers");
   require_shape(robot, "robot", {3}, "(3,) float64 (x, y, yaw)");
   ip::PlannerInputs in;
   in.grid = &grid;

@@ -17,34 +17,12 @@
 
 namespace py = pybind11;
 using igv::bindings::CArray;
+using igv::bindings::require_kind;
 using igv::bindings::require_shape;
+using igv::bindings::to_array;
 using namespace igv::scene_graph;
 
 namespace {
-
-// dtype kind check before forcecast, so that e.g. float labels are refused instead of truncated.
-void require_kind(const py::array& a, const char* name, const std::string& kinds, const char* expected) {
-  const char kind = a.dtype().kind();
-  if (kinds.find(kind) == std::string::npos) {
-    throw std::invalid_argument(std::string(name) + " must be " + expected + ", got dtype " +
-                                std::string(py::str(a.dtype())));
-  }
-}
-
-// forcecast would wrap int64 ids silently; wider integer labels must fit in int32.
-void require_int32_range(const py::array& labels) {
-  const bool may_overflow =
-      labels.dtype().itemsize() > 4 || (labels.dtype().kind() == 'u' && labels.dtype().itemsize() == 4);
-  if (!may_overflow || labels.size() == 0) return;
-  const auto lo = labels.attr("min")().cast<double>();
-  const auto hi = labels.attr("max")().cast<double>();
-  if (lo < std::numeric_limits<std::int32_t>::min() || hi > std::numeric_limits<std::int32_t>::max()) {
-    std::ostringstream msg;
-    msg << std::fixed << std::setprecision(0) << "labels must fit in int32, got values in [" << lo << ", "
-        << hi << "]";
-    throw std::invalid_argument(msg.str());
-  }
-}
 
 // The three per-point arrays of a frame, normalised to contiguous float32/int32.
 struct FrameArrays {
@@ -55,14 +33,14 @@ struct FrameArrays {
 
 CArray<float> convert_points(const py::array& points) {
   require_kind(points, "points", "f", "(N, 3) float32 world coordinates");
-  auto p = CArray<float>::ensure(points);
+  auto p = to_array<float>(points, "points");
   require_shape(p, "points", {-1, 3}, "(N, 3) float32 world coordinates");
   return p;
 }
 
 CArray<float> convert_scores(const py::array& scores, py::ssize_t n) {
   require_kind(scores, "scores", "f", "(N,) float32 detection scores");
-  auto s = CArray<float>::ensure(scores);
+  auto s = to_array<float>(scores, "scores");
   require_shape(s, "scores", {n}, "(N,) float32 detection scores, N = len(points)");
   return s;
 }
@@ -71,9 +49,9 @@ FrameArrays convert_frame(const py::array& points, const py::array& labels, cons
   FrameArrays f;
   f.points = convert_points(points);
   const py::ssize_t n = f.points.shape(0);
+  // Float labels are refused (not truncated); int64 ids must fit in int32 (not wrap).
   require_kind(labels, "labels", "iu", "(N,) int32 category ids");
-  require_int32_range(labels);
-  f.labels = CArray<std::int32_t>::ensure(labels);
+  f.labels = to_array<std::int32_t>(labels, "labels");
   require_shape(f.labels, "labels", {n}, "(N,) int32 category ids, N = len(points)");
   f.scores = convert_scores(scores, n);
   return f;
@@ -260,8 +238,11 @@ void bind_functions(py::module_& m) {
       },
       py::arg("points"), py::arg("scores"), py::arg("voxel_size") = ClusterParams{}.voxel_size,
       "pcl::VoxelGrid of one cloud: ((M, 3) voxel centroids, (M,) mean scores).");
-  m.def("observation_confidence", &observation_confidence, py::arg("mean_score"), py::arg("n_obs"),
-        py::arg("n0") = MergeParams{}.n0, "C_conf = mean_score * (1 - exp(-n_obs / n0)), clamped to [0, 1].");
+  m.def(
+      "observation_confidence", &observation_confidence, py::arg("mean_score"), py::arg("n_obs"),
+      py::arg("n0") = MergeParams{}.n0,
+      "C_conf = mean_score * (1 - exp(-n_obs / n0)) in [0, 1) (0 for n_obs = 0); ValueError for mean_score\n"
+      "outside [0, 1] or NaN, n_obs < 0, or n0 not finite and > 0.");
 }
 
 void bind_merger(py::module_& m) {

@@ -15,16 +15,19 @@
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
+using igv::bindings::ArrayArg;
 using igv::bindings::CArray;
 using igv::bindings::owned_array;
 using igv::bindings::require_shape;
+using igv::bindings::to_array;
 using igv::mapping::CameraPose;
 using igv::sim::BoxCamera;
 using igv::sim::BoxWorld;
 
 namespace {
 
-CameraPose to_pose(const CArray<double>& a) {
+CameraPose to_pose(const ArrayArg<double>& arg) {
+  const CArray<double> a = to_array(arg, "camera_pose");
   require_shape(a, "camera_pose", {5}, "(5,) float64 (x, y, z, yaw, pitch)");
   const double* p = a.data();
   CameraPose pose{p[0], p[1], p[2], p[3], p[4]};
@@ -32,7 +35,8 @@ CameraPose to_pose(const CArray<double>& a) {
   return pose;
 }
 
-Eigen::Vector3d to_point(const CArray<double>& a, const char* name) {
+Eigen::Vector3d to_point(const ArrayArg<double>& arg, const char* name) {
+  const CArray<double> a = to_array(arg, name);
   require_shape(a, name, {3}, "(3,) float64 (x, y, z)");
   return {a.data()[0], a.data()[1], a.data()[2]};
 }
@@ -48,8 +52,11 @@ T* output_buffer(py::array& a, const char* name, const char* dtype, py::ssize_t 
   return static_cast<T*>(a.mutable_data());
 }
 
-BoxWorld make_world(const CArray<double>& boxes, const CArray<int>& instance_ids,
-                    const CArray<int>& category_ids, double cell_size) {
+BoxWorld make_world(const ArrayArg<double>& boxes_arg, const ArrayArg<int>& instance_ids_arg,
+                    const ArrayArg<int>& category_ids_arg, double cell_size) {
+  const CArray<double> boxes = to_array(boxes_arg, "boxes");
+  const CArray<int> instance_ids = to_array(instance_ids_arg, "instance_ids");
+  const CArray<int> category_ids = to_array(category_ids_arg, "category_ids");
   require_shape(boxes, "boxes", {-1, 7}, "(N, 7) float64 [cx, cy, cz, sx, sy, sz, yaw]");
   require_shape(instance_ids, "instance_ids", {-1}, "(N,) int32");
   require_shape(category_ids, "category_ids", {-1}, "(N,) int32");
@@ -62,8 +69,8 @@ BoxWorld make_world(const CArray<double>& boxes, const CArray<int>& instance_ids
   return BoxWorld(specs, std::move(inst), std::move(cat), cell_size);
 }
 
-py::tuple render(const BoxWorld& world, const CArray<double>& camera_pose, int width, int height, double hfov,
-                 double min_depth, double max_depth, bool accelerated) {
+py::tuple render(const BoxWorld& world, const ArrayArg<double>& camera_pose, int width, int height,
+                 double hfov, double min_depth, double max_depth, bool accelerated) {
   const CameraPose pose = to_pose(camera_pose);
   const BoxCamera camera(width, height, hfov, {min_depth, max_depth});
   py::array_t<float> depth({height, width});
@@ -77,7 +84,7 @@ py::tuple render(const BoxWorld& world, const CArray<double>& camera_pose, int w
   return py::make_tuple(depth, instance, category);
 }
 
-void render_into(const BoxWorld& world, const CArray<double>& camera_pose, double hfov, double min_depth,
+void render_into(const BoxWorld& world, const ArrayArg<double>& camera_pose, double hfov, double min_depth,
                  double max_depth, py::array depth, py::array instance, py::array category,
                  bool accelerated) {
   const CameraPose pose = to_pose(camera_pose);
@@ -91,8 +98,10 @@ void render_into(const BoxWorld& world, const CArray<double>& camera_pose, doubl
   camera.render(world, pose, out, accelerated);
 }
 
-py::tuple raycast(const BoxWorld& world, const CArray<double>& origins, const CArray<double>& directions,
-                  double t_max, bool accelerated) {
+py::tuple raycast(const BoxWorld& world, const ArrayArg<double>& origins_arg,
+                  const ArrayArg<double>& directions_arg, double t_max, bool accelerated) {
+  const CArray<double> origins = to_array(origins_arg, "origins");
+  const CArray<double> directions = to_array(directions_arg, "directions");
   require_shape(origins, "origins", {-1, 3}, "(N, 3) float64");
   require_shape(directions, "directions", {origins.shape(0), 3}, "(N, 3) float64 like origins");
   if (!(t_max >= 0.0)) throw std::invalid_argument("t_max must be >= 0, got " + std::to_string(t_max));
@@ -114,8 +123,12 @@ py::tuple raycast(const BoxWorld& world, const CArray<double>& origins, const CA
   return py::make_tuple(owned_array(std::move(t), {sn}), owned_array(std::move(box), {sn}));
 }
 
-py::array_t<bool> line_of_sight_many(const BoxWorld& world, const CArray<double>& a, const CArray<double>& b,
-                                     const std::optional<CArray<int>>& ignore_instances) {
+py::array_t<bool> line_of_sight_many(const BoxWorld& world, const ArrayArg<double>& a_arg,
+                                     const ArrayArg<double>& b_arg,
+                                     const std::optional<ArrayArg<int>>& ignore_arg) {
+  const CArray<double> a = to_array(a_arg, "a"), b = to_array(b_arg, "b");
+  std::optional<CArray<int>> ignore_instances;
+  if (ignore_arg) ignore_instances = to_array(*ignore_arg, "ignore_instances");
   require_shape(a, "a", {-1, 3}, "(N, 3) float64");
   require_shape(b, "b", {a.shape(0), 3}, "(N, 3) float64 like a");
   if (ignore_instances)
@@ -138,7 +151,8 @@ void bind_world(py::module_& m) {
       .def(py::init(&make_world), py::arg("boxes"), py::arg("instance_ids"), py::arg("category_ids"),
            py::arg("cell_size") = 0.0,
            "boxes: (N, 7) [cx, cy, cz, sx, sy, sz, yaw] (centre, full extents, yaw about +z in radians); "
-           "cell_size <= 0 chooses the acceleration grid's cell size automatically.")
+           "cell_size <= 0 chooses the acceleration grid's cell size automatically. |centre| and sizes "
+           "<= 1e5 m, |yaw| <= 1e3 rad (ValueError naming boxes[i].field otherwise).")
       .def("__len__", &BoxWorld::size)
       .def_property_readonly("boxes",
                              [](const BoxWorld& w) {
@@ -173,7 +187,7 @@ void bind_world(py::module_& m) {
            "when nothing is hit in [0, t_max).")
       .def(
           "line_of_sight",
-          [](const BoxWorld& w, const CArray<double>& a, const CArray<double>& b, int ignore_instance) {
+          [](const BoxWorld& w, const ArrayArg<double>& a, const ArrayArg<double>& b, int ignore_instance) {
             return w.line_of_sight(to_point(a, "a"), to_point(b, "b"), ignore_instance);
           },
           py::arg("a"), py::arg("b"), py::arg("ignore_instance") = -1,

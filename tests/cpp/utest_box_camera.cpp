@@ -3,6 +3,7 @@
 #include <cmath>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "igv/sim/box_camera.hpp"
@@ -162,4 +163,46 @@ TEST(BoxWorld, RejectsBadBoxesNamingTheField) {
   EXPECT_THROW(BoxCamera(0, 5, 1.0, {0.1, 1.0}), std::invalid_argument);
   EXPECT_THROW(BoxCamera(5, 5, M_PI, {0.1, 1.0}), std::invalid_argument);
   EXPECT_THROW(BoxCamera(5, 5, 1.0, {2.0, 1.0}), std::invalid_argument);
+}
+
+TEST(BoxWorld, AbsurdCoordinatesAreRejectedNamingTheBoxAndField) {
+  auto message = [](const std::vector<BoxSpec>& boxes) {
+    try {
+      BoxWorld(boxes, std::vector<int>(boxes.size(), 0), std::vector<int>(boxes.size(), 0));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const BoxSpec ok{0, 0, 0.5, 1, 1, 1, 0};
+  EXPECT_NE(message({ok, {-1e300, 0, 0.5, 1, 1, 1, 0}}).find("boxes[1].cx = -1e+300"), std::string::npos);
+  EXPECT_NE(message({ok, ok, {0, 3e5, 0.5, 1, 1, 1, 0}}).find("boxes[2].cy"), std::string::npos);
+  EXPECT_NE(message({{0, 0, 0.5, 1e300, 1, 1, 0}}).find("boxes[0].sx"), std::string::npos);
+  EXPECT_NE(message({{0, 0, 0.5, 1, 1, 1, 1e30}}).find("boxes[0].yaw"), std::string::npos);
+}
+
+TEST(BoxCamera, AcceleratedMatchesBruteForceWithABoxAtTheCoordinateLimit) {
+  // One box 1e5 m away (kMaxBoxCoordinate) stretches the acceleration grid to its coarsest; the
+  // nearby boxes must still all be seen as by the brute-force renderer.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> pos(0.0, 8.0), size(0.1, 1.5), yaw(-M_PI, M_PI);
+  std::vector<BoxSpec> boxes{{-igv::sim::kMaxBoxCoordinate, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0}};
+  std::vector<int> inst{0}, cat{0};
+  for (int i = 1; i < 60; ++i) {
+    boxes.push_back({pos(rng), pos(rng), 0.5, size(rng), size(rng), 1.0, yaw(rng)});
+    inst.push_back(i);
+    cat.push_back(i % 5);
+  }
+  const BoxWorld world(boxes, inst, cat);
+  const BoxCamera cam(32, 24, 1.4, {0.1, 10.0});
+  int seen = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    const CameraPose pose{pos(rng), pos(rng), 0.88, yaw(rng), trial % 2 ? 0.3 : 0.0};
+    const Frame a = render(world, cam, pose, true), b = render(world, cam, pose, false);
+    for (std::size_t k = 0; k < a.depth.size(); ++k) {
+      EXPECT_EQ(a.instance[k], b.instance[k]);
+      seen += b.instance[k] > 0;
+    }
+  }
+  EXPECT_GT(seen, 100);  // the comparison is not vacuous
 }

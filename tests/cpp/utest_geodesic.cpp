@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "igv/mapping/geodesic.hpp"
@@ -64,4 +67,21 @@ TEST(Geodesic, RejectsSourcesOffTheGridOrBlocked) {
     EXPECT_NE(std::string(e.what()).find("sources[1]"), std::string::npos) << e.what();
   }
   EXPECT_THROW(igv::mapping::geodesic_distance({free.data(), 2, 2, 0.0}, {{0, 0}}), std::invalid_argument);
+}
+
+TEST(Geodesic, GridsAboveTheDocumentedCellLimitAreRejectedBeforeAnyWork) {
+  // The check needs only the shape: no 20000 x 20000 mask (400 MB) is allocated here.
+  std::uint8_t one = 1;
+  for (auto [h, w] : {std::pair{20000, 20000}, std::pair{4097, 4096}, std::pair{1, (1 << 24) + 1}}) {
+    try {
+      igv::mapping::geodesic_distance({&one, h, w, 0.05}, {{0, 0}});
+      ADD_FAILURE() << h << "x" << w << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("more than the geodesic limit of 16777216"), std::string::npos)
+          << e.what();
+    }
+    EXPECT_THROW(igv::mapping::geodesic_path({&one, h, w, 0.05}, {0, 0}, {0, 0}), std::invalid_argument);
+  }
+  EXPECT_NO_THROW(igv::mapping::check_geodesic_grid_size(4096, 4096));  // exactly the limit
+  EXPECT_THROW(igv::mapping::check_geodesic_grid_size(4096, 4097), std::invalid_argument);
 }

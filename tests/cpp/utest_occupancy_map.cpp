@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -334,4 +335,90 @@ TEST(OccupancyMap, RejectsBadInput) {
             std::string::npos);
   EXPECT_NE(message([&] { map.project(1.0, 0.5); }).find("z_min"), std::string::npos);
   EXPECT_NE(message([&] { map.navigable(-0.1); }).find("robot_radius"), std::string::npos);
+}
+
+namespace {
+
+std::string invalid_argument_message(const std::function<void()>& call) {
+  try {
+    call();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "no exception";
+}
+
+}  // namespace
+
+TEST(OccupancyMap, OctreeResolutionOutsideTheDocumentedRangeIsRejected) {
+  const Grid2D grid(-2.0, -5.0, 0.1, 80, 100);
+  for (double res : {1e300, 10.0, 1.5, 0.005, 1e-300, -0.1}) {
+    const std::string m = invalid_argument_message([&] { OccupancyMap map(grid, res); });
+    EXPECT_NE(m.find("octree_resolution must be in [0.01, 1] m"), std::string::npos) << res << ": " << m;
+  }
+  for (double res : {igv::mapping::kMinOctreeResolution, 0.05, 0.1, igv::mapping::kMaxOctreeResolution}) {
+    EXPECT_DOUBLE_EQ(OccupancyMap(grid, res).octree_resolution(), res);
+  }
+  // Huge finite grid coordinates are refused without undefined int conversions.
+  const std::string m = invalid_argument_message([&] { OccupancyMap map(Grid2D(1e300, 0.0, 0.1, 10, 10)); });
+  EXPECT_NE(m.find("key range"), std::string::npos) << m;
+}
+
+TEST(OccupancyMap, SensorBeyondTheKeyRangeIsOneErrorAndInsertsNothing) {
+  // The key range at 0.1 m is [-3276.8, 3276.8) m per axis; a grid near the edge is still valid.
+  const Grid2D grid(3200.0, -5.0, 0.1, 70, 100);
+  OccupancyMap map(grid, 0.1);
+  const std::vector<float> depth(kW * kH, 2.0f);
+  const DepthView image{depth.data(), kH, kW};
+  ::testing::internal::CaptureStderr();
+  for (double x : {4000.0, 3275.0, -1e300}) {
+    const std::string m = invalid_argument_message([&] {
+      map.insert_depth(image, CameraPose{x, 0.0, 1.0, 0.0, 0.0}, {kHfov, 5.0});
+    });
+    EXPECT_NE(m.find("reaches outside the octree key range [-3276.8, 3276.8) m"), std::string::npos)
+        << x << ": " << m;
+  }
+  // z counts too: a camera 3300 m up.
+  EXPECT_NE(invalid_argument_message([&] {
+              map.insert_depth(image, CameraPose{3230.0, 0.0, 3300.0, 0.0, 0.0}, {kHfov, 5.0});
+            }).find("key range"),
+            std::string::npos);
+  // max_range counts: 1e300 m of reach from a valid origin.
+  EXPECT_NE(invalid_argument_message([&] {
+              map.insert_depth(image, CameraPose{3230.0, 0.0, 1.0, 0.0, 0.0}, {kHfov, 1e300});
+            }).find("key range"),
+            std::string::npos);
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  EXPECT_EQ(map.octree().size(), 0u);
+  // Inside the key range with its reach: inserted as usual.
+  const auto stats = map.insert_depth(image, CameraPose{3230.0, 0.0, 1.0, 0.0, 0.0}, {kHfov, 5.0});
+  EXPECT_EQ(stats.hits, static_cast<std::size_t>(kW * kH));
+  EXPECT_GT(map.octree().size(), 0u);
+}
+
+TEST(OccupancyMap, AReturnOutsideTheKeyRangeIsATruncatedRayNotAGarbageKey) {
+  const Grid2D grid(-2.0, -5.0, 0.1, 80, 100);
+  // A float32 depth of 1e30 m (finite) in every pixel: every ray is truncated at max_range, exactly
+  // like a return at 100 m (inside the key range) that is also beyond max_range.
+  OccupancyMap far(grid), near(grid);
+  const std::vector<float> huge(kW * kH, 1e30f), beyond(kW * kH, 100.0f);
+  ::testing::internal::CaptureStderr();
+  const auto s_far = far.insert_depth(DepthView{huge.data(), kH, kW}, kFacingWall, {kHfov, 3.0});
+  const auto s_near = near.insert_depth(DepthView{beyond.data(), kH, kW}, kFacingWall, {kHfov, 3.0});
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  EXPECT_EQ(s_far.truncated, static_cast<std::size_t>(kW * kH));
+  EXPECT_EQ(s_far.hits, 0u);
+  EXPECT_EQ(s_near.truncated, s_far.truncated);
+  const auto p_far = far.project(), p_near = near.project();
+  std::size_t free_cells = 0, occupied = 0;
+  for (const auto v : p_far) {
+    free_cells += v == static_cast<std::int8_t>(CellState::Free);
+    occupied += v == static_cast<std::int8_t>(CellState::Occupied);
+  }
+  EXPECT_EQ(occupied, 0u);
+  EXPECT_GT(free_cells, 100u);  // a 3 m free wedge
+  // Same free wedge up to voxel rounding of the two ray ends (100 m vs the clipped max_range + 1 voxel).
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < p_far.size(); ++i) differ += p_far[i] != p_near[i];
+  EXPECT_LT(differ, free_cells / 10) << differ << " of " << free_cells;
 }

@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "igv/scene_graph/clustering.hpp"
@@ -232,4 +234,93 @@ TEST(SceneGraphMerger, ConfidenceFormulaAndOverlap) {
   MergeParams bad;
   bad.n0 = 0.0;
   EXPECT_THROW(InstanceMerger{bad}, std::invalid_argument);
+}
+
+namespace {
+
+std::string invalid_argument_message(const std::function<void()>& call) {
+  try {
+    call();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+}  // namespace
+
+TEST(SceneGraphClustering, VoxelSizeBelowTheDocumentedMinimumIsRejected) {
+  std::mt19937 rng(21);
+  Frame f;
+  f.add_box({0, 0, 0.5f}, {0.2f, 0.2f, 0.2f}, 1, 0.9f, 500, rng);
+  for (float v : {1e-20f, 1e-5f, 0.0f, -0.05f}) {
+    ClusterParams p;
+    p.voxel_size = v;
+    EXPECT_NE(invalid_argument_message([&] {
+                cluster(f, p);
+              }).find("voxel_size must be a finite value >= 0.0001 m"),
+              std::string::npos)
+        << v;
+    EXPECT_THROW(igv::scene_graph::voxel_downsample(f.points(), f.score_vector(), v), std::invalid_argument);
+  }
+  // The minimum itself works on a cloud small enough for PCL's int32 voxel index (1 cm: 100^3 voxels).
+  Frame small;
+  small.add_box({0, 0, 0.5f}, {0.005f, 0.005f, 0.005f}, 1, 0.9f, 500, rng);
+  ClusterParams fine;
+  fine.voxel_size = igv::scene_graph::kMinVoxelSize;
+  fine.cluster_tolerance = 0.05f;
+  fine.min_cluster_size = 1;
+  EXPECT_EQ(cluster(small, fine).size(), 1u);
+}
+
+TEST(SceneGraphClustering, OutliersBeyondTheCoordinateLimitAreRejectedNamingTheRow) {
+  std::mt19937 rng(22);
+  Frame f;
+  f.add_box({1.0f, 2.0f, 0.5f}, {0.2f, 0.2f, 0.2f}, 3, 0.9f, 400, rng);
+  const std::size_t n = f.pts.size();
+  for (float outlier : {3e38f, -3e38f, 1.0001e5f}) {
+    Frame g = f;
+    g.pts.emplace_back(0.0f, outlier, 0.0f);
+    g.labels.push_back(3);
+    g.scores.push_back(0.5f);
+    const std::string m = invalid_argument_message([&] { cluster(g); });
+    EXPECT_NE(m.find("|x|, |y|, |z| <= 100000 m"), std::string::npos) << m;
+    EXPECT_NE(m.find("at row " + std::to_string(n)), std::string::npos) << m;
+  }
+  // At the limits the voxel arithmetic is exact: a line from -1e5 to 1e5 m at 1e-4 m voxels spans
+  // 2e9 + 1 voxels (within int32, voxel indices +-1e9) and is clustered (two lone voxels, no
+  // cluster); the diagonal of that square spans 4e18 voxels and is refused as too many for PCL.
+  ClusterParams p;
+  p.voxel_size = igv::scene_graph::kMinVoxelSize;
+  Frame line;
+  line.pts = {{-1e5f, 0, 0}, {1e5f, 0, 0}};
+  line.labels = {0, 0};
+  line.scores = {0.5f, 0.5f};
+  EXPECT_TRUE(cluster(line, p).empty());
+  EXPECT_EQ(igv::scene_graph::voxel_downsample(line.points(), line.score_vector(), p.voxel_size).rows(), 2);
+  Frame wide = line;
+  wide.pts = {{-1e5f, -1e5f, 0}, {1e5f, 1e5f, 0}};
+  EXPECT_NE(invalid_argument_message([&] { cluster(wide, p); }).find("too many voxels"), std::string::npos);
+}
+
+TEST(SceneGraphMerger, ObservationConfidenceValidatesAndMatchesAHandComputedValue) {
+  using igv::scene_graph::observation_confidence;
+  // 0.8 * (1 - e^-1.5) = 0.8 * (1 - 0.22313016014842982) = 0.62149587188125614.
+  EXPECT_NEAR(observation_confidence(0.8, 3, 2.0), 0.62149587188125614, 1e-15);
+  EXPECT_EQ(observation_confidence(0.8, 0, 2.0), 0.0);
+  EXPECT_LT(observation_confidence(1.0, 1000, 2.0), 1.0 + 1e-15);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(invalid_argument_message([&] { observation_confidence(nan, 3, 2.0); }).find("mean_score"),
+            std::string::npos);
+  EXPECT_NE(invalid_argument_message([&] { observation_confidence(1.5, 3, 2.0); }).find("mean_score"),
+            std::string::npos);
+  EXPECT_NE(invalid_argument_message([&] { observation_confidence(-0.1, 3, 2.0); }).find("mean_score"),
+            std::string::npos);
+  EXPECT_NE(invalid_argument_message([&] { observation_confidence(0.5, -1, 2.0); }).find("n_obs"),
+            std::string::npos);
+  for (double n0 : {0.0, -1.0, nan, std::numeric_limits<double>::infinity()}) {
+    EXPECT_NE(invalid_argument_message([&] { observation_confidence(0.5, 3, n0); }).find("n0"),
+              std::string::npos)
+        << n0;
+  }
 }

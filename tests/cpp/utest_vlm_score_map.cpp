@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "igv/mapping/vlm_score_map.hpp"
@@ -100,4 +101,27 @@ TEST(VlmScoreMap, RejectsBadInput) {
   EXPECT_THROW(map.update(pose, open_view(), 0.5, -0.1, 4.0), std::invalid_argument);
   EXPECT_THROW(map.update(CameraPose{0, 0, 0.88, INFINITY, 0}, open_view(), 0.5, kHfov, 4.0),
                std::invalid_argument);
+}
+
+TEST(VlmScoreMap, VObsBeyondTheDocumentedBoundIsRejectedAndTheMapUnchanged) {
+  VlmScoreMap map(test_grid());
+  const CameraPose pose{0, 0, 0.88, 0, 0};
+  // 1e39 is finite as a double but not as a float32 cell value.
+  for (double v : {1e39, -1e39, igv::mapping::kMaxAbsVlmScore * 1.000001, -2e6}) {
+    try {
+      map.update(pose, open_view(), v, kHfov, 4.0);
+      ADD_FAILURE() << "accepted v_obs = " << v;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("|v_obs| <= 1e+06"), std::string::npos) << e.what();
+    }
+  }
+  const Grid2D g = test_grid();
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    ASSERT_EQ(map.value_data()[i], 0.0F);
+    ASSERT_EQ(map.confidence_data()[i], 0.0F);
+  }
+  // The bound itself is accepted and stays finite in float32.
+  EXPECT_GT(map.update(pose, open_view(), -igv::mapping::kMaxAbsVlmScore, kHfov, 4.0), 0u);
+  const auto [r, c] = cell(g, 1.0, 0.0);
+  EXPECT_FLOAT_EQ(map.value(r, c), static_cast<float>(-igv::mapping::kMaxAbsVlmScore));
 }

@@ -129,13 +129,18 @@ def test_int64_labels_are_accepted_when_they_fit_int32():
     pts = np.random.default_rng(0).uniform(0, 0.2, (500, 3)).astype(np.float32)
     scores = np.ones(500, np.float32)
     assert inst.cluster_frame(pts, np.full(500, 7, np.int64), scores)["category"].tolist() == [7]
-    with pytest.raises(ValueError, match=r"labels must fit in int32, got values in \[7, 3000000000\]"):
+    with pytest.raises(
+        ValueError, match=r"labels must hold integers in .*\(int32\), got 3000000000 at \[499\]"
+    ):
         inst.cluster_frame(pts, np.r_[np.full(499, 7), 3_000_000_000].astype(np.int64), scores)
 
 
 def test_bad_params_are_rejected():
     with pytest.raises(ValueError, match="voxel_size"):
         inst.ClusterParams(voxel_size=0.0)
+    with pytest.raises(ValueError, match=r"voxel_size must be a finite value >= 0\.0001 m .*got 1e-20"):
+        inst.ClusterParams(voxel_size=1e-20)
+    assert inst.ClusterParams(voxel_size=1e-4).voxel_size == pytest.approx(1e-4)  # the documented minimum
     with pytest.raises(ValueError, match="min_cluster_size"):
         inst.ClusterParams(min_cluster_size=10, max_cluster_size=5)
     with pytest.raises(ValueError, match="n0"):

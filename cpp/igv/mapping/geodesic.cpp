@@ -112,11 +112,21 @@ std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sourc
 
 }  // namespace
 
+void check_geodesic_grid_size(long long height, long long width) {
+  if (height > 0 && width > 0 && height > kMaxGeodesicCells / width) {
+    throw std::invalid_argument("free has " + std::to_string(height) + "x" + std::to_string(width) +
+                                " cells, more than the geodesic limit of " +
+                                std::to_string(kMaxGeodesicCells) +
+                                " (2^24, e.g. 4096x4096); use a coarser grid or crop it");
+  }
+}
+
 void NavGrid::validate() const {
   if (height <= 0 || width <= 0) {
     throw std::invalid_argument("free must be a non-empty (H, W) grid, got " + std::to_string(height) + "x" +
                                 std::to_string(width));
   }
+  check_geodesic_grid_size(height, width);
   if (!std::isfinite(resolution) || !(resolution > 0.0)) {
     throw std::invalid_argument("resolution must be finite and > 0, got " + std::to_string(resolution));
   }

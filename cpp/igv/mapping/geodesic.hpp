@@ -20,13 +20,23 @@
 
 namespace igv::mapping {
 
+// Size limit: Dijkstra keeps ~24 bytes per cell (distance, parent, heap entries) and visits each free cell
+// with 32 moves, so a grid is refused above 2^24 cells (4096 x 4096, a 205 m square at 0.05 m: far above
+// any indoor map; about 0.4 GB and tens of seconds at the limit). A 20000 x 20000 grid would need ~10 GB
+// and minutes instead of failing fast.
+inline constexpr long long kMaxGeodesicCells = 1LL << 24;
+
+// Throws std::invalid_argument for height * width > kMaxGeodesicCells (naming the shape and the limit).
+void check_geodesic_grid_size(long long height, long long width);
+
 // A navigability mask: free[row * width + col] != 0 means the robot centre may be there.
 struct NavGrid {
   const std::uint8_t* free;
   int height;
   int width;
   double resolution;  // metres per cell
-  // Throws std::invalid_argument for an empty grid or resolution that is not finite and > 0.
+  // Throws std::invalid_argument for an empty grid, more than kMaxGeodesicCells cells or a resolution
+  // that is not finite and > 0.
   void validate() const;
   bool is_free(int row, int col) const {
     return row >= 0 && col >= 0 && row < height && col < width &&

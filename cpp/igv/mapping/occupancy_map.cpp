@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -24,6 +25,28 @@ void require_finite_positive(double value, const char* name) {
   if (!std::isfinite(value) || !(value > 0.0)) {
     throw std::invalid_argument(std::string(name) + " must be finite and > 0, got " + num(value));
   }
+}
+
+std::string short_num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+void check_octree_resolution(double resolution) {
+  if (!std::isfinite(resolution) || !(resolution >= kMinOctreeResolution) ||
+      !(resolution <= kMaxOctreeResolution)) {
+    throw std::invalid_argument("octree_resolution must be in [" + short_num(kMinOctreeResolution) + ", " +
+                                short_num(kMaxOctreeResolution) + "] m, got " + short_num(resolution));
+  }
+}
+
+// Whether coordinate c has an OctoMap key at this resolution: floor(c / resolution) in
+// [-kOctreeKeyHalfRange, kOctreeKeyHalfRange), as coordToKeyChecked() decides, but without its int
+// conversion (undefined for huge or infinite c).
+bool coord_in_key_range(double c, double resolution) {
+  const double voxel = std::floor(c * (1.0 / resolution));
+  return voxel >= -kOctreeKeyHalfRange && voxel < kOctreeKeyHalfRange;  // false for NaN
 }
 
 void validate_options(const DepthInsertOptions& o) {
@@ -75,7 +98,7 @@ void distance_transform_1d(const std::vector<double>& f, std::vector<double>& d,
 }  // namespace
 
 OccupancyMap::OccupancyMap(const Grid2D& grid, double octree_resolution) : grid_(grid) {
-  require_finite_positive(octree_resolution, "octree_resolution");
+  check_octree_resolution(octree_resolution);
   tree_ = std::make_unique<octomap::OcTree>(octree_resolution);
   tree_->enableChangeDetection(true);
   reset_column_geometry();
@@ -101,9 +124,8 @@ void OccupancyMap::reset_column_geometry() {
   const double x_min = grid_.origin_x(), y_min = grid_.origin_y();
   const double x_max = x_min + grid_.width() * grid_.resolution();
   const double y_max = y_min + grid_.height() * grid_.resolution();
-  octomap::OcTreeKey corner;
-  if (!tree_->coordToKeyChecked(x_min, y_min, 0.0, corner) ||
-      !tree_->coordToKeyChecked(x_max, y_max, 0.0, corner)) {
+  if (!coord_in_key_range(x_min, res) || !coord_in_key_range(y_min, res) || !coord_in_key_range(x_max, res) ||
+      !coord_in_key_range(y_max, res)) {
     throw std::invalid_argument("grid [" + num(x_min) + ", " + num(x_max) + "] x [" + num(y_min) + ", " +
                                 num(y_max) + "] m exceeds the octree key range at octree_resolution " +
                                 num(res));
@@ -159,6 +181,28 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
   // A no-return ray is extended past max_range so that insertPointCloud truncates it:
   // free space up to max_range, no hit. One voxel beyond survives endpoint discretisation.
   const double past_range = options.max_range + tree_->getResolution();
+  // Every key OctoMap derives (ray cells, discretised endpoints) lies within origin +- past_range,
+  // plus a voxel of rounding: all of it must be inside the key range, checked once up front.
+  const double res = tree_->getResolution();
+  const double reach = past_range + res;
+  const double key_limit = kOctreeKeyHalfRange * res;
+  for (int axis = 0; axis < 3; ++axis) {
+    if (!coord_in_key_range(origin[axis] - reach, res) || !coord_in_key_range(origin[axis] + reach, res)) {
+      throw std::invalid_argument("sensor origin (" + short_num(origin.x()) + ", " + short_num(origin.y()) +
+                                  ", " + short_num(origin.z()) + ") m with max_range " +
+                                  short_num(options.max_range) + " m reaches outside the octree key range [" +
+                                  short_num(-key_limit) + ", " + short_num(key_limit) +
+                                  ") m per axis at octree_resolution " + short_num(res) + " m");
+    }
+  }
+  // A finite return outside the key range would get a wrapped (garbage) key from OctoMap's unchecked
+  // discretisation; it is beyond max_range (origin's reach is inside), so it becomes a no-hit ray.
+  auto in_key_range = [&](const Eigen::Vector3d& p) {  // as OctoMap sees the point: in float
+    for (int axis = 0; axis < 3; ++axis) {
+      if (!coord_in_key_range(static_cast<float>(p[axis]), res)) return false;
+    }
+    return true;
+  };
   InsertStats stats;
   octomap::Pointcloud cloud;
   cloud.reserve(static_cast<std::size_t>(depth.height) * depth.width);
@@ -175,8 +219,14 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
         ++stats.invalid;
         continue;
       } else {
-        point = origin + d * camera.world_ray(pose, v, u);  // z-buffer depth: unit forward component
-        ++((point - origin).norm() > options.max_range ? stats.truncated : stats.hits);
+        const Eigen::Vector3d ray = camera.world_ray(pose, v, u);
+        point = origin + d * ray;  // z-buffer depth: unit forward component
+        if ((point - origin).norm() > options.max_range) {
+          ++stats.truncated;
+          if (!in_key_range(point)) point = origin + past_range * ray.normalized();
+        } else {
+          ++stats.hits;
+        }
       }
       cloud.push_back(static_cast<float>(point.x()), static_cast<float>(point.y()),
                       static_cast<float>(point.z()));
@@ -220,7 +270,9 @@ OccupancyMap::BandKeys OccupancyMap::band_keys(double z_min, double z_max) const
                                 ", z_max=" + num(z_max));
   }
   octomap::OcTreeKey lo, hi;
-  if (!tree_->coordToKeyChecked(0.0, 0.0, z_min, lo) || !tree_->coordToKeyChecked(0.0, 0.0, z_max, hi)) {
+  const double res = tree_->getResolution();
+  if (!coord_in_key_range(z_min, res) || !coord_in_key_range(z_max, res) ||
+      !tree_->coordToKeyChecked(0.0, 0.0, z_min, lo) || !tree_->coordToKeyChecked(0.0, 0.0, z_max, hi)) {
     throw std::invalid_argument("height band [" + num(z_min) + ", " + num(z_max) +
                                 "] exceeds the octree key range");
   }
@@ -366,6 +418,11 @@ void OccupancyMap::load(const std::string& path) {
   bool loaded_stale = false;  // readBinary() sets inner nodes itself
   if (!loaded->readBinary(file)) {
     throw std::invalid_argument("'" + path + "' is not a valid OctoMap binary (.bt) file");
+  }
+  try {
+    check_octree_resolution(loaded->getResolution());
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("'" + path + "' does not fit the map: " + e.what());
   }
   loaded->enableChangeDetection(true);
   std::swap(tree_, loaded);

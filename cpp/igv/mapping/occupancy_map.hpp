@@ -61,11 +61,22 @@ struct InsertStats {
 inline constexpr double kDefaultBandMin = 0.1;
 inline constexpr double kDefaultBandMax = 1.5;
 
+// Accepted octree voxel sizes (m). Below 1 cm the octree's key range shrinks to +-328 m and depth noise
+// dominates the voxels; above 1 m a voxel is larger than the robot, and at a few metres every endpoint's
+// voxel centre falls beyond max_range, so frames report hits but insert nothing (10 m did).
+inline constexpr double kMinOctreeResolution = 0.01;
+inline constexpr double kMaxOctreeResolution = 1.0;
+
+// OctoMap keys are 16 bits per axis: coordinates in [-32768, 32768) * resolution (+-3276.8 m at 0.1 m)
+// have a voxel. insert_depth refuses a sensor whose reach (origin +- max_range, plus voxel rounding)
+// leaves that range, rather than let OctoMap drop (and print a line for) every ray.
+inline constexpr double kOctreeKeyHalfRange = 32768.0;  // in voxels
+
 class OccupancyMap {
  public:
   // `grid` is the geometry of all 2D products; the octree has its own voxel size.
-  // Throws std::invalid_argument for octree_resolution <= 0 / non-finite or a grid
-  // that does not fit in the octree's key range.
+  // Throws std::invalid_argument for octree_resolution outside [kMinOctreeResolution,
+  // kMaxOctreeResolution] (or non-finite) or a grid that does not fit in the octree's key range.
   explicit OccupancyMap(const Grid2D& grid, double octree_resolution = 0.1);
   ~OccupancyMap();
   OccupancyMap(OccupancyMap&&) noexcept;
@@ -75,7 +86,10 @@ class OccupancyMap {
 
   // Back-projects a depth frame and inserts it with the camera centre as the sensor
   // origin. Throws std::invalid_argument for an empty/null image, a non-finite pose,
-  // hfov outside (0, pi), max_range <= 0 or min_range outside [0, max_range).
+  // hfov outside (0, pi), max_range <= 0, min_range outside [0, max_range), or a sensor whose
+  // reach (origin +- max_range) leaves the octree key range (kOctreeKeyHalfRange); nothing is
+  // inserted then. A finite return so far away that it lies outside the key range is a
+  // truncated ray like any other beyond max_range (free up to max_range, no hit).
   InsertStats insert_depth(const DepthView& depth, const CameraPose& pose, const DepthInsertOptions& options);
 
   // The (height, width) row-major projection of [z_min, z_max] (values CellState).
@@ -102,7 +116,8 @@ class OccupancyMap {
   void save(const std::string& path) const;
   // Replaces the octree by a .bt file's (adopting its resolution); the map is unchanged
   // when it throws: std::runtime_error (naming the path) for an unreadable file, std::invalid_argument
-  // for a file that is not a valid .bt or does not fit the grid.
+  // for a file that is not a valid .bt, has a resolution outside the accepted range or does not fit
+  // the grid.
   void load(const std::string& path);
 
   const Grid2D& grid() const { return grid_; }

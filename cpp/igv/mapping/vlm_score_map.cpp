@@ -2,10 +2,23 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
 namespace igv::mapping {
+
+namespace {
+
+void check_v_obs(double v_obs) {
+  if (!std::isfinite(v_obs) || std::abs(v_obs) > kMaxAbsVlmScore) {
+    std::ostringstream msg;
+    msg << "v_obs must be finite with |v_obs| <= " << kMaxAbsVlmScore << " (kMaxAbsVlmScore), got " << v_obs;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+}  // namespace
 
 double instantaneous_confidence(double theta_rel, double hfov) {
   const double half_fov = 0.5 * hfov;
@@ -21,14 +34,12 @@ VlmScoreMap::VlmScoreMap(const Grid2D& grid, const WedgeOptions& options)
 
 std::size_t VlmScoreMap::update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
                                 double max_range) {
-  if (!std::isfinite(v_obs))
-    throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  check_v_obs(v_obs);
   return update(VisibleWedge(depth, pose, hfov, options_), v_obs, max_range);
 }
 
 std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double max_range) {
-  if (!std::isfinite(v_obs))
-    throw std::invalid_argument("v_obs must be finite, got " + std::to_string(v_obs));
+  check_v_obs(v_obs);
   if (!(max_range > 0.0) || !std::isfinite(max_range)) {
     throw std::invalid_argument("max_range must be finite and > 0 m, got " + std::to_string(max_range));
   }

@@ -10,6 +10,13 @@
 
 namespace igv::mapping {
 
+// Largest |v_obs| accepted (std::invalid_argument beyond it). v_obs is eq. (6)'s weighted mean of prompt
+// similarities: ITC cosines in [-1, 1], ITM / oracle probabilities in [0, 1]; even a raw logit scorer
+// (CLIP's logit scale is 100) stays far inside. The bound keeps V_t (a convex combination of the v_obs
+// fused into a cell, stored as float32) and the IGM's S sums over discs finite and meaningful: a v_obs of
+// 1e39 is finite as a double but became +inf in the float32 map, and S then NaN.
+inline constexpr double kMaxAbsVlmScore = 1e6;
+
 // eq. (7): c_inst = cos^2((theta_rel / (theta_fov / 2)) * pi / 2) for |theta_rel| <= theta_fov / 2, else 0.
 double instantaneous_confidence(double theta_rel, double hfov);
 
@@ -22,7 +29,8 @@ class VlmScoreMap {
   const WedgeOptions& wedge_options() const { return options_; }
 
   // Fuses v_obs into every visible cell within max_range (eqs. 8-9); returns the number of cells changed.
-  // Throws std::invalid_argument for non-finite v_obs, max_range not finite and > 0, or bad depth/pose/hfov.
+  // Throws std::invalid_argument for v_obs not finite or |v_obs| > kMaxAbsVlmScore, max_range not finite
+  // and > 0, or bad depth/pose/hfov.
   std::size_t update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
                      double max_range);
   // The same with a precomputed wedge (so M_exp and VLM-SM can share one).

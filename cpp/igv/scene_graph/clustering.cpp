@@ -15,6 +15,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -30,7 +31,9 @@ using Cloud = pcl::PointCloud<pcl::PointXYZI>;
 constexpr double kPi = 3.14159265358979323846;
 
 std::string vec3_string(const Eigen::Vector3f& p) {
-  return "(" + std::to_string(p.x()) + ", " + std::to_string(p.y()) + ", " + std::to_string(p.z()) + ")";
+  std::ostringstream s;
+  s << "(" << p.x() << ", " << p.y() << ", " << p.z() << ")";
+  return s.str();
 }
 
 void validate_inputs(const Eigen::Ref<const PointsF>& points, const Eigen::Ref<const LabelsI>& labels,
@@ -46,6 +49,14 @@ void validate_inputs(const Eigen::Ref<const PointsF>& points, const Eigen::Ref<c
       throw std::invalid_argument("points must be finite, got a non-finite value at row " +
                                   std::to_string(i));
     }
+    for (int axis = 0; axis < 3; ++axis) {
+      if (std::abs(points(i, axis)) > kMaxPointCoordinate) {
+        std::ostringstream msg;
+        msg << "points must have |x|, |y|, |z| <= " << kMaxPointCoordinate << " m (kMaxPointCoordinate), got "
+            << vec3_string(points.row(i).transpose()) << " at row " << i;
+        throw std::invalid_argument(msg.str());
+      }
+    }
     const float s = scores[i];
     if (!(s >= 0.0f && s <= 1.0f)) {  // also rejects NaN
       throw std::invalid_argument("scores must lie in [0, 1], got " + std::to_string(s) + " at index " +
@@ -56,7 +67,8 @@ void validate_inputs(const Eigen::Ref<const PointsF>& points, const Eigen::Ref<c
 
 // PCL's VoxelGrid indexes voxels with 32-bit integers; when the box of the cloud has more voxels
 // than that it prints a warning and returns the cloud unfiltered. We refuse instead of silently
-// clustering raw points.
+// clustering raw points. The point and voxel-size limits (kMaxPointCoordinate, kMinVoxelSize) keep
+// every product below finite and every voxel index within int32, so the count here is exact.
 void check_voxel_index_range(const Cloud& cloud, float voxel_size, std::int32_t category) {
   Eigen::Vector4f lo, hi;
   pcl::getMinMax3D(cloud, lo, hi);
@@ -218,8 +230,11 @@ void run_parallel(std::size_t count, std::size_t n_threads, const std::function<
 }  // namespace
 
 void validate(const ClusterParams& p) {
-  if (!(p.voxel_size > 0.0f) || !std::isfinite(p.voxel_size)) {
-    throw std::invalid_argument("voxel_size must be a finite value > 0, got " + std::to_string(p.voxel_size));
+  if (!(p.voxel_size >= kMinVoxelSize) || !std::isfinite(p.voxel_size)) {
+    std::ostringstream msg;
+    msg << "voxel_size must be a finite value >= " << kMinVoxelSize << " m (kMinVoxelSize), got "
+        << p.voxel_size;
+    throw std::invalid_argument(msg.str());
   }
   if (!(p.cluster_tolerance > 0.0f) || !std::isfinite(p.cluster_tolerance)) {
     throw std::invalid_argument("cluster_tolerance must be a finite value > 0, got " +

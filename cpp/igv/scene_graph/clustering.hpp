@@ -18,6 +18,15 @@ using PointsF = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using LabelsI = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1>;
 using ScoresF = Eigen::VectorXf;
 
+// Value limits (std::invalid_argument naming the field / point beyond them):
+//  * voxel_size >= kMinVoxelSize = 1e-4 m (0.1 mm, far below any depth sensor's noise);
+//  * every point coordinate |x|, |y|, |z| <= kMaxPointCoordinate = 1e5 m (100 km from the world origin).
+// Together they keep a voxel index |coordinate / voxel_size| <= 1e9 inside PCL VoxelGrid's int32 voxel
+// coordinates (+-2.1e9), and the check of the voxel count (below) free of float overflow: a 1e-20 m voxel
+// or a +-3e38 outlier used to pass it and shrink or drop instances silently.
+inline constexpr float kMinVoxelSize = 1e-4f;
+inline constexpr float kMaxPointCoordinate = 1e5f;
+
 // Defaults are tuned for 0.05 m voxels on depth-camera surface points.
 struct ClusterParams {
   // VoxelGrid leaf size (m). Each voxel keeps the centroid of its points and their mean score,
@@ -58,13 +67,15 @@ struct Instance {
   float mean_score = 0.0f;  // mean over voxels of the voxel's mean detection score
 };
 
-// Throws std::invalid_argument naming the field for non-positive / non-finite sizes or min > max.
+// Throws std::invalid_argument naming the field for non-positive / non-finite sizes, a voxel_size below
+// kMinVoxelSize or min > max.
 void validate(const ClusterParams& params);
 
 // Clusters one frame. points (N,3), labels (N,), scores (N,) in [0, 1].
-// Throws std::invalid_argument for mismatched lengths, a non-finite point, a score outside [0, 1]
-// or a category whose extent would overflow PCL's voxel index (PCL would silently skip
-// downsampling). An empty cloud, or one with only negative labels, gives no instances.
+// Throws std::invalid_argument for mismatched lengths, a non-finite point or one beyond
+// kMaxPointCoordinate, a score outside [0, 1] or a category whose extent has more voxels than PCL's
+// VoxelGrid can index (int32; PCL would silently skip downsampling). An empty cloud, or one with only
+// negative labels, gives no instances.
 // Instances are ordered by category, then by decreasing size.
 std::vector<Instance> cluster_frame(const Eigen::Ref<const PointsF>& points,
                                     const Eigen::Ref<const LabelsI>& labels,

@@ -8,7 +8,14 @@
 namespace igv::scene_graph {
 
 double observation_confidence(double mean_score, int n_obs, double n0) {
-  if (n_obs <= 0) return 0.0;
+  if (!(mean_score >= 0.0 && mean_score <= 1.0)) {
+    throw std::invalid_argument("mean_score must lie in [0, 1], got " + std::to_string(mean_score));
+  }
+  if (n_obs < 0) throw std::invalid_argument("n_obs must be >= 0, got " + std::to_string(n_obs));
+  if (!(n0 > 0.0) || !std::isfinite(n0)) {
+    throw std::invalid_argument("n0 must be a finite value > 0, got " + std::to_string(n0));
+  }
+  if (n_obs == 0) return 0.0;
   const double c = mean_score * (1.0 - std::exp(-static_cast<double>(n_obs) / n0));
   return std::clamp(c, 0.0, 1.0);
 }

@@ -44,8 +44,11 @@ struct Anchor {
   double mean_score() const { return num_instances > 0 ? score_sum / num_instances : 0.0; }
 };
 
-// C_conf = mean_score * (1 - exp(-n_obs / n0)) in [0, 1]: the detector's mean confidence, discounted
-// when an object was seen only in a few frames (a single sighting is more likely a false positive).
+// C_conf = mean_score * (1 - exp(-n_obs / n0)): the detector's mean confidence, discounted when an object
+// was seen only in a few frames (a single sighting is more likely a false positive). With mean_score in
+// [0, 1] the result lies in [0, mean_score), so in [0, 1); n_obs = 0 gives 0. Throws std::invalid_argument
+// naming the argument for mean_score outside [0, 1] (or NaN), n_obs < 0, or n0 not finite and > 0 (the
+// MergeParams rule: n0 = 0 would make every sighting count fully).
 double observation_confidence(double mean_score, int n_obs, double n0);
 
 // Fraction of the smaller (padded) box's volume covered by the intersection of two boxes.

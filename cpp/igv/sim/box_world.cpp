@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -24,6 +25,15 @@ inline bool clip_slab(double p, double d, double h, double& t0, double& t1) {
   t0 = std::max(t0, a);
   t1 = std::min(t1, b);
   return t0 <= t1;
+}
+
+// |yaw| beyond this (rad) is not an angle anyone means; cos/sin of huge arguments also lose accuracy.
+constexpr double kMaxBoxYaw = 1e3;
+
+std::string short_num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
 }
 
 std::string box_field(std::size_t i, int k) {
@@ -80,11 +90,27 @@ void BoxWorld::validate_and_prepare(const std::vector<BoxSpec>& boxes) {
                                     std::to_string(b[k]));
       }
     }
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs(b[k]) > kMaxBoxCoordinate) {
+        throw std::invalid_argument("box centres must lie within +-" + short_num(kMaxBoxCoordinate) +
+                                    " m (kMaxBoxCoordinate), got " + box_field(i, k) + " = " +
+                                    short_num(b[k]));
+      }
+    }
     for (int k = 3; k < 6; ++k) {
       if (!(b[k] > 0.0)) {
         throw std::invalid_argument("box sizes must be > 0, got " + box_field(i, k) + " = " +
                                     std::to_string(b[k]));
       }
+      if (b[k] > kMaxBoxCoordinate) {
+        throw std::invalid_argument("box sizes must be <= " + short_num(kMaxBoxCoordinate) +
+                                    " m (kMaxBoxCoordinate), got " + box_field(i, k) + " = " +
+                                    short_num(b[k]));
+      }
+    }
+    if (std::abs(b[6]) > kMaxBoxYaw) {
+      throw std::invalid_argument("box yaw must lie within +-" + short_num(kMaxBoxYaw) + " rad, got " +
+                                  box_field(i, 6) + " = " + short_num(b[6]));
     }
     const double c = std::cos(b[6]), s = std::sin(b[6]);
     boxes_.push_back({b[0], b[1], b[2], 0.5 * b[3], 0.5 * b[4], 0.5 * b[5], c, s});

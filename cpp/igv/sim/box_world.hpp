@@ -46,11 +46,18 @@ struct FootprintSpan {
   std::int32_t box;
 };
 
+// Largest accepted |centre coordinate| and full extent of a box (m): 100 km, far beyond any scene. The
+// acceleration grid spans all boxes with at most 2048 cells per axis, so one absurd box (x = -1e300)
+// made the cells so large, and the ray/grid arithmetic so imprecise, that the accelerated renderer
+// missed boxes the brute-force one saw.
+inline constexpr double kMaxBoxCoordinate = 1e5;
+
 class BoxWorld {
  public:
-  // boxes[i] = (cx, cy, cz, sx, sy, sz, yaw). Throws std::invalid_argument naming the argument for
-  // non-finite values, sizes <= 0 or id vectors whose length differs from boxes. cell_size <= 0 picks
-  // a grid cell size from the boxes (see choose_cell_size()).
+  // boxes[i] = (cx, cy, cz, sx, sy, sz, yaw). Throws std::invalid_argument naming the box index and field
+  // for non-finite values, |centre| or size beyond kMaxBoxCoordinate, |yaw| > 1e3 rad, sizes <= 0 or id
+  // vectors whose length differs from boxes. cell_size <= 0 picks a grid cell size from the boxes (see
+  // build_grid()).
   BoxWorld(const std::vector<BoxSpec>& boxes, std::vector<int> instance_ids, std::vector<int> category_ids,
            double cell_size = 0.0);
 

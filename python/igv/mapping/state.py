@@ -21,7 +21,7 @@ class MapConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     map_resolution: float = Field(0.05, gt=0, description="cell size (m) of every 2D layer")
-    octree_resolution: float = Field(0.1, gt=0, description="OctoMap voxel size (m)")
+    octree_resolution: float = Field(0.1, ge=0.01, le=1.0, description="OctoMap voxel size (m)")
     map_margin: float = Field(1.0, ge=0, description="metres added around the prior map's bounds")
     robot_radius: float = Field(0.18, gt=0)
     obstacle_band: tuple[float, float] = Field((0.1, 1.5), description="heights (m) that block the robot")
