@@ -7,20 +7,40 @@ APT_PACKAGES := build-essential libeigen3-dev liboctomap-dev libompl-dev libpcl-
 # ROS 1 (Debian's Noetic-era packages, for the system Python 3.11): `igv ros`, its tests and roslaunch.
 APT_PACKAGES += python3-rospy python3-roslaunch ros-core python3-sensor-msgs python3-nav-msgs \
   python3-geometry-msgs python3-visualization-msgs python3-std-msgs python3-tf2-ros python3-rosbag \
-  python3-message-filters
+  python3-message-filters python3-rosgraph-msgs
 # Nothing downloads model weights at run time; the MiniLM weights ship in a wheel.
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export PYTHONUNBUFFERED := 1
 
-.PHONY: demo test install apt venv lint format bench clean
+.PHONY: demo test test-loaded install apt venv lint format bench clean
 
 demo: install
 	$(VENV)/bin/igv demo --out outputs/demo
 
+CTEST := ctest --test-dir $(BUILD_DIR) --output-on-failure -j2
+PYTEST := $(VENV)/bin/pytest -q
+
 test: install
-	ctest --test-dir $(BUILD_DIR) --output-on-failure -j2
-	$(VENV)/bin/pytest -q
+	$(CTEST)
+	$(PYTEST)
+
+# `make test` while stress-ng loads the machine (no test may depend on wall-clock speed). The load starts
+# before the tests and is stopped after them whatever their result; the exit status is the tests'.
+# RUNS=5 repeats the tests under the same load (stopping at the first failure); LOAD sets stress-ng's options.
+RUNS ?= 1
+LOAD ?= --cpu 2
+test-loaded: APT_PACKAGES += stress-ng
+test-loaded: install
+	@stress-ng $(LOAD) --timeout 6h --quiet & load=$$!; \
+	trap 'kill $$load 2>/dev/null; wait $$load 2>/dev/null' EXIT; \
+	trap 'exit 130' INT TERM; \
+	sleep 1; kill -0 $$load 2>/dev/null || { echo "stress-ng $(LOAD) did not start" >&2; exit 2; }; \
+	echo "stress-ng $(LOAD) (pid $$load) is loading the machine"; \
+	for run in $$(seq 1 $(RUNS)); do \
+	  echo "== loaded test run $$run of $(RUNS)"; \
+	  $(CTEST) && $(PYTEST) || exit $$?; \
+	done
 
 # Debian packages, installed only when missing (sudo when not root).
 apt:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -84,6 +85,35 @@ def test_paired_comparison_uses_only_common_episodes(records):
     assert paired["igm-only"]["spl"]["mean_diff"] == pytest.approx((-0.1 + 0.5 + 0.3) / 3)
 
 
+def test_mcnemar_counts_the_discordant_episodes(records):
+    paired = summarise(records, resamples=200)["levels"]["1"]["paired"]
+    # vs vlfm: ep0 both succeed, ep1 and ep2 only igv-rrt, ep3 neither -> b = 2, c = 0, p = 2 * (1/2)^2.
+    assert paired["vlfm"]["mcnemar"] == {"n": 4, "b": 2, "c": 0, "p_value": pytest.approx(0.5)}
+    # vs igm-only (episodes 0-2): its error on ep2 is a failure -> b = 1, c = 0, p = 1.
+    assert paired["igm-only"]["mcnemar"] == {"n": 3, "b": 1, "c": 0, "p_value": pytest.approx(1.0)}
+    assert paired["vlfm"]["success"]["small_sample"] is True
+
+
+def test_enough_pairs_print_the_interval_and_both_tests(tmp_path):
+    # 40 episodes: igv-rrt solves 0-29, vlfm solves 20-39 -> b = 20 (ep0-19), c = 10 (ep30-39), both 10.
+    for e in range(40):
+        append_result(tmp_path, _record("igv-rrt", e, e < 30, 0.5 if e < 30 else 0.0))
+        append_result(tmp_path, _record("vlfm", e, e >= 20, 0.5 if e >= 20 else 0.0))
+    write_report(tmp_path, resamples=500)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    paired = summary["levels"]["1"]["paired"]["vlfm"]
+    p = 2 * sum(math.comb(30, k) for k in range(11)) / 2**30  # two-sided exact: 2 * P(X <= 10), n = 30
+    assert paired["mcnemar"] == {"n": 40, "b": 20, "c": 10, "p_value": pytest.approx(p, rel=1e-9)}
+    assert paired["success"]["small_sample"] is False
+    text = (tmp_path / "report.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| vlfm | 40 | +25.0 ["))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[4] == f"20 / 10, {p:.3f}" and "n < 30" not in row
+    lo, hi = (float(v) for v in cells[2].split("[")[1].rstrip("]").split(","))
+    assert lo < 25.0 < hi
+    assert "| igv-rrt | 40 | 75.0 [" in text
+
+
 def test_spl_sources_match_hand_computation(records):
     sources = summarise(records, resamples=200)["levels"]["1"]["spl_sources"]
     vlfm = sources["vlfm"]  # ep0 both (0.5 vs 0.4), ep1 and ep2 igv-rrt only (0.7, 0.3), ep3 neither
@@ -116,7 +146,9 @@ def test_targets_are_checked_against_the_numbers(records):
     best_sr = targets["igv-rrt has the best SR of the non-oracle methods (r=1.0)"]
     assert best_sr["met"] is True and "igm-only 0.667" in best_sr["detail"]
     vs_vlfm = targets["igv-rrt ahead of vlfm in success, paired bootstrap p < 0.05 (r=1.0)"]
-    assert vs_vlfm["met"] is False  # n = 4 cannot reach p < 0.05 here
+    assert vs_vlfm["met"] is None  # n = 4 is too few pairs to test
+    assert vs_vlfm["detail"].startswith("n = 4 < 30 pairs: not tested")
+    assert "McNemar exact p = 0.500 (b = 2, c = 0)" in vs_vlfm["detail"]
 
 
 def test_latest_record_per_pair_wins(records):
@@ -144,7 +176,9 @@ def test_write_report_files(tmp_path, records):
         assert p.stat().st_size > 0
     text = (tmp_path / "report.md").read_text()
     assert "## Relocation 1" in text and "## Relocation 0" in text
-    assert "| igv-rrt | 4 | 75.0 [" in text
+    assert "| igv-rrt | 4 | 75.0 (n < 30) | 37.5 (n < 30) |" in text  # no interval on 4 episodes
+    # dSR 3/4 - 1/4, dSPL (0.1 + 0.7 + 0.3 + 0) / 4; McNemar b = 2 (ep1, ep2), c = 0: p = 2 / 2^2.
+    assert "| vlfm | 4 | +50.0 (n < 30) | - | 2 / 0, 0.500 | +27.5 (n < 30) | - |" in text
     assert "| vlfm | 1 / 2 / 0 / 1 | +25.0 | +0.0 | +2.5 | 50.0 vs 40.0 |" in text
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["levels"]["0"]["methods"]["vlfm"]["sr"]["mean"] == 1.0

@@ -63,6 +63,42 @@ register_method(
     replace=True,
 )
 
+GATE_ENV = "IGV_TEST_BENCH_GATE"
+
+
+class _GatedPolicy:
+    """The seeded random walk, held while the file named by $IGV_TEST_BENCH_GATE exists (at the episode's
+    start, as the agent resets it, and at every decision): a pair that never finishes while the gate is
+    there, and an ordinary random-walk pair once it is gone."""
+
+    def __init__(self, seed: int) -> None:
+        from igv.planning.baselines import RandomWalkPolicy
+
+        self.inner = RandomWalkPolicy(seed=seed)
+
+    @staticmethod
+    def _hold() -> None:
+        gate = os.environ.get(GATE_ENV)
+        while gate and os.path.exists(gate):
+            time.sleep(0.05)
+
+    def reset(self) -> None:
+        self._hold()
+        self.inner.reset()
+
+    def decide(self, obs, maps):
+        self._hold()
+        return self.inner.decide(obs, maps)
+
+
+for _name in ("test-gated", "test-gated-2", "test-gated-3"):
+    register_method(
+        Method(
+            _name, "random walk held by a gate file (test only)", lambda ctx: _GatedPolicy(ctx.seed), False
+        ),
+        replace=True,
+    )
+
 
 def test_resume_after_kill_completes_without_duplicates(tmp_path, priors):
     out = _run_dir(tmp_path, priors)
@@ -72,15 +108,16 @@ def test_resume_after_kill_completes_without_duplicates(tmp_path, priors):
     cmd += ["--out", str(out), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     results = out / RESULTS_FILE
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 600  # an upper bound on the first pair, not a speed requirement
     try:
         while time.monotonic() < deadline and proc.poll() is None:
             if results.exists() and results.read_bytes().count(b"\n") >= 1:
-                proc.send_signal(signal.SIGKILL)
                 break
             time.sleep(0.05)
     finally:
-        proc.wait(timeout=30)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+        proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()[-2000:]
     before = load_results(out)
     assert 1 <= len(before) < len(methods)
@@ -93,6 +130,112 @@ def test_resume_after_kill_completes_without_duplicates(tmp_path, priors):
     assert after[: len(before)] == before  # finished pairs were not rerun
     # A third run has nothing left to do.
     assert run_bench(_config(methods), out, progress=False)["ran"] == 0
+
+
+GATED = ["random", "test-gated", "test-gated-2", "test-gated-3"]
+GATED_STEPS = 12
+# What a pair's record says about the episode (the rest is provenance: wall times, worker, finish time).
+OUTCOME = ("key", "method", "status", "success", "spl", "soft_spl", "steps", "path_length", "failure_cause")
+
+
+def _outcome(record: dict) -> dict:
+    return {k: record[k] for k in OUTCOME}
+
+
+def _gated_config(**kw) -> BenchConfig:
+    return _config(GATED, **kw).model_copy(update={"max_steps": GATED_STEPS})
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory, priors) -> dict[str, dict]:
+    """The gated benchmark run to the end without a gate or an interrupt (in this process)."""
+    out = _run_dir(tmp_path_factory.mktemp("uninterrupted"), priors)
+    run_bench(_gated_config(), out, progress=False)
+    records = load_results(out)
+    assert all(r["status"] == "ok" for r in records), [r["error"] for r in records]
+    return {r["key"]: _outcome(r) for r in records}
+
+
+@pytest.mark.parametrize(("workers", "to"), [(1, "group"), (2, "driver")])
+def test_sigint_stops_at_once_and_the_folder_resumes_to_the_same_records(
+    tmp_path, priors, uninterrupted, workers, to
+):
+    """SIGINT while pairs that never finish are in flight (and, with the pool, one more is queued): the
+    driver exits without waiting for them, says what it kept, leaves no worker behind, and the folder
+    resumes to the records of an uninterrupted run (no duplicate, nothing lost). ``group``: Ctrl-C in a
+    terminal (the whole process group); ``driver``: ``kill -INT`` of the driver alone (the workers do not
+    see the signal, so only the driver can stop them)."""
+    out = _run_dir(tmp_path, priors)
+    gate = tmp_path / "gate"
+    gate.touch()  # the test-gated pairs hold while it exists
+    driver = tmp_path / "driver.py"  # igv bench with the test methods registered (in the spawned workers too)
+    driver.write_text(
+        f"import sys\nsys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "import test_bench_runner  # noqa: F401  registers the test methods\n"
+        "if __name__ == '__main__':\n"
+        "    from igv.cli import main\n"
+        "    sys.argv[0] = 'igv'\n"
+        "    main()\n"
+    )
+    cmd = [sys.executable, str(driver), "bench", "--count", "1", "--relocation", "1.0"]
+    cmd += ["--methods", ",".join(GATED), "--max-steps", str(GATED_STEPS), "--prior-tour-steps", str(TOUR)]
+    cmd += ["--workers", str(workers), "--out", str(out), "--no-progress"]
+    env = {**os.environ, GATE_ENV: str(gate)}
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    results = out / RESULTS_FILE
+    try:
+        # The random pair finishes; a gated one (with two workers: two, a third queued) is in flight.
+        deadline = time.monotonic() + 600  # an upper bound on the first pair, not a speed requirement
+        while time.monotonic() < deadline and proc.poll() is None and not results.exists():
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()[1].decode()[-3000:]
+        assert results.exists(), "no pair finished in 600 s"
+        if to == "group":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGINT)
+        interrupted = time.monotonic()
+        # Without the interrupt handling the driver never exits (the gated pairs hold forever), so this
+        # bound says "does not wait for the pairs in flight"; it is far above the seconds it takes.
+        try:
+            _, stderr = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail("igv bench still runs 60 s after SIGINT: it waits for the pairs in flight")
+        exit_s = time.monotonic() - interrupted
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    stderr = stderr.decode()
+    assert proc.returncode == 130, stderr[-3000:]  # 128 + SIGINT, as for any interrupted command
+    assert "Traceback" not in stderr, stderr[-3000:]
+    kept = load_results(out)
+    assert [r["method"] for r in kept] == ["random"]
+    assert f"interrupted: 1 of 4 pairs are finished and kept in {results}" in stderr, stderr[-3000:]
+    assert "the other 3 (the ones in flight and the ones not started)" in stderr
+    # No worker outlives the driver (the session holds the driver and its pool).
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("a worker process outlived the interrupted driver")
+    print(f"workers={workers}: exited {exit_s:.1f} s after SIGINT")
+    # Gate gone, the folder resumes (here, in this process: one worker) to the uninterrupted run's records.
+    gate.unlink()
+    summary = run_bench(_gated_config(), out, progress=False)
+    assert summary == summary | {"pairs": 4, "skipped": 1, "ran": 3}
+    after = load_results(out)
+    assert after[0] == kept[0]  # the kept pair is not rerun
+    keys = [r["key"] for r in after]
+    assert len(keys) == len(set(keys)) == 4
+    assert {r["key"]: _outcome(r) for r in after} == uninterrupted
 
 
 def test_a_crashing_method_is_recorded_and_the_run_goes_on(tmp_path, priors):
@@ -192,7 +335,7 @@ def test_pool_workers_die_with_a_killed_driver(tmp_path):
     os.kill(worker, 0)  # alive while the driver is
     driver.send_signal(signal.SIGKILL)
     driver.wait()
-    deadline = time.monotonic() + 15
+    deadline = time.monotonic() + 60  # the kernel signals at once; this only bounds a busy machine's delay
     while time.monotonic() < deadline:
         try:
             os.kill(worker, 0)

@@ -1,11 +1,13 @@
-"""Bootstrap statistics of the benchmark report against hand-computed cases."""
+"""Bootstrap and McNemar statistics of the benchmark report against hand-computed cases."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from igv.bench.stats import bootstrap_ci, paired_bootstrap
+from igv.bench.stats import MIN_PAIRS, bootstrap_ci, mcnemar_exact, paired_bootstrap
 
 
 def test_ci_contains_the_mean_and_is_seeded():
@@ -70,3 +72,57 @@ def test_paired_detects_a_real_difference_but_not_noise():
 def test_paired_rejects_misaligned_samples():
     with pytest.raises(ValueError, match="reference has 3 values, other has 2"):
         paired_bootstrap([1, 0, 1], [1, 0])
+
+
+def _pairs(b: int, c: int, both: int = 0, neither: int = 0) -> tuple[list[int], list[int]]:
+    """Aligned success lists with b (reference only), c (other only) and concordant episodes."""
+    reference = [1] * b + [0] * c + [1] * both + [0] * neither
+    other = [0] * b + [1] * c + [1] * both + [0] * neither
+    return reference, other
+
+
+def _exact_two_sided(b: int, c: int) -> float:
+    """Two-sided exact McNemar p by hand: twice the smaller binomial tail of Binomial(b + c, 1/2)."""
+    n = b + c
+    tail = sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2**n
+    return min(1.0, 2.0 * tail)
+
+
+def test_mcnemar_b8_c2_is_the_two_sided_binomial_p():
+    # 2 * (C(10,0) + C(10,1) + C(10,2)) / 2^10 = 2 * 56 / 1024; the 9 concordant episodes do not count.
+    test = mcnemar_exact(*_pairs(8, 2, both=5, neither=4))
+    assert (test.n, test.b, test.c) == (19, 8, 2)
+    assert test.p_value == pytest.approx(112 / 1024, rel=1e-12)
+    assert mcnemar_exact(*_pairs(2, 8)).p_value == pytest.approx(112 / 1024, rel=1e-12)  # symmetric
+
+
+@pytest.mark.parametrize(("b", "c"), [(5, 0), (10, 0), (44, 21), (20, 18), (3, 3), (1, 0), (0, 7)])
+def test_mcnemar_matches_the_binomial_tails_by_hand(b, c):
+    reference, other = _pairs(b, c, both=3, neither=2)
+    assert mcnemar_exact(reference, other).p_value == pytest.approx(_exact_two_sided(b, c), rel=1e-9)
+
+
+def test_mcnemar_without_discordant_pairs_is_p_one_and_empty_is_nan():
+    assert mcnemar_exact(*_pairs(0, 0, both=6, neither=6)).p_value == 1.0
+    empty = mcnemar_exact([], [])
+    assert empty.n == 0 and math.isnan(empty.p_value)
+
+
+def test_mcnemar_takes_booleans_and_rejects_non_binary_or_misaligned_input():
+    assert mcnemar_exact([True, True, False], [False, False, False]).b == 2
+    with pytest.raises(ValueError, match="binary outcomes.*other has 0.5"):
+        mcnemar_exact([1, 0, 1], [1, 0.5, 1])
+    with pytest.raises(ValueError, match="reference has 3 values, other has 2"):
+        mcnemar_exact([1, 0, 1], [1, 0])
+
+
+def test_few_pairs_are_flagged_where_the_bootstrap_claims_certainty():
+    # Five episodes that only the reference solves: every bootstrap resample has mean 1, so the interval is
+    # [1, 1] and p its smallest value, while the exact test says p = 2 / 2^5 = 0.0625 (not significant).
+    reference, other = _pairs(5, 0)
+    boot = paired_bootstrap(reference, other, resamples=999)
+    assert (boot.lo, boot.hi) == (1.0, 1.0) and boot.p_value == pytest.approx(1 / 1000)
+    assert boot.small and boot.to_dict()["small_sample"] is True
+    assert mcnemar_exact(reference, other).p_value == pytest.approx(0.0625)
+    assert paired_bootstrap(*_pairs(MIN_PAIRS - 1, 0), resamples=100).small
+    assert not paired_bootstrap(*_pairs(MIN_PAIRS, 0), resamples=100).small

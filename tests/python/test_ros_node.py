@@ -9,6 +9,7 @@ import math
 import subprocess
 import sys
 import textwrap
+import xmlrpc.client
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -320,6 +321,15 @@ def test_subgoal_output_and_layers_and_markers(factory):
 
 
 # --- against a real master ------------------------------------------------------------------------------
+# The node runs on ROS time (rospy.get_time()), so the robot below drives it with /use_sim_time and its own
+# /clock, as a simulator does: the clock stands still while the robot steps in lock-step (however slowly a
+# loaded machine renders and decides, no camera timeout can fire), and the camera "stops" by moving the
+# clock past camera_timeout_s without a frame. Wall-clock waits are only upper bounds on events that come
+# within milliseconds (generous, so a busy machine only makes the test slower, never wrong).
+T0 = 1.0  # the robot's clock while it steps (the node may still see 0 before the first /clock: < timeout)
+CAMERA_TIMEOUT_S = 5.0
+SILENT_UNTIL = T0 + 100.0  # the clock when the camera has been silent far longer than the timeout
+
 ROBOT = r"""
 import json, sys, time
 import numpy as np
@@ -327,6 +337,7 @@ from igv.ros.system import ensure_ros_modules
 rospy, = ensure_ros_modules(["rospy"])
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 from igv.perception.geometry import focal_length
@@ -335,11 +346,13 @@ from igv.ros.control import action_from_twist
 from igv.ros.convert import numpy_to_image_fields, quaternion_from_yaw
 from igv.sim.env import make_env
 
-DT = 0.5
+DT, T0, SILENT_UNTIL = (float(a) for a in sys.argv[1:4])
+WAIT_S = 120.0  # upper bound on an event that takes milliseconds; a miss is a failure, not a retry
 setup = make_setup(None, 0, "Book", 1.0, 0)
 env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera)
 cam = setup.camera
 rospy.init_node("robot", disable_signals=True)
+clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
 pubs = {n: rospy.Publisher(t, Image, queue_size=2) for n, t in [("rgb", "/camera/rgb/image_raw"),
         ("depth", "/camera/depth/image_raw"), ("instance", "/camera/semantic/instance"),
         ("category", "/camera/semantic/category")]}
@@ -354,18 +367,21 @@ rospy.Subscriber("/igv/status", String, on_status)
 for layer in ("occupancy", "explored", "igm", "vlm"):
     rospy.Subscriber("/igv/map/" + layer, OccupancyGrid, on_grid, callback_args=layer)
 
-def publish_info(stamp):
+def set_clock(t):
+    clock_pub.publish(Clock(clock=rospy.Time.from_sec(t)))
+
+def publish_info(t):
     f = focal_length(cam.width, cam.hfov)
     info = CameraInfo(width=cam.width, height=cam.height, K=[f, 0, (cam.width - 1) / 2, 0, f,
-                      (cam.height - 1) / 2, 0, 0, 1]); info.header.stamp = stamp
+                      (cam.height - 1) / 2, 0, 0, 1]); info.header.stamp = rospy.Time.from_sec(t)
     info_pub.publish(info)
 
-def publish(obs):
-    stamp = rospy.Time.now()
+def publish(obs, t):
+    stamp = rospy.Time.from_sec(t)
     def image(array, encoding):
         m = Image(**numpy_to_image_fields(array, encoding)); m.header.stamp = stamp
         m.header.frame_id = "camera_link"; return m
-    publish_info(stamp)
+    publish_info(t)
     pubs["rgb"].publish(image(obs.rgb, "bgr8"))
     pubs["depth"].publish(image(obs.depth, "16UC1"))
     pubs["instance"].publish(image(obs.instance, "32SC1"))
@@ -375,44 +391,46 @@ def publish(obs):
     q = odom.pose.pose.orientation; q.x, q.y, q.z, q.w = quaternion_from_yaw(float(obs.pose[2]))
     odom_pub.publish(odom)
 
-def wait_for(cond, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not cond(): time.sleep(0.01)
-    return cond()
+def wait_for(cond, what, every=None):
+    end = time.monotonic() + WAIT_S
+    while time.monotonic() < end and not cond():
+        if every is not None: every()
+        time.sleep(0.05 if every is not None else 0.01)
+    if not cond():
+        print("FAILED waiting for", what, json.dumps(got["status"][-5:]), flush=True)
+        sys.exit(1)
 
-timings = {"start": time.monotonic()}
-deadline = time.monotonic() + 90
-while time.monotonic() < deadline and info_pub.get_num_connections() == 0: time.sleep(0.05)
-timings["connected"] = time.monotonic()
+def statuses_after(mark): return [s for t, s in got["status"] if t > mark]
+def cmds_after(mark): return [[lin, ang] for t, lin, ang in got["cmd"] if t > mark]
+
+wait_for(lambda: info_pub.get_num_connections() > 0 and clock_pub.get_num_connections() > 0, "the node")
 obs = env.reset()
-while time.monotonic() < deadline and not any(s == "searching" for _, s in got["status"]):
-    publish_info(rospy.Time.now())  # the node builds its agent once it knows the camera
-    time.sleep(0.1)
-timings["agent ready"] = time.monotonic()
+# The node builds its agent once it knows the camera; the clock stands at T0 from here to the silence.
+wait_for(lambda: "searching" in statuses_after(0), "status 'searching'",
+         every=lambda: (set_clock(T0), publish_info(T0)))
 steps = []
 for i in range(4):  # lock-step, as the sim bridge: a frame, then wait for its cmd_vel
     n = len(got["cmd"])
-    publish(obs)
-    wait_for(lambda: len(got["cmd"]) > n, 20.0)
-    _, lin, ang = got["cmd"][-1]
+    publish(obs, T0 + (i + 1) * 0.01)  # distinct stamps (a repeated stamp is ignored); the clock stays
+    wait_for(lambda: len(got["cmd"]) > n, f"the command for frame {i}")
+    _, lin, ang = got["cmd"][n]
     steps.append((lin, ang))
     obs, _, _ = env.step(action_from_twist(lin, ang, DT))
-silence = time.monotonic()  # the camera stops
-timings["stepped"] = silence
-wait_for(lambda: any(s == "waiting" and t > silence for t, s in got["status"]), 5.0)
-timeout_cmds = [(lin, ang) for t, lin, ang in got["cmd"] if t > silence]
+silence = time.monotonic()
+set_clock(SILENT_UNTIL)  # the camera stops: no frame while the clock moves far past camera_timeout_s
+wait_for(lambda: "waiting" in statuses_after(silence) and cmds_after(silence), "the camera timeout")
+resume = time.monotonic()
 n = len(got["cmd"])
-publish(obs)  # the camera is back
-wait_for(lambda: len(got["cmd"]) > n, 10.0)
-resumed = [s for t, s in got["status"] if t > silence][-1]
+publish(obs, SILENT_UNTIL + 0.01)  # the camera is back
+wait_for(lambda: len(got["cmd"]) > n and statuses_after(resume), "the command after the timeout")
+timeout_cmds = cmds_after(silence)[:-1]  # in order on the one cmd_vel connection: all before the resumed one
+resumed = statuses_after(resume)[0]
 print("READY", flush=True)
-print("robot timings", timings, file=sys.stderr)
 sys.stdin.readline()
 mark = time.monotonic()
 print("MARKED", flush=True)  # the test stops the node now
-wait_for(lambda: any(t > mark for t, _, _ in got["cmd"]), 10.0)
-final = [(lin, ang) for t, lin, ang in got["cmd"] if t > mark]
-print(json.dumps({"steps": steps, "timeout_cmds": timeout_cmds, "resumed": resumed, "final": final,
+wait_for(lambda: cmds_after(mark), "the zero Twist on shutdown")
+print(json.dumps({"steps": steps, "timeout_cmds": timeout_cmds, "resumed": resumed, "final": cmds_after(mark),
                   "grids": got["grids"], "statuses": [s for _, s in got["status"]]}), flush=True)
 """
 
@@ -424,13 +442,16 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
             f"""
             target: Book
             prior: {factory.config.prior}
-            camera_timeout_s: 0.5
+            camera_timeout_s: {CAMERA_TIMEOUT_S}
             map_period_s: 0.0
             sim: {json.dumps(SIM)}
             agent: {{initial_spin_steps: 2}}
             """
         )
     )
+    # Both processes read /use_sim_time when they init: the node's clock is the robot's /clock.
+    code, message, _ = xmlrpc.client.ServerProxy(roscore.uri).setParam("/test", "/use_sim_time", True)
+    assert code == 1, message
     python = sys.executable
     node_code = (
         "import sys; from igv.ros.config import load_node_config; from igv.ros.node import run_node; "
@@ -441,7 +462,11 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
         [python, "-c", node_code], env=roscore.env, stdout=node_log, stderr=subprocess.STDOUT
     )
     robot = subprocess.Popen(
-        [python, "-c", ROBOT], env=roscore.env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        [python, "-c", ROBOT, str(DT), str(T0), str(SILENT_UNTIL)],
+        env=roscore.env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         ready = robot.stdout.readline()
@@ -449,9 +474,9 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
         robot.stdin.write("\n")
         robot.stdin.flush()
         assert robot.stdout.readline().strip() == "MARKED"
-        stop(node)  # SIGINT: rospy's shutdown hook must publish a zero Twist
-        result = json.loads(robot.stdout.readline())
-        robot.wait(timeout=30)
+        stop(node, timeout=120.0)  # SIGINT: rospy's shutdown hook must publish a zero Twist
+        line = robot.stdout.readline()
+        robot.wait(timeout=120)
     finally:
         for process in (robot, node):
             if process.poll() is None:
@@ -459,8 +484,11 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
                 process.wait()
         node_log.close()
     log = (tmp_path / "node.log").read_text()
+    assert not line.startswith("FAILED"), (line, log[-3000:])
+    result = json.loads(line)
     assert node.returncode == 0, log[-3000:]
-    assert "no camera frame for" in log  # the node's warnings reach the ROS log (console here)
+    assert "no camera frame for 100.00 s" in log  # the node's warnings reach the ROS log (console here)
+    assert log.count("no camera frame for") == 1
     first, second = result["steps"][:2]
     assert first == pytest.approx([0.0, MAX_TURN / DT]) and second == pytest.approx([0.0, MAX_TURN / DT])
     assert all(0.0 <= lin <= MAX_FORWARD / DT + 1e-9 for lin, _ in result["steps"])

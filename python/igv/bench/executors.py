@@ -3,10 +3,16 @@
 Every executor first builds the missing priors (pairs need their house's prior), then runs the pairs, and
 hands each result to the driver's callbacks as it arrives (``on_prior``, ``on_result``). A worker process
 that dies is recorded as an error for the pairs it held (after one retry), and the run goes on.
+
+An interrupt (Ctrl-C: ``KeyboardInterrupt`` in the driver) stops the run at once, not after the pairs in
+flight: pool workers ignore SIGINT (a terminal sends it to the whole process group; the driver decides) and
+are terminated, queued pairs are cancelled, Ray tasks are cancelled. What was handed to ``on_result``
+before is kept; the pairs that were in flight are simply not recorded, so a resume runs them again.
 """
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable
 from typing import Any
 
@@ -58,30 +64,57 @@ def run_pool(
         slots = ctx.Queue()  # one embedding-cache slot per worker: no two processes write one cache
         for k in range(config.workers):
             slots.put(k)
-        with ProcessPoolExecutor(
+        pool = ProcessPoolExecutor(
             config.workers,
             mp_context=ctx,
-            initializer=init_pool_worker,
+            initializer=_init_interruptible_pool_worker,
             initargs=(config.torch_threads, slots),
-        ) as pool:
-            try:
-                jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
-                for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
-                    on_prior(fut.result())
-                futures = {pool.submit(run_pair, t): t for t in queue}
-                remaining = set(futures)
-                while remaining:
-                    finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        task = futures[fut]
-                        on_result(fut.result())
-                        queue.remove(task)
-            except BrokenProcessPool:
-                for task in list(queue):
-                    attempts[task.key] = attempts.get(task.key, 0) + 1
-                    if attempts[task.key] >= 2:
-                        on_result(failed_record(task, "worker process died (twice) while running this pair"))
-                        queue.remove(task)
+        )
+        try:
+            jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
+            for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
+                on_prior(fut.result())
+            futures = {pool.submit(run_pair, t): t for t in queue}
+            remaining = set(futures)
+            while remaining:
+                finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    task = futures[fut]
+                    on_result(fut.result())
+                    queue.remove(task)
+        except BrokenProcessPool:
+            for task in list(queue):
+                attempts[task.key] = attempts.get(task.key, 0) + 1
+                if attempts[task.key] >= 2:
+                    on_result(failed_record(task, "worker process died (twice) while running this pair"))
+                    queue.remove(task)
+        except BaseException:  # KeyboardInterrupt, SystemExit: stop now, not when the pairs in flight end
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _init_interruptible_pool_worker(torch_threads: int, slots) -> None:
+    """A pool worker ignores SIGINT: Ctrl-C reaches the whole process group, and a worker that raised
+    KeyboardInterrupt mid-pair would hand the driver a broken pool (read as a crash and retried) instead of
+    letting the driver stop the run."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    init_pool_worker(torch_threads, slots)
+
+
+def _stop_pool(pool, grace_s: float = 5.0) -> None:
+    """Cancels the queued pairs and terminates the workers (SIGTERM, then SIGKILL after ``grace_s``)
+    without waiting for the pairs in flight: their results are discarded, a resume reruns them."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(grace_s)
+        if process.is_alive():
+            process.kill()
+            process.join(grace_s)
 
 
 def run_ray(
@@ -105,15 +138,24 @@ def run_ray(
         init_worker(config.torch_threads)
         return run_pair(task)
 
-    for result in ray.get([remote_prior.remote(args) for args in priors]):
-        on_prior(result)
-    refs = {remote_pair.remote(t): t for t in pending}
-    waiting = list(refs)
-    while waiting:
-        ready, waiting = ray.wait(waiting, num_returns=1)
-        task = refs[ready[0]]
-        try:
-            record = ray.get(ready[0])
-        except Exception as exc:  # noqa: BLE001 - a lost worker or node is a failed pair, not a failed run
-            record = failed_record(task, f"ray task failed: {type(exc).__name__}: {exc}")
-        on_result(record)
+    waiting = [remote_prior.remote(args) for args in priors]
+    try:
+        for result in ray.get(waiting):
+            on_prior(result)
+        refs = {remote_pair.remote(t): t for t in pending}
+        waiting = list(refs)
+        while waiting:
+            ready, waiting = ray.wait(waiting, num_returns=1)
+            task = refs[ready[0]]
+            try:
+                record = ray.get(ready[0])
+            except Exception as exc:  # noqa: BLE001 - a lost worker or node is a failed pair, not a failed run
+                record = failed_record(task, f"ray task failed: {type(exc).__name__}: {exc}")
+            on_result(record)
+    except BaseException:  # KeyboardInterrupt: the cluster must not go on computing pairs nobody records
+        for ref in waiting:
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - a task that already ended cannot be cancelled
+                pass
+        raise

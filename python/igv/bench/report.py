@@ -2,7 +2,9 @@
 
 Per relocation level and method: SR and SPL (mean with a seeded 95% bootstrap interval), SoftSPL, mean
 path length, failure causes, planner latency and step cost; paired comparisons of every method against
-the reference (the full IGV-RRT) on the episodes both ran (paired bootstrap, ``stats.py``); the issue's
+the reference (the full IGV-RRT) on the episodes both ran (paired bootstrap of dSR and dSPL, and McNemar's
+exact test of the success pairs, ``stats.py``; a comparison or a method on fewer than 30 episodes is
+flagged and shown without a bootstrap interval or p, which say little at that size); the issue's
 targets checked against the data; where each paired SPL difference comes from (``spl_sources``); plots
 (SR/SPL bars with intervals, success vs geodesic distance, SR/SPL against the relocation level).
 
@@ -21,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from igv.bench.methods import REFERENCE_METHOD, available_methods
-from igv.bench.stats import bootstrap_ci, paired_bootstrap
+from igv.bench.stats import MIN_PAIRS, bootstrap_ci, mcnemar_exact, paired_bootstrap
 from igv.bench.store import CONFIG_FILE, RESULTS_FILE, latest_records, load_results
 from igv.bench.tasks import BenchError
 
@@ -79,6 +81,9 @@ def summarise(
                     ).to_dict()
                     for metric in ("success", "spl")
                 }
+                entry["paired"][name]["mcnemar"] = mcnemar_exact(
+                    [_value(ref[e], "success") for e in common], [_value(other[e], "success") for e in common]
+                ).to_dict()
                 entry["spl_sources"][name] = spl_sources([ref[e] for e in common], [other[e] for e in common])
         summary["levels"][level] = entry
     summary["targets"] = check_targets(summary, reference)
@@ -201,13 +206,22 @@ def check_targets(summary: dict[str, Any], reference: str = REFERENCE_METHOD) ->
             }
         )
     if "vlfm" in level["paired"]:
+        mcnemar = level["paired"]["vlfm"]["mcnemar"]
         for metric in ("success", "spl"):
             test = level["paired"]["vlfm"][metric]
+            detail = f"diff {test['mean_diff']:+.3f}, p = {test['p_value']:.3f}, n = {test['n']}"
+            if metric == "success":
+                detail += (
+                    f"; McNemar exact p = {mcnemar['p_value']:.3f} (b = {mcnemar['b']}, c = {mcnemar['c']})"
+                )
+            met = bool(test["mean_diff"] > 0 and test["p_value"] < 0.05)
+            if test["n"] < MIN_PAIRS:
+                met, detail = None, f"n = {test['n']} < {MIN_PAIRS} pairs: not tested; " + detail
             targets.append(
                 {
                     "target": f"{reference} ahead of vlfm in {metric}, paired bootstrap p < 0.05 (r=1.0)",
-                    "met": bool(test["mean_diff"] > 0 and test["p_value"] < 0.05),
-                    "detail": f"diff {test['mean_diff']:+.3f}, p = {test['p_value']:.3f}, n = {test['n']}",
+                    "met": met,
+                    "detail": detail,
                 }
             )
     for lo, hi in (("igm-only", "igm+explored"), ("igm-only", "igm+vlm"), ("igm+vlm", "igv-rrt")):
@@ -244,10 +258,34 @@ def check_targets(summary: dict[str, Any], reference: str = REFERENCE_METHOD) ->
 # ---------------------------------------------------------------------------------------------------
 # Markdown and plots
 # ---------------------------------------------------------------------------------------------------
+SMALL = f"n < {MIN_PAIRS}"
+
+
 def _ci(entry: dict[str, float], scale: float = 100.0) -> str:
+    """``mean [lo, hi]``; a mean over fewer than MIN_PAIRS episodes gets the flag instead of an interval."""
     if entry["n"] == 0 or math.isnan(entry["mean"]):
         return "-"
+    if entry["n"] < MIN_PAIRS:
+        return f"{scale * entry['mean']:.1f} ({SMALL})"
     return f"{scale * entry['mean']:.1f} [{scale * entry['lo']:.1f}, {scale * entry['hi']:.1f}]"
+
+
+def _paired_cells(test: dict[str, Any]) -> str:
+    """``diff [lo, hi] | p`` in points; flagged, without interval or p, on fewer than MIN_PAIRS pairs."""
+    if test["n"] == 0:
+        return "- | -"
+    if test["n"] < MIN_PAIRS:
+        return f"{100 * test['mean_diff']:+.1f} ({SMALL}) | -"
+    return (
+        f"{100 * test['mean_diff']:+.1f} [{100 * test['lo']:+.1f}, {100 * test['hi']:+.1f}] | "
+        f"{test['p_value']:.3f}"
+    )
+
+
+def _mcnemar_cell(test: dict[str, Any]) -> str:
+    if test["n"] == 0:
+        return "-"
+    return f"{test['b']} / {test['c']}, {test['p_value']:.3f}"
 
 
 def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> str:
@@ -266,7 +304,8 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
     lines += [
         f"{summary['pairs']} pairs ({summary['errors']} errors, counted as failures). "
         f"SR, SPL and SoftSPL in %; [95% percentile bootstrap interval, {boot['resamples']} resamples, "
-        f"seed {boot['seed']}]. Planner "
+        f"seed {boot['seed']}]; ({SMALL}): fewer than {MIN_PAIRS} episodes, too few for a bootstrap "
+        "interval (with all-equal values it has zero width), so none is shown. Planner "
         "latency: median over episodes of each episode's p50 / p90 decision time.",
         "",
     ]
@@ -290,17 +329,18 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
             lines += [
                 "",
                 f"Paired against `{ref}` on the same episodes (difference = {ref} - method, in points; "
-                "two-sided paired bootstrap p):",
+                "two-sided paired bootstrap p; McNemar: the discordant episodes b (only "
+                f"{ref} succeeds) / c (only the method succeeds) and the exact two-sided p of b ~ "
+                f"Binomial(b + c, 1/2), valid at any N; ({SMALL}): fewer than {MIN_PAIRS} pairs, no "
+                "bootstrap interval or p):",
                 "",
-                "| Method | N | dSR [95% CI] | p | dSPL [95% CI] | p |",
-                "|---|---:|---|---:|---|---:|",
+                "| Method | N | dSR [95% CI] | p | McNemar b / c, p | dSPL [95% CI] | p |",
+                "|---|---:|---|---:|---|---|---:|",
             ]
             for name, tests in entry["paired"].items():
-                s_, p_ = tests["success"], tests["spl"]
                 lines.append(
-                    f"| {name} | {s_['n']} | {100 * s_['mean_diff']:+.1f} [{100 * s_['lo']:+.1f}, "
-                    f"{100 * s_['hi']:+.1f}] | {s_['p_value']:.3f} | {100 * p_['mean_diff']:+.1f} "
-                    f"[{100 * p_['lo']:+.1f}, {100 * p_['hi']:+.1f}] | {p_['p_value']:.3f} |"
+                    f"| {name} | {tests['success']['n']} | {_paired_cells(tests['success'])} | "
+                    f"{_mcnemar_cell(tests['mcnemar'])} | {_paired_cells(tests['spl'])} |"
                 )
             lines += _spl_sources_table(ref, entry["spl_sources"])
         lines.append("")
@@ -360,6 +400,11 @@ def _spl_sources_table(ref: str, sources: dict[str, dict[str, Any]]) -> list[str
     return lines
 
 
+def _bound(entry: dict[str, float], side: str) -> float:
+    """An interval end for a plot's error bar; the mean (no bar) on fewer than MIN_PAIRS episodes."""
+    return entry["mean"] if entry["n"] < MIN_PAIRS else entry[side]
+
+
 def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
     import matplotlib
 
@@ -376,14 +421,14 @@ def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
         for i, metric in enumerate(("sr", "spl")):
             ax = axes[i, j]
             means = np.array([100 * methods[n][metric]["mean"] for n in names])
-            lo = np.array([100 * methods[n][metric]["lo"] for n in names])
-            hi = np.array([100 * methods[n][metric]["hi"] for n in names])
+            lo = np.array([100 * _bound(methods[n][metric], "lo") for n in names])
+            hi = np.array([100 * _bound(methods[n][metric], "hi") for n in names])
             colors = ["tab:red" if n == summary["reference"] else "tab:blue" for n in names]
             ax.bar(x, means, color=colors, yerr=[means - lo, hi - means], capsize=3)
             ax.set_xticks(x, names, rotation=45, ha="right", fontsize=8)
             ax.set_ylabel(f"{metric.upper()} (%)")
             ax.set_ylim(0, 100)
-            ax.set_title(f"relocation {level}: {metric.upper()} (95% CI)")
+            ax.set_title(f"relocation {level}: {metric.upper()} (95% CI; none for {SMALL})")
     fig.tight_layout()
     bars = folder / "sr_spl.png"
     fig.savefig(bars, dpi=120)
@@ -428,8 +473,8 @@ def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
         for k, name in enumerate(names):
             stats = [summary["levels"][level]["methods"].get(name) for level in levels]
             mean = np.array([100 * s[metric]["mean"] if s else np.nan for s in stats])
-            lo = np.array([100 * s[metric]["lo"] if s else np.nan for s in stats])
-            hi = np.array([100 * s[metric]["hi"] if s else np.nan for s in stats])
+            lo = np.array([100 * _bound(s[metric], "lo") if s else np.nan for s in stats])
+            hi = np.array([100 * _bound(s[metric], "hi") if s else np.nan for s in stats])
             shift = 0.01 * (k - 0.5 * (len(names) - 1))  # side by side, so the intervals stay readable
             ax.errorbar(
                 x + shift,
@@ -444,7 +489,7 @@ def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
         ax.set_xlabel("relocation level (share of target instances moved since the prior)")
         ax.set_ylabel(f"{metric.upper()} (%)")
         ax.set_ylim(0, 102)
-        ax.set_title(f"{metric.upper()} vs relocation (95% CI)")
+        ax.set_title(f"{metric.upper()} vs relocation (95% CI; none for {SMALL})")
     axes[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

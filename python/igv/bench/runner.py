@@ -3,18 +3,42 @@
 ``run_bench`` prepares the output folder (``igv.bench.store``), lists the pairs not yet in its results
 (``igv.bench.tasks``), and has an executor run them (``igv.bench.executors``: this process, a process
 pool, or Ray), appending each record as it arrives and showing the running success rates.
+
+Ctrl-C stops the run without waiting for the pairs in flight (see ``igv.bench.executors``): the driver
+says how many pairs are kept in ``results.jsonl`` and raises :class:`BenchInterrupted`; running the same
+command again resumes the folder (the pairs that were in flight or not started run then).
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from igv.bench.executors import execute
 from igv.bench.methods import get_method
-from igv.bench.store import append_prior_build, append_result, latest_records, load_results, prepare
+from igv.bench.store import (
+    RESULTS_FILE,
+    append_prior_build,
+    append_result,
+    latest_records,
+    load_results,
+    prepare,
+)
 from igv.bench.tasks import BenchConfig, make_tasks, missing_priors
+
+
+class BenchInterrupted(KeyboardInterrupt):
+    """``run_bench`` was interrupted; ``str()`` says what was kept and how to resume, ``summary`` counts."""
+
+    def __init__(self, message: str, summary: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.message = message
+        self.summary = summary
+
+    def __str__(self) -> str:
+        return self.message
 
 
 def run_bench(
@@ -38,8 +62,11 @@ def run_bench(
     relevant = [r for r in done if r["key"] in {t.key for t in tasks}]
     bar = Progress(len(tasks), relevant, config.methods, progress)
 
+    recorded: list[str] = []
+
     def on_result(record: dict[str, Any]) -> None:
         append_result(out, record)
+        recorded.append(record["key"])
         bar.update(record)
 
     def on_prior(result: dict[str, Any]) -> None:
@@ -47,6 +74,18 @@ def run_bench(
 
     try:
         execute(config, missing_priors(config, out, pending), pending, on_result, on_prior)
+    except KeyboardInterrupt:
+        bar.close()
+        summary = {
+            "pairs": len(tasks),
+            "skipped": len(tasks) - len(pending),
+            "ran": len(recorded),
+            "not_run": len(pending) - len(recorded),
+            "wall_s": round(time.perf_counter() - start, 3),
+        }
+        message = interrupted_message(out, summary)
+        print(message, file=sys.stderr, flush=True)
+        raise BenchInterrupted(message, summary) from None
     finally:
         bar.close()
     return {
@@ -55,6 +94,17 @@ def run_bench(
         "ran": len(pending),
         "wall_s": round(time.perf_counter() - start, 3),
     }
+
+
+def interrupted_message(out: Path, summary: dict[str, Any]) -> str:
+    """What an interrupted run kept, and how to resume it."""
+    kept = summary["skipped"] + summary["ran"]
+    return (
+        f"interrupted: {kept} of {summary['pairs']} pairs are finished and kept in {out / RESULTS_FILE} "
+        f"({summary['ran']} of them from this run); the other {summary['not_run']} (the ones in flight "
+        f"and the ones not started) were not recorded and run when the same command is run again "
+        f"(the folder {out} resumes)"
+    )
 
 
 class Progress:

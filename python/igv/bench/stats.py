@@ -5,6 +5,15 @@
   resampled and the two-sided p-value of "mean difference = 0" is the fraction of resampled means of the
   centred differences (d_i - mean d) at least as far from 0 as the observed mean (Efron & Tibshirani
   1993, sec. 16.4: bootstrap under the null by centring). p has the resolution 1 / (resamples + 1).
+* :func:`mcnemar_exact`: the paired test for a binary outcome (success): only the discordant episodes
+  count, b (the reference solves, the other does not) and c (the reverse); under "same success rate" b is
+  Binomial(b + c, 1/2), and the two-sided exact p is ``scipy.stats.binomtest(b, b + c, 0.5)`` (McNemar
+  1947; the exact form of his test). It is valid at any number of pairs.
+
+The bootstrap treats the episodes as a sample of the population; with few pairs its percentile interval
+is too narrow (all differences equal give a zero-width interval such as [100, 100]) and its p is not
+trustworthy, so comparisons on fewer than :data:`MIN_PAIRS` pairs are flagged (``PairedTest.small``) and
+the report shows McNemar's p for them instead of an interval.
 """
 
 from __future__ import annotations
@@ -12,6 +21,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+MIN_PAIRS = 30  # fewer paired episodes: the bootstrap's interval and p are not reported
 
 
 @dataclass(frozen=True)
@@ -32,6 +43,22 @@ class PairedTest:
     lo: float  # 95% percentile interval of the mean difference
     hi: float
     p_value: float
+
+    @property
+    def small(self) -> bool:
+        """Fewer than MIN_PAIRS pairs: the bootstrap interval and p say little (see the module docstring)."""
+        return self.n < MIN_PAIRS
+
+    def to_dict(self) -> dict[str, float | int | bool]:
+        return asdict(self) | {"small_sample": self.small}
+
+
+@dataclass(frozen=True)
+class McNemarTest:
+    n: int  # paired episodes
+    b: int  # the reference succeeded and the other did not
+    c: int  # the other succeeded and the reference did not
+    p_value: float  # exact two-sided; 1.0 without discordant pairs
 
     def to_dict(self) -> dict[str, float | int]:
         return asdict(self)
@@ -72,3 +99,27 @@ def paired_bootstrap(reference, other, resamples: int = 10000, seed: int = 0) ->
     # A tiny tolerance so that resampled means equal to the observed one in exact arithmetic count.
     extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
     return PairedTest(int(d.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1))
+
+
+def _binary(values, name: str) -> np.ndarray:
+    v = np.asarray(values, dtype=np.float64).ravel()
+    bad = v[(v != 0.0) & (v != 1.0)]
+    if bad.size:
+        raise ValueError(f"McNemar's test needs binary outcomes (0/1): {name} has {float(bad[0])!r}")
+    return v.astype(bool)
+
+
+def mcnemar_exact(reference, other) -> McNemarTest:
+    """McNemar's exact test of paired binary outcomes (arrays aligned by episode; True/1 = success)."""
+    from scipy.stats import binomtest
+
+    a = _binary(reference, "reference")
+    o = _binary(other, "other")
+    if a.shape != o.shape:
+        raise ValueError(f"paired samples must align: reference has {a.size} values, other has {o.size}")
+    b = int(np.count_nonzero(a & ~o))
+    c = int(np.count_nonzero(~a & o))
+    if a.size == 0:
+        return McNemarTest(0, 0, 0, float("nan"))
+    p = 1.0 if b + c == 0 else float(binomtest(b, b + c, 0.5, alternative="two-sided").pvalue)
+    return McNemarTest(int(a.size), b, c, p)

@@ -673,6 +673,14 @@ def run_node(config: NodeConfig) -> int:
         logger = RerunLogger(config.rerun, application_id="igv-ros")
     core = NodeCore(config, factory, target=None, camera=camera, logger=logger)
     node = IgvNode(config, core)
+    t = config.topics
+    LOG.info(  # what the node waits for: nothing happens until these topics publish
+        "waiting for %sframes on %s and %s%s",
+        f"the camera model on {t.camera_info}, " if t.camera_info is not None else "",
+        t.rgb,
+        t.depth,
+        "" if config.target is not None else f" and a target on {t.target}",
+    )
     if config.target is not None:
         core.set_target(config.target)
     try:
