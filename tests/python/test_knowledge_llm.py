@@ -37,6 +37,7 @@ class FakeOpenAI(ThreadingHTTPServer):
     def __init__(self) -> None:
         super().__init__(("127.0.0.1", 0), _Handler)
         self.mode = "good"
+        self.answer_late = threading.Event()  # set at teardown: a "timeout" request then answers
         self.requests: list[dict] = []
         self.headers_seen: list[dict] = []
 
@@ -73,7 +74,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(500, b'{"error": {"message": "model crashed"}}')
             return
         if mode == "timeout":
-            time.sleep(1.5)
+            self.server.answer_late.wait(60.0)  # far beyond the client's timeout
         contents = {
             "good": json.dumps(GOOD_ANSWER),
             "timeout": json.dumps(GOOD_ANSWER),
@@ -106,6 +107,7 @@ def server():
     thread = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
     thread.start()
     yield srv
+    srv.answer_late.set()
     srv.shutdown()
     srv.server_close()
     thread.join(timeout=5)
@@ -178,7 +180,8 @@ def test_timeout(server):
     start = time.monotonic()
     with pytest.raises(LLMConnectionError, match=r"did not answer within 0\.3 s"):
         ask_context_knowledge("vase", _config(server, timeout_s=0.3))
-    assert time.monotonic() - start < 1.4  # gave up at the timeout, not when the server finally answered
+    # Gave up at its timeout, not when the server answers (60 s); the bound is loose so load cannot fail it.
+    assert time.monotonic() - start < 30.0
 
 
 def test_connection_refused():
