@@ -1,8 +1,15 @@
-"""Speed of the text embedders' cache (the IGM and the caption scorer re-embed the same strings constantly).
+"""Speed of the text embedders: the MiniLM backends on real captions, and the string cache.
 
-Measures, for 200 distinct category phrases (the size of a large scene graph):
+First the two MiniLM backends on the captions the simulator's caption scorer writes (its caption,
+per-object and room views) along ``--episodes`` search episodes of the bundled houses (20 by default,
+``--steps`` steps each): the smallest cosine between the ONNX Runtime and the torch
+(sentence-transformers) vector over every distinct caption, and the cost of one new caption on one
+thread (``embed([caption])`` on an empty cache: tokenizer, forward, bookkeeping), CPU time and wall
+time, both backends interleaved caption by caption in the same run, and their ratio.
+
+Then, for 200 distinct category phrases (the size of a large scene graph), on the default backend:
   * cold: first ``embed`` through MiniLM on CPU (the model forward, one string at a time), against
-    cold_batched, the same with batches of 64 (faster, but not bit-reproducible),
+    cold_batched, the same with batches of 64 (torch: faster, but not bit-reproducible),
   * cached: the same call again (dictionary hits only),
   * reference: the least work any cache could do, ``np.stack`` of 200 precomputed rows from a dict,
 and prints the cached/reference ratio (overhead of validation and bookkeeping) and cold/cached speed-up.
@@ -13,12 +20,15 @@ as the agent does, written either after every call (``autosave_rows=1``, the old
 reference) or once at the end (``flush()``, what the runner does after each pair).
 
     .venv/bin/python benchmarks/bench_embeddings.py --json outputs/bench_embeddings.json
+    .venv/bin/python benchmarks/bench_embeddings.py --episodes 2 --steps 50   # a quick look
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -49,8 +59,6 @@ def _seed_disk_cache(folder: Path, dim: int, rows: int) -> None:
 
 
 def _disk_cache_costs(dim: int, rows: int, new: int) -> dict[str, float]:
-    import tempfile
-
     captions = [f"a photo of a sofa next to caption number {i}" for i in range(new)]
     seconds = {}
     for policy, autosave in (("every_call", 1), ("flush_once", 10**9)):
@@ -73,6 +81,103 @@ def _disk_cache_costs(dim: int, rows: int, new: int) -> dict[str, float]:
     }
 
 
+TARGETS = ("Vase", "HousePlant", "Laptop", "Book", "Bowl", "Apple", "AlarmClock", "CellPhone")
+
+
+@contextlib.contextmanager
+def _recording_captions(seen: dict[str, None]):
+    """Records every text the caption scorer matches a frame through (``CaptionEmbeddingScorer.views``)."""
+    from igv.sim.perception.caption import CaptionEmbeddingScorer
+
+    original = CaptionEmbeddingScorer.views
+
+    def views(self, obs):
+        texts = original(self, obs)
+        seen.update(dict.fromkeys(texts))
+        return texts
+
+    CaptionEmbeddingScorer.views = views
+    try:
+        yield
+    finally:
+        CaptionEmbeddingScorer.views = original
+
+
+def episode_captions(n_episodes: int, steps: int, embedder) -> tuple[list[str], list[str]]:
+    """Distinct caption-scorer texts, in order of first appearance, over ``n_episodes`` search episodes
+    of the bundled houses (house i % 10, seed i // 10, a target present in the house)."""
+    from igv.config import RunConfig
+    from igv.runs.episode import build_agent, load_or_build_prior, make_setup, run_episode
+    from igv.sim.procthor import bundled_houses_path, load_houses
+
+    worlds = load_houses(bundled_houses_path())
+    seen: dict[str, None] = {}
+    names = []
+    with tempfile.TemporaryDirectory() as tmp, _recording_captions(seen):
+        for i in range(n_episodes):
+            index, seed = i % len(worlds), i // len(worlds)
+            present = set(worlds[index].present_categories())
+            candidates = [t for t in TARGETS if t in present]
+            target = candidates[seed % len(candidates)]
+            setup = make_setup(None, index, target, 1.0, seed)
+            graph = load_or_build_prior(setup, Path(tmp) / f"prior_{index}_{seed}.json", seed)
+            agent = build_agent(setup, graph, RunConfig(), embedder=embedder)
+            run_episode(setup, agent, max_steps=steps)
+            names.append(f"{setup.world_T.name}/{target}/seed{seed}")
+    return list(seen), names
+
+
+def _summary(ms: list[float]) -> dict[str, float]:
+    v = np.asarray(ms)
+    return {
+        "median": float(np.median(v)),
+        "p10": float(np.percentile(v, 10)),
+        "p90": float(np.percentile(v, 90)),
+    }
+
+
+def backend_comparison(captions: list[str], timed: int) -> dict:
+    """Min cosine ONNX vs torch over ``captions``; ms per new caption of both on the first ``timed``."""
+    fast, reference = MiniLMEmbedder(backend="onnx"), MiniLMEmbedder(backend="torch")
+    # The agreement over every caption, one string per forward on both sides.
+    fast_rows, reference_rows = fast.embed(captions), reference.embed(captions)
+    cosines = np.sum(fast_rows * reference_rows, axis=1)
+    worst = int(np.argmin(cosines))
+    # The cost of a new caption: fresh embedders (empty caches), the two backends interleaved caption by
+    # caption so that the load of a shared machine falls on both alike.
+    fast, reference = MiniLMEmbedder(backend="onnx"), MiniLMEmbedder(backend="torch")
+    fast.embed(["warm-up"]), reference.embed(["warm-up"])
+    cpu = {"onnx": [], "torch": []}
+    wall = {"onnx": [], "torch": []}
+    for caption in captions[:timed]:
+        for name, embedder in (("onnx", fast), ("torch", reference)):
+            c0, w0 = time.thread_time(), time.perf_counter()
+            embedder.embed([caption])
+            cpu[name].append(1e3 * (time.thread_time() - c0))
+            wall[name].append(1e3 * (time.perf_counter() - w0))
+    tokens = [len(fast._onnx.token_ids(c)) for c in captions[:timed]]
+    result = {
+        "captions": len(captions),
+        "min_cosine_onnx_vs_torch": float(cosines.min()),
+        "min_cosine_caption": captions[worst],
+        "max_abs_diff_onnx_vs_torch": float(np.abs(fast_rows - reference_rows).max()),
+        "timed_captions": len(tokens),
+        "tokens_per_caption_median": float(np.median(tokens)),
+        "threads": 1,
+        "onnx_cpu_ms_per_caption": _summary(cpu["onnx"]),
+        "torch_cpu_ms_per_caption": _summary(cpu["torch"]),
+        "onnx_wall_ms_per_caption": _summary(wall["onnx"]),
+        "torch_wall_ms_per_caption": _summary(wall["torch"]),
+    }
+    result["torch_over_onnx_cpu"] = (
+        result["torch_cpu_ms_per_caption"]["median"] / result["onnx_cpu_ms_per_caption"]["median"]
+    )
+    result["torch_over_onnx_wall"] = (
+        result["torch_wall_ms_per_caption"]["median"] / result["onnx_wall_ms_per_caption"]["median"]
+    )
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the results here")
@@ -80,7 +185,21 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--disk-rows", type=int, default=30000, help="strings already in the disk cache")
     parser.add_argument("--new", type=int, default=30, help="new captions per simulated pair")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes whose captions are compared")
+    parser.add_argument("--steps", type=int, default=200, help="step budget of each of those episodes")
+    parser.add_argument("--timed", type=int, default=200, help="captions timed on both backends")
     args = parser.parse_args()
+
+    captions, episodes = episode_captions(args.episodes, args.steps, MiniLMEmbedder())
+    backends = backend_comparison(captions, args.timed)
+    onnx_ms, torch_ms = backends["onnx_cpu_ms_per_caption"], backends["torch_cpu_ms_per_caption"]
+    print(
+        f"{len(captions)} distinct captions of {len(episodes)} episodes: min cosine onnx vs torch "
+        f"{backends['min_cosine_onnx_vs_torch']:.7f}; per new caption (1 thread, CPU ms, median [p10, p90]) "
+        f"onnx {onnx_ms['median']:.2f} [{onnx_ms['p10']:.2f}, {onnx_ms['p90']:.2f}], torch "
+        f"{torch_ms['median']:.2f} [{torch_ms['p10']:.2f}, {torch_ms['p90']:.2f}]: "
+        f"{backends['torch_over_onnx_cpu']:.1f}x (wall {backends['torch_over_onnx_wall']:.1f}x)"
+    )
 
     vocab = Vocabulary.default()
     words = [*vocab.rooms, *vocab.furniture, *vocab.objects]
@@ -100,6 +219,10 @@ def main() -> None:
 
     disk = _disk_cache_costs(embedder.dim, args.disk_rows, args.new)
     result = {
+        "episodes": episodes,
+        **backends,
+        "default_backend": embedder.backend,
+        "batched_backend": batched.backend,
         "n_phrases": args.n,
         "cold_s": cold,
         "cold_batched_s": cold_batched,

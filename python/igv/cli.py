@@ -37,6 +37,10 @@ def _root(
 
 
 CONFIG_HELP = "Run config YAML (agent, maps, planner, perception; docs/config.md). Default: the defaults."
+PRIOR_TRANSFORM_HELP = (
+    "x,y,yaw (m, m, rad; or e.g. 90deg) from the prior's map frame into the current map "
+    "(docs/robot.md, 'Frames of the prior')."
+)
 
 
 def load_config_or_exit(path: Path | None):
@@ -111,12 +115,20 @@ def search(
     ),
     config: Path | None = typer.Option(None, "--config", help=CONFIG_HELP),
     max_steps: int = typer.Option(500, "--max-steps", min=1, help="Step budget of the episode."),
+    prior: Path | None = typer.Option(
+        None, "--prior", help="Use this scene graph (e.g. built from a bag) instead of building the prior."
+    ),
+    prior_transform: str | None = typer.Option(None, "--prior-transform", help=PRIOR_TRANSFORM_HELP),
 ) -> None:
     """Run one IGV-RRT search episode and write metrics.json, config.json and episode.png."""
     output_dir(out)
     run_config = load_config_or_exit(config)
-    from igv.runs.episode import make_setup, run_search
+    from igv.runs.episode import load_prior, make_setup, run_search
+    from igv.scene_graph.graph import parse_transform
 
+    transform = parse_transform(prior_transform) if prior_transform is not None else None
+    if prior is not None:
+        load_prior(prior)  # a missing file, wrong version or bad field fails here, before any work
     houses_path = str(houses) if houses else None
     setup = make_setup(houses_path, index, target, relocation, seed)  # the house and target, before any work
     require_models(run_config)
@@ -134,6 +146,8 @@ def search(
             max_steps=max_steps,
             on_step=on_step,
             setup=setup,
+            prior=prior,
+            prior_transform=transform,
         )
     finally:
         if logger is not None:
@@ -159,6 +173,7 @@ def _rerun_logger(path: Path | None, application_id: str):
 def replay(
     bag: Path = typer.Argument(..., help="ROS 1 .bag, or ROS 2 bag directory / .db3 / .mcap."),
     prior: Path = typer.Option(..., help="Scene graph JSON of time T (e.g. the prior_*.json of a search)."),
+    prior_transform: str | None = typer.Option(None, "--prior-transform", help=PRIOR_TRANSFORM_HELP),
     target: str | None = typer.Option(None, help="Object category; default: the bag's /igv/target."),
     out: Path = typer.Option(Path("outputs/replay"), help="Output folder (maps.npz, replay.json/png)."),
     scorer: str = typer.Option("auto", help="VLM scorer: auto, caption, oracle (simulated), blip2, none."),
@@ -193,6 +208,9 @@ def replay(
     except ImportError as exc:  # rosbags is the optional extra `igv[ros]`
         fail(exc, 3)
 
+    from igv.scene_graph.graph import parse_transform
+
+    transform = parse_transform(prior_transform) if prior_transform is not None else None
     sim = {"houses": str(houses) if houses else None, "index": index, "relocation": relocation, "seed": seed}
     models = ModelPaths(blip2_model, grounding_model, sam_model, device)
     try:
@@ -209,6 +227,7 @@ def replay(
             config=run_config,
             rerun=rerun,
             progress=True,
+            prior_transform=transform,
         )
     except ImportError as exc:  # a model backend's packages, named with the extra that brings them
         fail(exc)

@@ -124,6 +124,11 @@ class EmbedderConfig(_Strict):
     kind: Literal["minilm", "numberbatch"] = "minilm"
     model_dir: Path | None = None
     numberbatch_path: Path | None = None
+    backend: Literal["auto", "onnx", "torch"] = Field(
+        "auto",
+        description="MiniLM's runtime: onnx (ONNX Runtime, default when installed) or torch; the vectors "
+        "agree to ~2e-7, not bit for bit, so a stored run is rerun with the backend it used",
+    )
 
     @field_validator("model_dir")
     @classmethod

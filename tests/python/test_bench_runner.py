@@ -409,3 +409,4 @@ def test_a_stored_config_without_the_run_section_loads_with_its_map_keys(tmp_pat
     config = BenchConfig.model_validate(json.loads(stored.read_text())["config"])
     assert config.run.maps.map_resolution == 0.05 and config.run.maps.explore_range == 3.0
     assert config.run.agent.lookahead == 0.35 and config.methods[-1] == "igv-rrt"
+    assert config.run.perception.embedder.backend == "torch"  # what those runs embedded with

@@ -178,6 +178,10 @@ CASES = [
     ("prior eval {d}/nothing.json", ["nothing.json", "cannot read"]),
     ("prior show {d}/graph_bad.json --out {d}/new.png", ["graph_bad.json", "not valid JSON", "line 2"]),
     ("prior show {d}/graph_bad.json --out {d}/a_folder", ["--out", "a_folder", "is a folder"]),
+    ("prior build --frames {d}/a_folder --out {d}/new.json", ["a_folder", "has no poses.json"]),
+    ("prior build --bag {d}/graph_bad.json --out {d}/new.json", ["graph_bad.json", "unknown bag format"]),
+    ("prior record --bag {d}/a_folder", ["--bag", "a_folder", "is a folder"]),
+    ("prior schema --out {d}/a_folder", ["--out", "a_folder", "is a folder"]),
     # igv bench: houses, episodes files, counts, workers, --out a file
     (
         "bench --houses {d}/truncated.jsonl.gz --methods random --out {d}/" + NEW,

@@ -1,18 +1,45 @@
-"""Text embedders: MiniLM (bundled, offline) and ConceptNet Numberbatch (generated official-format files)."""
+"""Text embedders: MiniLM (bundled, offline; ONNX Runtime and torch backends) and ConceptNet Numberbatch
+(generated official-format files)."""
 
 import gzip
 import json
+import os
+import random
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 
+from igv.knowledge import embeddings as emb
 from igv.knowledge.embeddings import (
     MiniLMEmbedder,
     NumberbatchEmbedder,
     TextEmbedder,
     bundled_minilm_dir,
+    ensure_onnx_export,
     make_embedder,
+    onnx_export_key,
 )
+
+
+def _captions(n: int, seed: int = 0) -> list[str]:
+    """Captions as the simulator's caption scorer writes them (its ``describe``) over the real vocabulary,
+    plus its per-object and room-only views."""
+    from igv.knowledge.categories import Vocabulary, normalise_category
+    from igv.sim.perception.caption import describe
+
+    vocab = Vocabulary.default()
+    rooms = [None, *vocab.rooms]
+    things = [normalise_category(c) for c in (*vocab.furniture, *vocab.objects)]
+    rng = random.Random(seed)
+    texts = []
+    for _ in range(n):
+        named = rng.sample(things, rng.randint(0, 4))
+        room = rng.choice(rooms)
+        texts += [describe(room, named), describe(None, named[:1]), describe(room, [])]
+    return list(dict.fromkeys(texts))[:n]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -24,13 +51,39 @@ def minilm():
     return MiniLMEmbedder()
 
 
-def test_minilm_rows_are_unit_float32(minilm):
-    vectors = minilm.embed(["vase", "a photo of a kitchen", "tv stand"])
-    assert vectors.dtype == np.float32 and vectors.shape == (3, minilm.dim) and minilm.dim == 384
+@pytest.fixture(scope="module")
+def torch_minilm():
+    pytest.importorskip("sentence_transformers", reason="MiniLM needs sentence-transformers (igv[models])")
+    return MiniLMEmbedder(backend="torch")
+
+
+@pytest.fixture(scope="module")
+def onnx_dir(tmp_path_factory):
+    """A fresh export (the first-use path, checked against the torch forward) in a temporary folder."""
+    pytest.importorskip("onnxruntime", reason="the ONNX backend needs onnxruntime (igv[models])")
+    pytest.importorskip("sentence_transformers", reason="the ONNX export needs sentence-transformers")
+    root = tmp_path_factory.mktemp("onnx")
+    ensure_onnx_export(bundled_minilm_dir(), root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def onnx_minilm(onnx_dir):
+    return MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+
+
+@pytest.fixture(params=["onnx", "torch"])
+def any_minilm(request):
+    return request.getfixturevalue(f"{request.param}_minilm")
+
+
+def test_minilm_rows_are_unit_float32(any_minilm):
+    vectors = any_minilm.embed(["vase", "a photo of a kitchen", "tv stand"])
+    assert vectors.dtype == np.float32 and vectors.shape == (3, any_minilm.dim) and any_minilm.dim == 384
     np.testing.assert_allclose(np.linalg.norm(vectors, axis=1), 1.0, atol=1e-5)
 
 
-def test_minilm_matches_manual_mean_pooling(minilm):
+def test_minilm_matches_manual_mean_pooling(any_minilm):
     # Independent reference: raw transformers forward + attention-masked mean pooling + L2 norm.
     import torch
     from transformers import AutoModel, AutoTokenizer
@@ -45,7 +98,7 @@ def test_minilm_matches_manual_mean_pooling(minilm):
     mask = batch["attention_mask"].unsqueeze(-1).float()
     pooled = (tokens * mask).sum(1) / mask.sum(1)
     expected = torch.nn.functional.normalize(pooled, dim=1).numpy()
-    np.testing.assert_allclose(minilm.embed(texts), expected, atol=1e-5)
+    np.testing.assert_allclose(any_minilm.embed(texts), expected, atol=1e-5)
 
 
 def test_minilm_related_words_are_closer(minilm):
@@ -74,28 +127,189 @@ def test_embed_edge_cases(minilm):
         minilm.embed("vase")
 
 
-def test_minilm_vector_does_not_depend_on_the_strings_embedded_with_it():
-    pytest.importorskip("sentence_transformers", reason="MiniLM needs sentence-transformers (igv[models])")
+@pytest.mark.parametrize("backend", ["onnx", "torch"])
+def test_minilm_vector_does_not_depend_on_the_strings_embedded_with_it(backend, request):
+    kwargs = {"backend": backend}
+    if backend == "onnx":
+        kwargs["onnx_dir"] = request.getfixturevalue("onnx_dir")
+    else:
+        pytest.importorskip("sentence_transformers", reason="MiniLM needs sentence-transformers")
     caption = "a photo of a vase on a table"
     others = ["a bed", "a photo of a sofa, a television and a house plant next to a large window"]
-    alone = MiniLMEmbedder().embed([caption])[0]
-    together = MiniLMEmbedder().embed([*others, caption])[2]  # padded with the longer string
+    alone = MiniLMEmbedder(**kwargs).embed([caption])[0]
+    together = MiniLMEmbedder(**kwargs).embed([*others, caption])[2]  # padded with the longer string
     np.testing.assert_array_equal(alone, together)  # bit for bit: benchmark pairs are reproducible
+
+
+def test_onnx_backend_agrees_with_torch_on_captions(onnx_minilm, torch_minilm):
+    texts = _captions(120) + ["", "vase", "  Ünïcödé Café: TV-stand!  ", "a photo of a kitchen " * 60]
+    fast, reference = onnx_minilm.embed(texts), torch_minilm.embed(texts)
+    cosines = np.sum(fast * reference, axis=1)
+    assert cosines.min() >= 0.99999, texts[int(np.argmin(cosines))]
+    assert np.abs(fast - reference).max() <= 1e-5
+    # and it is not the same computation by accident: the two backends differ in the last bits
+    assert onnx_minilm.backend == "onnx" and torch_minilm.backend == "torch"
+
+
+def test_onnx_tokenizer_gives_sentence_transformers_token_ids(onnx_minilm, torch_minilm):
+    model = torch_minilm._model
+    tokenize = getattr(model, "preprocess", None) or model.tokenize
+    for text in [*_captions(30, seed=1), "", "  Leading and TRAILING  ", "naïve façade " * 200]:
+        expected = [int(i) for i in tokenize([text])["input_ids"][0]]
+        assert onnx_minilm._onnx.token_ids(text) == expected, text
+    assert len(onnx_minilm._onnx.token_ids("naïve façade " * 200)) == 256  # max_seq_length truncation
+
+
+def test_onnx_backend_is_deterministic_and_single_threaded(onnx_minilm, onnx_dir):
+    texts = _captions(20, seed=2)
+    runs = [np.stack([onnx_minilm._onnx.embed_one(t) for t in texts]) for _ in range(3)]  # past the cache
+    for run in runs[1:]:
+        np.testing.assert_array_equal(run, runs[0])
+    reversed_order = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).embed(texts[::-1])[::-1]
+    np.testing.assert_array_equal(reversed_order, onnx_minilm.embed(texts))
+    options = onnx_minilm._onnx._session.get_session_options()
+    assert options.intra_op_num_threads == 1 and options.inter_op_num_threads == 1
+
+
+def test_onnx_export_is_reused_and_keyed_by_the_model_files(onnx_dir, tmp_path, monkeypatch):
+    model_dir = bundled_minilm_dir()
+    (folder,) = [p for p in onnx_dir.iterdir() if p.is_dir()]
+    assert folder.name == onnx_export_key(model_dir)
+    manifest = json.loads((folder / "export.json").read_text())
+    assert manifest["dim"] == 384 and manifest["max_seq_length"] == 256
+    assert manifest["model_files_sha256"].startswith(folder.name.split("-")[1])
+
+    def no_export(*args):
+        raise AssertionError("exported again")
+
+    monkeypatch.setattr(emb, "export_minilm_onnx", no_export)
+    assert ensure_onnx_export(model_dir, onnx_dir) == folder  # found, not exported again
+
+    # A copy of the model (links to the same files) has the same key; changing any file changes it.
+    copy = tmp_path / "model"
+    for path in model_dir.rglob("*"):
+        target = copy / path.relative_to(model_dir)
+        if path.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.symlink_to(path)
+    assert onnx_export_key(copy) == folder.name
+    (copy / "1_Pooling" / "config.json").unlink()
+    pooling = json.loads((model_dir / "1_Pooling" / "config.json").read_text())
+    (copy / "1_Pooling" / "config.json").write_text(json.dumps(pooling | {"pooling_mode_max_tokens": True}))
+    assert onnx_export_key(copy) != folder.name
+    with pytest.raises(AssertionError, match="exported again"):
+        ensure_onnx_export(copy, onnx_dir)
+
+
+def test_onnx_backend_does_not_import_torch(onnx_dir):
+    code = textwrap.dedent(
+        f"""
+        import sys
+        from igv.knowledge.embeddings import MiniLMEmbedder, require_models_extra
+        require_models_extra()
+        embedder = MiniLMEmbedder(onnx_dir={str(onnx_dir)!r})
+        embedder.embed(["a photo of a vase"])
+        loaded = {{m.split(".")[0] for m in sys.modules}}
+        heavy = sorted(loaded & {{"torch", "sentence_transformers", "transformers"}})
+        print(embedder.backend, heavy)
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k != emb.BACKEND_ENV}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split("\n")[0] == "onnx []"
+
+
+def test_minilm_backend_choice(onnx_dir, monkeypatch):
+    monkeypatch.delenv(emb.BACKEND_ENV, raising=False)
+    assert MiniLMEmbedder(onnx_dir=onnx_dir).backend == "onnx"  # the default where onnxruntime is installed
+    assert MiniLMEmbedder(backend="torch", onnx_dir=onnx_dir).backend == "torch"
+    assert MiniLMEmbedder(batch_size=8, onnx_dir=onnx_dir).backend == "torch"  # the graph takes one string
+    monkeypatch.setenv(emb.BACKEND_ENV, "torch")
+    assert MiniLMEmbedder(onnx_dir=onnx_dir).backend == "torch"
+    assert MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).backend == "onnx"  # the argument wins
+    monkeypatch.setenv(emb.BACKEND_ENV, "tensorrt")
+    with pytest.raises(ValueError, match=r"\$IGV_MINILM_BACKEND must be one of .*'tensorrt'"):
+        MiniLMEmbedder(onnx_dir=onnx_dir)
+    with pytest.raises(ValueError, match=r"backend must be one of .*'jax'"):
+        MiniLMEmbedder(backend="jax")
+    with pytest.raises(ValueError, match="batch_size=8"):
+        MiniLMEmbedder(backend="onnx", batch_size=8, onnx_dir=onnx_dir)
+    with pytest.raises(ValueError, match="device='cuda'"):
+        MiniLMEmbedder(backend="onnx", device="cuda", onnx_dir=onnx_dir)
+
+
+def test_minilm_falls_back_to_torch_without_onnxruntime(onnx_dir, monkeypatch):
+    pytest.importorskip("sentence_transformers", reason="the fallback is sentence-transformers")
+    monkeypatch.delenv(emb.BACKEND_ENV, raising=False)
+    monkeypatch.setitem(sys.modules, "onnxruntime", None)  # as if not installed
+    with pytest.warns(UserWarning, match="onnxruntime"):
+        embedder = MiniLMEmbedder(onnx_dir=onnx_dir)
+    assert embedder.backend == "torch" and embedder.embed(["vase"]).shape == (1, 384)
+    with pytest.raises(ImportError, match="onnxruntime.*pip install"):
+        MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+
+
+def test_minilm_falls_back_to_torch_when_the_export_fails(tmp_path, monkeypatch):
+    pytest.importorskip("onnxruntime", reason="the ONNX backend needs onnxruntime")
+    pytest.importorskip("sentence_transformers", reason="the fallback is sentence-transformers")
+    monkeypatch.delenv(emb.BACKEND_ENV, raising=False)
+
+    def broken_export(model_dir, dest):
+        raise RuntimeError("exporter crashed")
+
+    monkeypatch.setattr(emb, "export_minilm_onnx", broken_export)
+    with pytest.warns(UserWarning, match="ONNX backend failed.*exporter crashed"):
+        assert MiniLMEmbedder(onnx_dir=tmp_path).backend == "torch"
+    with pytest.raises(RuntimeError, match="ONNX backend for .*exporter crashed"):
+        MiniLMEmbedder(backend="onnx", onnx_dir=tmp_path)
+    assert not [p for p in tmp_path.iterdir() if p.is_dir()]  # nothing half-written is left
 
 
 def test_embed_categories_normalises_names(minilm):
     np.testing.assert_array_equal(minilm.embed_categories(["HousePlant"]), minilm.embed(["house plant"]))
 
 
-def test_minilm_disk_cache_round_trip(minilm, tmp_path):
-    writer = MiniLMEmbedder(cache_dir=tmp_path)
+def test_minilm_disk_cache_round_trip(any_minilm, tmp_path, request):
+    kwargs = {"backend": any_minilm.backend}
+    if any_minilm.backend == "onnx":
+        kwargs["onnx_dir"] = request.getfixturevalue("onnx_dir")
+    writer = MiniLMEmbedder(cache_dir=tmp_path, **kwargs)
     vectors = writer.embed(["sofa", "armchair"])
     assert not list(tmp_path.iterdir())  # two rows do not justify rewriting the cache file
     writer.flush()
     assert len(list(tmp_path.glob("*.npy"))) == 1 and len(list(tmp_path.glob("*.json"))) == 1
-    reader = MiniLMEmbedder(cache_dir=tmp_path)
+    reader = MiniLMEmbedder(cache_dir=tmp_path, **kwargs)
     np.testing.assert_array_equal(reader.embed(["armchair", "sofa"]), vectors[[1, 0]])
     assert reader.stats.computed == 0 and reader.stats.hits == 2
+
+
+def test_minilm_disk_cache_is_kept_per_backend(onnx_dir, tmp_path):
+    onnx_writer = MiniLMEmbedder(cache_dir=tmp_path, backend="onnx", onnx_dir=onnx_dir)
+    onnx_rows = onnx_writer.embed(["sofa", "armchair"])
+    onnx_writer.flush()
+    torch_reader = MiniLMEmbedder(cache_dir=tmp_path, backend="torch")
+    torch_rows = torch_reader.embed(["sofa", "armchair"])
+    assert torch_reader.stats.computed == 2 and torch_reader.stats.hits == 0  # onnx rows not served
+    assert not np.array_equal(torch_rows, onnx_rows)  # they differ in the last bits
+    np.testing.assert_allclose(torch_rows, onnx_rows, atol=1e-5)
+    torch_reader.flush()
+    assert len(list(tmp_path.glob("*.npy"))) == 2  # one cache file per backend
+    again = MiniLMEmbedder(cache_dir=tmp_path, backend="onnx", onnx_dir=onnx_dir)
+    np.testing.assert_array_equal(again.embed(["sofa", "armchair"]), onnx_rows)
+    assert again.stats.computed == 0
+
+
+def test_require_models_extra_does_not_import_the_models():
+    code = (
+        "import sys; from igv.knowledge.embeddings import require_models_extra; require_models_extra(); "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'torch', 'sentence_transformers'}))"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "[]"
 
 
 class _CountingEmbedder(TextEmbedder):

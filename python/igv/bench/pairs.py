@@ -125,7 +125,11 @@ def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) 
         eye_height=setup.camera.mount_height,
     )
     agent = build_agent(
-        setup, graph, config, embedder=get_embedder(task.embed_cache), policy=method.build(ctx)
+        setup,
+        graph,
+        config,
+        embedder=get_embedder(task.embed_cache, config.perception.embedder),
+        policy=method.build(ctx),
     )
     if not method.uses_detector:
         agent.detector = NoDetections()

@@ -52,7 +52,9 @@ class BenchConfig(BaseModel):
     def _stored_agent_section(cls, data: Any) -> Any:
         """Runs stored before the run config had only its agent section here (``"agent": {...}``)."""
         if isinstance(data, dict) and "agent" in data and "run" not in data:
-            data = {k: v for k, v in data.items() if k != "agent"} | {"run": {"agent": data["agent"]}}
+            # Those runs embedded with torch: a rerun reproduces them with the same backend.
+            stored = {"agent": data["agent"], "perception": {"embedder": {"backend": "torch"}}}
+            data = {k: v for k, v in data.items() if k != "agent"} | {"run": stored}
         return data
 
     @field_validator("count")

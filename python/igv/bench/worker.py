@@ -20,9 +20,10 @@ def init_worker(torch_threads: int = 1, slots=None) -> None:
     than the default pool of threads fighting for the cores) and this worker's embedding-cache slot."""
     if torch_threads > 0:
         os.environ.setdefault("OMP_NUM_THREADS", str(torch_threads))
-        import torch
-
-        torch.set_num_threads(torch_threads)
+        # Only when torch is already loaded: the ONNX embedder never imports it (seconds per worker),
+        # and the torch embedder pins its own threads when it loads.
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(torch_threads)
     if slots is not None:
         _STATE["slot"] = f"slot{slots.get()}"
 
@@ -45,14 +46,19 @@ def exit_with_parent() -> None:
     ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM))
 
 
-def get_embedder(cache_root: str | None):
-    """This process's text embedder, made on first use; its cache lives in this worker's slot of
-    ``cache_root`` (None: no disk cache)."""
-    if _STATE["embedder"] is None:
-        from igv.knowledge.embeddings import MiniLMEmbedder
+def get_embedder(cache_root: str | None, config=None):
+    """This process's text embedder for the run config's ``perception.embedder`` (default: MiniLM, auto
+    backend), made on first use; its cache lives in this worker's slot of ``cache_root`` (None: none)."""
+    from igv.config import EmbedderConfig
+
+    config = config or EmbedderConfig()
+    key = config.model_dump_json()
+    if _STATE["embedder"] is None or _STATE.get("embedder_key") != key:
+        from igv.runs.backends import make_embedder
 
         cache = None if cache_root is None else Path(cache_root) / _STATE["slot"]
-        _STATE["embedder"] = MiniLMEmbedder(cache_dir=cache)
+        _STATE["embedder"] = make_embedder(config, cache_dir=cache)
+        _STATE["embedder_key"] = key
     return _STATE["embedder"]
 
 

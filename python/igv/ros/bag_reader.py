@@ -182,7 +182,10 @@ class BagFrames:
 
     camera: the base camera (mount height, depth range; also the intrinsics when the bag has no
     CameraInfo); tolerance_s: how far apart in stamp the images and the pose of one frame may be;
-    semantics: True requires the semantic images, False ignores them, None uses them when present.
+    semantics: True requires the semantic images, False ignores them, None uses them when present;
+    skip_malformed: a message that cannot be decoded or converted (a bad image, a non-finite pose) is
+    skipped, counted in ``skipped`` (per topic) and described in ``warnings``, instead of raising
+    (the prior builder's mode; a frame whose pose was skipped is then dropped for a missing partner).
     After iterating, ``dropped`` counts the depth frames dropped per missing partner."""
 
     def __init__(
@@ -193,8 +196,12 @@ class BagFrames:
         tolerance_s: float = 0.02,
         semantics: bool | None = None,
         max_wait_s: float = 2.0,
+        skip_malformed: bool = False,
     ) -> None:
         self.path = Path(path)
+        self.skip_malformed = skip_malformed
+        self.skipped: dict[str, int] = {}
+        self.warnings: list[str] = []
         self.topics = topics
         self.base_camera = camera or CameraConfig()
         self.tol = seconds_to_ns(check_tolerance(tolerance_s))
@@ -219,8 +226,22 @@ class BagFrames:
         self.dropped: dict[str, int] = {}
         self.frames = 0
 
+    @property
+    def depth_messages(self) -> int:
+        """Messages on the depth topic (an upper bound on the frames, for a progress bar)."""
+        return self.present.get(self.topics.depth, ("", 0))[1]
+
+    def _skip(self, topic: str, exc: BagError) -> None:
+        """Count and describe a skipped message (skip_malformed), or raise."""
+        if not self.skip_malformed:
+            raise exc
+        self.skipped[topic] = self.skipped.get(topic, 0) + 1
+        self.warnings.append(str(exc))
+        LOG.warning("%s (skipped)", exc)
+
     def __iter__(self) -> Iterator[Frame]:
         self.dropped, self.frames = {}, 0
+        self.skipped, self.warnings = {}, []
         reader = _open_reader(self.path)
         try:
             poses, infos = self._read_small(reader)
@@ -250,13 +271,18 @@ class BagFrames:
         connections = [c for c in reader.connections if c.topic in wanted]
         poses, infos = [], []
         for connection, t, raw in _messages(reader, connections, self.path):
-            msg = self._deserialize(reader, connection, raw, t)
+            try:
+                msg = self._deserialize(reader, connection, raw, t)
+            except BagError as exc:
+                self._skip(connection.topic, exc)
+                continue
             ns = _header_ns(msg)
             if connection.topic == tp.odom:
                 try:
                     poses.append((ns, pose_from_odometry(msg)))
                 except ValueError as exc:
-                    raise BagError(f"bag {self.path}: {tp.odom} at t={ns * 1e-9:.3f}: {exc}") from exc
+                    error = BagError(f"bag {self.path}: {tp.odom} at t={ns * 1e-9:.3f}: {exc}")
+                    self._skip(tp.odom, error)
             else:
                 infos.append((ns, msg))
         if not poses:
@@ -272,7 +298,11 @@ class BagFrames:
 
         def matched_sets() -> Iterator[tuple[int, dict[str, Any]]]:
             for connection, t, raw in _messages(reader, connections, self.path):
-                msg = self._deserialize(reader, connection, raw, t)
+                try:
+                    msg = self._deserialize(reader, connection, raw, t)
+                except BagError as exc:
+                    self._skip(connection.topic, exc)
+                    continue
                 yield from sync.push(connection.topic, _header_ns(msg), msg)
             yield from sync.finish()
 
@@ -285,9 +315,13 @@ class BagFrames:
                 for p in missing:
                     self.dropped[p] = self.dropped.get(p, 0) + 1
                 continue
-            images = {topic: self._image(topic, msgs[topic], ns) for topic in (tp.depth, *partners)}
-            rectifier = self._rectifier(infos, ns, images[tp.depth].shape, rectifiers)
-            frame = self._build_frame(ns, pose, images, rectifier)
+            try:
+                images = {topic: self._image(topic, msgs[topic], ns) for topic in (tp.depth, *partners)}
+                rectifier = self._rectifier(infos, ns, images[tp.depth].shape, rectifiers)
+                frame = self._build_frame(ns, pose, images, rectifier)
+            except BagError as exc:
+                self._skip(tp.depth, exc)
+                continue
             self.frames += 1
             yield frame
 
@@ -355,17 +389,21 @@ def read_frames(path: Path, **kwargs) -> Iterator[Frame]:
     return iter(BagFrames(path, **kwargs))
 
 
-def read_poses(path: Path, topics: BagTopics = BagTopics()) -> np.ndarray:
-    """(N, 3) every odometry pose of the bag (for sizing a map before the frames are read)."""
+def read_poses(path: Path, topics: BagTopics = BagTopics(), skip_malformed: bool = False) -> np.ndarray:
+    """(N, 3) every odometry pose of the bag (for sizing a map before the frames are read);
+    ``skip_malformed``: leave out poses that cannot be decoded or are not finite instead of raising."""
     reader = _open_reader(path)
     try:
         present = _present(reader)
         _check_topic(path, present, topics.odom, ODOMETRY, "odometry", True)
         connections = [c for c in reader.connections if c.topic == topics.odom]
-        poses = [
-            pose_from_odometry(reader.deserialize(raw, c.msgtype))
-            for c, _, raw in _messages(reader, connections, path)
-        ]
+        poses = []
+        for c, _, raw in _messages(reader, connections, path):
+            try:
+                poses.append(pose_from_odometry(reader.deserialize(raw, c.msgtype)))
+            except Exception:  # a message rosbags cannot decode, or a non-finite pose
+                if not skip_malformed:
+                    raise
     finally:
         reader.close()
     return np.asarray(poses, dtype=np.float64).reshape(-1, 3)

@@ -6,6 +6,7 @@ scene graph and the backends; everything else has the defaults of the contract (
 
     target: vase
     prior: /data/home_prior.json          # scene-graph JSON of time T (igv prior build)
+    prior_transform: [0.0, 0.0, 0.0]      # optional: x, y, yaw from the prior's map into this one
     perception:
       scorer: {kind: blip2, weights: /models/blip2-itm-vit-g}
       detector: {kind: grounded-sam, grounding_weights: /models/gdino-tiny, sam_weights: /models/mobilesam}
@@ -117,6 +118,11 @@ class NodeConfig(RunConfig):
     prior: Path | None = Field(
         None, description="scene-graph JSON of time T (built there from sim: if absent)"
     )
+    prior_transform: tuple[float, float, float] | None = Field(
+        None,
+        description="x, y, yaw (m, m, rad) from the prior's map frame into this map (docs/robot.md); "
+        "null: the prior was built in this map",
+    )
     map_bounds: tuple[float, float, float, float] | None = Field(
         None, description="x_min, y_min, x_max, y_max (m); null: the scene graph's extent + maps.map_margin"
     )
@@ -135,6 +141,8 @@ class NodeConfig(RunConfig):
             )
         if self.prior is None and self.sim is None:
             raise ValueError("prior (a scene-graph JSON path) is required without a sim: block")
+        if self.prior_transform is not None and not all(math.isfinite(v) for v in self.prior_transform):
+            raise ValueError(f"prior_transform must be finite (x, y, yaw), got {self.prior_transform}")
         if self.map_bounds is not None:
             x0, y0, x1, y1 = self.map_bounds
             if not (all(math.isfinite(v) for v in self.map_bounds) and x1 > x0 and y1 > y0):

@@ -44,7 +44,11 @@ def make_embedder(config: EmbedderConfig, cache_dir=None):
     from igv.knowledge.embeddings import make_embedder as by_name
 
     return by_name(
-        config.kind, model_dir=config.model_dir, numberbatch_path=config.numberbatch_path, cache_dir=cache_dir
+        config.kind,
+        model_dir=config.model_dir,
+        numberbatch_path=config.numberbatch_path,
+        cache_dir=cache_dir,
+        backend=config.backend,
     )
 
 

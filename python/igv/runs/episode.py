@@ -64,6 +64,23 @@ def load_or_build_prior(setup: SearchSetup, cache: Path, seed: int, progress: bo
     return graph
 
 
+def load_prior(path: Path, prior_transform: tuple[float, float, float] | None = None):
+    """A scene-graph file validated on load (``docs/scene_graph.md``), moved by ``prior_transform``."""
+    from igv.scene_graph.graph import SceneGraph
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"prior scene graph {path} does not exist")
+    return apply_prior_transform(SceneGraph.load(path), prior_transform)
+
+
+def apply_prior_transform(graph, prior_transform: tuple[float, float, float] | None):
+    """``graph`` in the current map frame: moved by (x, y, yaw) when given (``SceneGraph.transformed``)."""
+    if prior_transform is None:
+        return graph
+    return graph.transformed(*prior_transform)
+
+
 def agent_grid(world_T, resolution: float, margin: float):
     """The robot's map grid: the prior map's extent (it has been in this house before) plus a margin."""
     return grid_covering(world_T.bounds(), resolution, margin)
@@ -165,19 +182,29 @@ def run_search(
     max_steps: int = 500,
     on_step=None,
     setup: SearchSetup | None = None,
+    prior: Path | None = None,
+    prior_transform: tuple[float, float, float] | None = None,
 ) -> dict:
     """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png.
 
     ``on_step``: per-step hook passed to :func:`run_episode` (``igv search --rerun`` logs with it);
-    ``setup``: the episode of these arguments when the caller already made it (``make_setup``)."""
+    ``setup``: the episode of these arguments when the caller already made it (``make_setup``);
+    ``prior``: a scene-graph file to use instead of building the prior (e.g. one built from a bag);
+    ``prior_transform``: (x, y, yaw) from the prior's map frame into the episode's
+    (``SceneGraph.transformed``), applied to the loaded graph before the IGM is built."""
     from igv.viz.episode_figure import episode_figure
 
     out = Path(out)
     config = config or RunConfig()
     # Bad input fails here, before anything is written.
     setup = setup or make_setup(houses, index, target, relocation, seed)
+    given = load_prior(prior, prior_transform) if prior is not None else None
     out.mkdir(parents=True, exist_ok=True)
-    graph = load_or_build_prior(setup, out / f"prior_{setup.world_T.name}_seed{seed}.json", seed, progress)
+    if given is not None:
+        graph = given
+    else:
+        cache = out / f"prior_{setup.world_T.name}_seed{seed}.json"
+        graph = apply_prior_transform(load_or_build_prior(setup, cache, seed, progress), prior_transform)
     agent = build_agent(setup, graph, config)
     metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps, on_step=on_step)
     metrics["episode"] = setup.episode.to_dict()
@@ -190,6 +217,8 @@ def run_search(
                 "target": target,
                 "relocation": relocation,
                 "seed": seed,
+                "prior": str(prior) if prior is not None else "built (cached next to the results)",
+                "prior_transform": None if prior_transform is None else list(prior_transform),
                 "run": config.model_dump(mode="json"),
                 "planner_native": native_planner_settings(agent),
                 "prompts": agent.prompts.prompts,

@@ -60,6 +60,7 @@ class ReplayResult:
     detections: list[dict] = field(default_factory=list)
     dropped: dict[str, int] = field(default_factory=dict)
     outputs: dict[str, Path] = field(default_factory=dict)
+    prior_transform: list[float] | None = None  # (x, y, yaw) applied to the prior, when one was
 
     @property
     def frames(self) -> int:
@@ -199,6 +200,7 @@ def replay_bag(
     rerun: Path | None = None,
     figure: bool = True,
     progress: bool = False,
+    prior_transform: tuple[float, float, float] | None = None,
 ) -> ReplayResult:
     """Replays ``bag`` through mapping and perception; writes maps.npz, replay.json and replay.png.
 
@@ -208,7 +210,8 @@ def replay_bag(
     camera: base camera (mount height, depth range; intrinsics come from the bag's CameraInfo);
     config: the run config (agent, maps, planner; its perception gives thresholds and the embedder,
     the backends are the resolved ``scorer`` / ``detector`` names with ``models``);
-    embedder: the text embedder for the IGM and the prompts (default: the run config's)."""
+    embedder: the text embedder for the IGM and the prompts (default: the run config's);
+    prior_transform: (x, y, yaw) from the prior's map frame into the bag's (``SceneGraph.transformed``)."""
     from igv.scene_graph.graph import SceneGraph
 
     bag, out, prior = Path(bag), Path(out), Path(prior)
@@ -231,6 +234,8 @@ def replay_bag(
 
         embedder = make_embedder(perception.embedder)
     graph = SceneGraph.load(prior)
+    if prior_transform is not None:
+        graph = graph.transformed(*prior_transform)
     replayer = _Replayer(bag, graph, target, setup, config, embedder)
     logger = None
     if rerun is not None:
@@ -256,6 +261,7 @@ def replay_bag(
         v_obs=np.asarray(v_obs, dtype=np.float64),
         detections=detections,
         dropped=dict(frames.dropped),
+        prior_transform=None if prior_transform is None else [float(v) for v in prior_transform],
     )
     _write_outputs(result, out, bag, prior, sim_episode, config, figure)
     if rerun is not None:
@@ -360,6 +366,7 @@ def _write_outputs(
     summary = {
         "bag": str(bag),
         "prior": str(prior),
+        "prior_transform": result.prior_transform,
         "target": result.target,
         "scorer": result.scorer,
         "detector": result.detector,

@@ -47,5 +47,9 @@ def robot_agent_factory(
         graph = load_or_build_prior(setup, cache, sim.seed)
     else:
         raise FileNotFoundError(f"prior scene graph {prior} does not exist")
+    # The prior lives in the frame of its exploration; the node's config says how it sits in this map.
+    transform = getattr(config, "prior_transform", None)
+    if transform is not None:
+        graph = graph.transformed(*transform)
     world_t = setup.world_t if setup is not None else None
     return RobotAgentFactory(config, graph, bounds=bounds, embedder=embedder, world_t=world_t)

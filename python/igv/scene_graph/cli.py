@@ -35,11 +35,43 @@ def show(
 @prior_app.command("build")
 def build(
     houses: Path = typer.Option(None, "--houses", help="ProcTHOR houses JSONL(.gz); default: bundled."),
-    index: int = typer.Option(0, "--index", help="0-based house index in the file."),
+    index: int = typer.Option(
+        None,
+        "--index",
+        help="Source: tour house I of --houses (default 0); with --bag/--frames: the house "
+        "the simulator's labeller reads (default: the source's sim_episode).",
+    ),
+    bag: Path = typer.Option(
+        None, "--bag", help="Source: a ROS 1 .bag / ROS 2 bag (topics of docs/robot.md)."
+    ),
+    frames: Path = typer.Option(None, "--frames", help="Source: a frames folder (layout: docs/prior.md)."),
     out: Path = typer.Option(..., "--out", help="Output scene graph JSON."),
     seed: int = typer.Option(0, "--seed", help="Seed of the tour's start pose and of the label noise."),
-    rooms: str = typer.Option("dataset", "--rooms", help="dataset (privileged polygons) or segmented."),
+    rooms: str = typer.Option(
+        None, "--rooms", help="dataset (privileged polygons; --index only, its default) or segmented."
+    ),
     fusion: str = typer.Option("map", "--fusion", help="map (fused voxels) or merger (frame-to-frame)."),
+    every: int = typer.Option(1, "--every", min=1, help="Label every k-th frame (all feed the occupancy)."),
+    labeller: str = typer.Option(
+        "auto",
+        "--labeller",
+        help="auto, sim (the simulator's ground truth), grounded-sam (GroundingDINO+SAM).",
+    ),
+    grounding_model: Path = typer.Option(None, "--grounding-model", help="Local GroundingDINO directory."),
+    sam_model: Path = typer.Option(None, "--sam-model", help="Local SAM / MobileSAM directory."),
+    device: str = typer.Option(None, "--device", help="Device of the models: auto, cpu, cuda[:N]."),
+    config: Path = typer.Option(
+        None,
+        "--config",
+        help="Run or node config YAML: its perception.detector gives model dirs, thresholds.",
+    ),
+    vocabulary: str = typer.Option(
+        None,
+        "--vocabulary",
+        help="Anchor categories (grounded-sam): FILE (one a line, or JSON list) or a,b,c.",
+    ),
+    tolerance: float = typer.Option(0.05, "--tolerance", help="Bag: seconds images and pose may differ."),
+    strict: bool = typer.Option(False, "--strict", help="Fail on the first skipped frame (nothing written)."),
     label_dropout: float = typer.Option(0.0, "--label-dropout", help="P(a visible instance is unlabelled)."),
     label_noise: float = typer.Option(0.0, "--label-noise", help="P(a label names a look-alike category)."),
     score_jitter: float = typer.Option(0.0, "--score-jitter", help="Score = 1 - jitter * U(0, 1)."),
@@ -51,16 +83,21 @@ def build(
     label_range: float = typer.Option(4.0, "--label-range", help="No labels beyond this depth (m)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
-    """Tour a house at time T, label and cluster its frames, and write the scene graph JSON."""
+    """Build the scene graph of time T from a simulator tour (--index), a bag (--bag) or a frames folder
+    (--frames), and write it as JSON (docs/scene_graph.md)."""
     output_file(out)
     from igv.core.observation import CameraConfig
-    from igv.runs.prior import PriorBuildConfig, build_prior
+    from igv.runs.prior import PriorBuildConfig
     from igv.sim.labeller import LabelNoise
-    from igv.sim.procthor import bundled_houses_path, load_procthor
     from igv.sim.tour import TourConfig
 
-    path = houses or bundled_houses_path()
-    config = PriorBuildConfig(
+    if bag is not None and frames is not None:
+        fail("give one source: --bag or --frames (or --index for the simulator's tour)")
+    from_data = bag is not None or frames is not None
+    rooms = rooms or ("segmented" if from_data else "dataset")
+    if from_data and rooms != "segmented":
+        fail(f"--rooms {rooms}: a bag or frames folder has no room polygons; rooms are segmented")
+    config_ = PriorBuildConfig(
         tour=TourConfig(
             coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
         ),
@@ -74,8 +111,43 @@ def build(
         rooms=rooms,
         fusion=fusion,
         label_range=label_range,
+        frame_stride=every,
         camera=CameraConfig(mount_height=camera_height),
     )
+    if from_data:
+        _build_from_data(
+            bag,
+            frames,
+            out,
+            config_,
+            houses,
+            index,
+            labeller,
+            grounding_model,
+            sam_model,
+            device,
+            config,
+            vocabulary,
+            tolerance,
+            strict,
+            progress,
+        )
+        return
+    if labeller not in ("auto", "sim"):
+        fail(
+            f"--labeller {labeller}: the simulator's tour is labelled by the simulator (sim); record it "
+            "with 'igv prior record' and build from the bag or frames to use another labeller"
+        )
+    _build_from_index(houses, 0 if index is None else index, out, config_, rooms, coverage, progress)
+
+
+def _build_from_index(
+    houses, index: int, out: Path, config, rooms: str, coverage: float, progress: bool
+) -> None:
+    from igv.runs.prior import build_prior
+    from igv.sim.procthor import bundled_houses_path, load_procthor
+
+    path = houses or bundled_houses_path()
     world = load_procthor(path, index=index)
     embedder = None
     if rooms == "segmented":
@@ -92,6 +164,170 @@ def build(
         f"wrote {out}: {world.name}, {len(graph.anchors)} anchors, {len(graph.rooms)} rooms, "
         f"coverage {tour.coverage:.3f} after {tour.steps} steps{status}"
     )
+
+
+def _build_from_data(
+    bag,
+    frames,
+    out,
+    config,
+    houses,
+    index,
+    labeller,
+    grounding_model,
+    sam_model,
+    device,
+    run_config,
+    vocabulary,
+    tolerance,
+    strict,
+    progress,
+) -> None:
+    from igv.config import ConfigError, load_run_config
+
+    try:
+        from igv.runs.prior_from_data import build_prior_from_data, open_source, read_vocabulary
+    except ImportError as exc:  # rosbags is the optional extra igv[ros]
+        fail(exc, 3)
+    detector = None
+    if run_config is not None:
+        try:
+            detector = load_run_config(run_config).perception.detector
+        except ConfigError as exc:
+            try:  # the robot's node config (a run config plus the node's keys) serves as well
+                from igv.ros.config import load_node_config
+
+                detector = load_node_config(run_config).perception.detector
+            except ConfigError:
+                fail(exc)
+    detector = _detector_config(detector, grounding_model, sam_model, device, labeller)
+    words = read_vocabulary(vocabulary)
+    source = open_source(bag=bag, frames=frames, camera=config.camera, tolerance_s=tolerance)
+    from igv.knowledge.embeddings import MiniLMEmbedder
+
+    graph, report = build_prior_from_data(
+        source,
+        labeller=labeller,
+        detector=detector,
+        vocabulary=words,
+        config=config,
+        houses=None if houses is None else str(houses),
+        index=index,
+        embedder=MiniLMEmbedder(),
+        strict=strict,
+        progress=progress,
+    )
+    graph.save(out)
+    skipped = (
+        f"skipped {report.frames_skipped} frame(s) {report.skipped}"
+        if report.frames_skipped
+        else "none skipped"
+    )
+    typer.echo(
+        f"wrote {out}: {len(graph.anchors)} anchors, {len(graph.rooms)} rooms from {report.frames_read} "
+        f"frames of {report.location} ({report.frames_used} labelled by {report.labeller}; {skipped})"
+    )
+
+
+def _detector_config(base, grounding_model, sam_model, device, labeller: str):
+    """The run config's detector with the command-line model directories; None when neither gives
+    GroundingDINO + SAM models."""
+    from pydantic import ValidationError
+
+    from igv.config import DetectorConfig, describe_validation_error
+
+    fields = base.model_dump() if base is not None and base.kind == "grounded-sam" else {}
+    if grounding_model is not None:
+        fields["grounding_weights"] = grounding_model
+    if sam_model is not None:
+        fields["sam_weights"] = sam_model
+    if device is not None:
+        fields["device"] = device
+    if not (fields.get("grounding_weights") or fields.get("sam_weights")):
+        if labeller == "grounded-sam":
+            fail("--labeller grounded-sam needs --grounding-model DIR and --sam-model DIR (or a --config)")
+        return None
+    if labeller == "sim":
+        return None
+    fields["kind"] = "grounded-sam"
+    try:
+        return DetectorConfig.model_validate(fields)
+    except ValidationError as exc:
+        fail(describe_validation_error(exc, "the GroundingDINO + SAM options"))
+
+
+@prior_app.command("record")
+def record(
+    houses: Path = typer.Option(None, "--houses", help="ProcTHOR houses JSONL(.gz); default: bundled."),
+    index: int = typer.Option(0, "--index", help="0-based house index in the file."),
+    bag: Path = typer.Option(None, "--bag", help="Write the tour as a ROS 1 bag (with semantic images)."),
+    frames: Path = typer.Option(None, "--frames", help="Write the tour as a frames folder (docs/prior.md)."),
+    depth: str = typer.Option(
+        "png", "--depth", help="Frames folder depth: png (16-bit mm) or npy (float32 m)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the tour's start pose (as igv prior build)."),
+    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored navigable fraction."),
+    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget."),
+    explore_range: float = typer.Option(1.5, "--explore-range", help="Range (m) of the tour's M_exp."),
+    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera height (m); robot: 0.88."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+) -> None:
+    """Record the simulator's prior tour of a house (the frames 'igv prior build --index' labels) as a
+    bag and / or a frames folder, to build the prior from them with --bag / --frames."""
+    from igv.cli_errors import output_dir
+
+    if bag is None and frames is None:
+        fail("give --bag FILE.bag, --frames DIR or both")
+    output_file(bag, "--bag")
+    output_dir(frames, "--frames")
+    if depth not in ("png", "npy"):
+        fail(f"--depth must be png or npy, got {depth!r}")
+    from igv.core.observation import CameraConfig
+    from igv.runs.prior import PriorBuildConfig
+    from igv.sim.tour import TourConfig
+
+    try:
+        from igv.runs.prior_from_data import record_tour
+    except ImportError as exc:
+        fail(exc, 3)
+    config = PriorBuildConfig(
+        tour=TourConfig(
+            coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
+        ),
+        camera=CameraConfig(mount_height=camera_height),
+    )
+    rec = record_tour(
+        None if houses is None else str(houses),
+        index,
+        bag=bag,
+        frames_dir=frames,
+        config=config,
+        depth_format=depth,
+        progress=progress,
+    )
+    written = " and ".join(str(p) for p in (rec.bag, rec.frames_dir) if p is not None)
+    typer.echo(
+        f"wrote {written}: {rec.frames} frames of the tour of house {index}, coverage {rec.tour.coverage:.3f}"
+    )
+
+
+@prior_app.command("schema")
+def schema(
+    out: Path = typer.Option(None, "--out", help="Write the JSON Schema here (default: print it)."),
+) -> None:
+    """The JSON Schema of the scene-graph file written (docs/scene_graph.md)."""
+    import json
+
+    from igv.scene_graph.schema import scene_graph_json_schema
+
+    output_file(out)
+    text = json.dumps(scene_graph_json_schema(), indent=1) + "\n"
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    typer.echo(f"wrote {out}")
 
 
 @prior_app.command("eval")

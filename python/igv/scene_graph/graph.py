@@ -11,9 +11,15 @@ IGM's v_space embedding uses:
 * ``near``     anchor <-> anchor (stored once, source < target): centroid distance below
   ``near_distance``.
 
-File format (``format_version`` 1): a JSON object with ``format_version``, ``rooms``,
-``anchors``, ``edges`` and a free-form ``metadata`` object. Loading rejects unknown versions
-and malformed fields with a :class:`SceneGraphFormatError` naming the file and the field.
+File format (``format_version`` 2, ``docs/scene_graph.md``; the pydantic models and JSON Schema of
+``igv.scene_graph.schema``): a JSON object with ``format_version``, ``provenance``, ``rooms``,
+``anchors``, ``edges`` and a free-form ``metadata`` object. Loading validates the file against the
+schema of its version (1 and 2 are read) and then the references between fields, and rejects unknown
+versions and malformed fields with a :class:`SceneGraphFormatError` naming the file and the field.
+
+Frames: every coordinate is in metres in the map frame of the exploration that built the graph
+(``provenance.map_frame``); :meth:`SceneGraph.transformed` moves a graph into another map frame
+(``--prior-transform x,y,yaw``).
 """
 
 from __future__ import annotations
@@ -29,15 +35,17 @@ import numpy as np
 from matplotlib.path import Path as MplPath
 from pydantic import BaseModel, ConfigDict, Field
 
-FORMAT_VERSION = 1
-SUPPORTED_VERSIONS = (1,)
-ROOM_SOURCES = ("dataset", "segmented")
-EDGE_KINDS = ("in_room", "on", "near")
+from igv.scene_graph.schema import (  # noqa: F401  (re-exported: the format's names live in schema)
+    EDGE_KINDS,
+    FORMAT_VERSION,
+    ROOM_SOURCES,
+    SUPPORTED_VERSIONS,
+    Provenance,
+    SceneGraphFormatError,
+    validate_document,
+)
+
 EdgeKind = Literal["in_room", "on", "near"]
-
-
-class SceneGraphFormatError(ValueError):
-    """A scene-graph file that cannot be read: names the file and the offending field."""
 
 
 @dataclass
@@ -153,12 +161,14 @@ class EdgeParams(BaseModel):
 
 @dataclass
 class SceneGraph:
-    """Rooms, anchors and edges, plus free-form metadata (house, seed, coverage, ...)."""
+    """Rooms, anchors and edges, plus where they came from (``provenance``; None: unknown, e.g. a graph
+    assembled in code or a version-1 file) and free-form metadata (house, seed, coverage, ...)."""
 
     rooms: list[Room] = field(default_factory=list)
     anchors: list[Anchor] = field(default_factory=list)
     edges: list[Edge] = field(default_factory=list)
     metadata: dict[str, Any] = field(default_factory=dict)
+    provenance: Provenance | None = None
 
     def room(self, room_id: int) -> Room:
         """The room with this id; KeyError naming it otherwise."""
@@ -185,8 +195,11 @@ class SceneGraph:
         return None
 
     def to_dict(self) -> dict[str, Any]:
+        """The file's document (format version :data:`FORMAT_VERSION`)."""
+        provenance = self.provenance or Provenance.unknown()
         return {
             "format_version": FORMAT_VERSION,
+            "provenance": provenance.model_dump(mode="json"),
             "rooms": [
                 {"id": r.id, "type": r.type, "source": r.source, "polygon": r.polygon.tolist()}
                 for r in self.rooms
@@ -210,11 +223,60 @@ class SceneGraph:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write the versioned JSON file; returns the path."""
+        """Write the versioned JSON file; returns the path. The file is written next to ``path`` and
+        renamed over it, so an interrupted save never leaves a half-written graph (nor clobbers the old)."""
+        import os
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1))
+        text = json.dumps(self.to_dict(), indent=1)
+        partial = path.with_name(f".{path.name}.partial")
+        try:
+            partial.write_text(text)
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
         return path
+
+    def transformed(self, x: float, y: float, yaw: float) -> SceneGraph:
+        """A copy moved by the planar rigid transform T = (x, y, yaw) (radians): p' = R(yaw) p + (x, y).
+
+        T maps the graph's map frame (the exploration's) into the target map frame (the robot's current
+        ``map``, ``--prior-transform``). Centroids and room polygons move exactly; heights are kept;
+        each axis-aligned box becomes the axis-aligned box of its rotated corners (exact for multiples of
+        90 degrees, otherwise larger by up to a factor sqrt(2) per side). Ids, edges and room membership
+        are kept (a rigid motion changes no containment, support or distance); the transform is recorded
+        in ``metadata["prior_transforms"]``."""
+        import copy
+
+        values = (float(x), float(y), float(yaw))
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"prior transform must be finite (x, y, yaw), got {values}")
+        c, s = math.cos(values[2]), math.sin(values[2])
+        rot = np.array([[c, -s], [s, c]])
+        shift = np.array(values[:2])
+        out = copy.deepcopy(self)
+        for room in out.rooms:
+            room.polygon = room.polygon @ rot.T + shift
+        for a in out.anchors:
+            a.centroid[:2] = rot @ a.centroid[:2] + shift
+            corners = (
+                np.array(
+                    [
+                        [a.box_min[0], a.box_min[1]],
+                        [a.box_min[0], a.box_max[1]],
+                        [a.box_max[0], a.box_min[1]],
+                        [a.box_max[0], a.box_max[1]],
+                    ]
+                )
+                @ rot.T
+                + shift
+            )
+            a.box_min[:2], a.box_max[:2] = corners.min(axis=0), corners.max(axis=0)
+        out.metadata.setdefault("prior_transforms", []).append(
+            {"x": values[0], "y": values[1], "yaw": values[2]}
+        )
+        return out
 
     @classmethod
     def load(cls, path: str | Path) -> SceneGraph:
@@ -236,6 +298,26 @@ class SceneGraph:
     def from_dict(cls, data: Any, source: str = "<dict>") -> SceneGraph:
         """Validate and build; ``source`` names the origin in error messages."""
         return _GraphReader(source).read(data)
+
+
+def parse_transform(text: str, what: str = "--prior-transform") -> tuple[float, float, float]:
+    """``"x,y,yaw"`` (metres, metres, radians; ``yaw`` may end in ``deg`` for degrees) as a tuple."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) != 3:
+        raise ValueError(f"{what} {text!r}: expected x,y,yaw (metres, metres, radians or e.g. 90deg)")
+    yaw_text = parts[2]
+    degrees = yaw_text.lower().endswith("deg")
+    if degrees:
+        yaw_text = yaw_text[:-3]
+    try:
+        x, y, yaw = float(parts[0]), float(parts[1]), float(yaw_text)
+    except ValueError:
+        raise ValueError(f"{what} {text!r}: x, y and yaw must be numbers") from None
+    if degrees:
+        yaw = math.radians(yaw)
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise ValueError(f"{what} {text!r}: values must be finite")
+    return x, y, yaw
 
 
 # ---------------------------------------------------------------------------------------------
@@ -527,7 +609,8 @@ def anchors_from_merger(
 
 
 class _GraphReader:
-    """Validates a decoded JSON document field by field; every error names source and field."""
+    """Validates a decoded JSON document against the schema of its version (``schema``), then the
+    references between fields; every error names the source and the field."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -535,40 +618,34 @@ class _GraphReader:
     def fail(self, where: str, problem: str) -> SceneGraphFormatError:
         return SceneGraphFormatError(f"{self.source}: field '{where}': {problem}")
 
-    def get(self, obj: Mapping[str, Any], key: str, where: str, kind: type | tuple[type, ...]) -> Any:
-        if key not in obj:
-            raise self.fail(f"{where}{key}", "missing")
-        value = obj[key]
-        # bool is an int in Python; never accept it for numbers.
-        if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
-            raise self.fail(f"{where}{key}", f"expected {_kind_name(kind)}, got a boolean")
-        if not isinstance(value, kind):
-            raise self.fail(f"{where}{key}", f"expected {_kind_name(kind)}, got {type(value).__name__}")
-        return value
-
-    def vector(self, obj: Mapping[str, Any], key: str, where: str, n: int) -> np.ndarray:
-        value = self.get(obj, key, where, list)
-        if len(value) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise self.fail(f"{where}{key}", f"expected {n} numbers, got {value!r}")
-        arr = np.asarray(value, dtype=np.float64)
-        if not np.isfinite(arr).all():
-            raise self.fail(f"{where}{key}", f"values must be finite, got {value!r}")
-        return arr
-
     def read(self, data: Any) -> SceneGraph:
-        if not isinstance(data, dict):
-            raise SceneGraphFormatError(f"{self.source}: expected a JSON object, got {type(data).__name__}")
-        version = self.get(data, "format_version", "", int)
-        if version not in SUPPORTED_VERSIONS:
-            raise self.fail(
-                "format_version",
-                f"version {version} is not supported (this igv reads "
-                f"{', '.join(map(str, SUPPORTED_VERSIONS))})",
+        doc = validate_document(data, self.source)
+        rooms = []
+        for i, r in enumerate(doc.rooms):
+            try:
+                rooms.append(Room(id=r.id, type=r.type, polygon=np.asarray(r.polygon), source=r.source))
+            except ValueError as exc:
+                raise self.fail(f"rooms[{i}].polygon", str(exc)) from None
+        anchors = []
+        for i, a in enumerate(doc.anchors):
+            box_min, box_max = np.asarray(a.box_min), np.asarray(a.box_max)
+            if np.any(box_min > box_max):
+                raise self.fail(
+                    f"anchors[{i}].box_max", f"box_min {box_min.tolist()} exceeds box_max {box_max.tolist()}"
+                )
+            anchors.append(
+                Anchor(
+                    id=a.id,
+                    category=a.category,
+                    confidence=a.confidence,
+                    centroid=np.asarray(a.centroid),
+                    box_min=box_min,
+                    box_max=box_max,
+                    num_points=a.num_points,
+                    n_obs=a.n_obs,
+                    room_id=a.room_id,
+                )
             )
-        rooms = [self.room(r, f"rooms[{i}].") for i, r in enumerate(self.get(data, "rooms", "", list))]
-        anchors = [
-            self.anchor(a, f"anchors[{i}].") for i, a in enumerate(self.get(data, "anchors", "", list))
-        ]
         self.unique_ids(rooms, "rooms")
         self.unique_ids(anchors, "anchors")
         room_ids = {r.id for r in rooms}
@@ -576,14 +653,18 @@ class _GraphReader:
             if a.room_id is not None and a.room_id not in room_ids:
                 raise self.fail(f"anchors[{i}].room_id", f"room {a.room_id} does not exist")
         anchor_ids = {a.id for a in anchors}
-        edges = [
-            self.edge(e, f"edges[{i}].", anchor_ids, room_ids)
-            for i, e in enumerate(self.get(data, "edges", "", list))
-        ]
-        metadata = data.get("metadata", {})
-        if not isinstance(metadata, dict):
-            raise self.fail("metadata", f"expected an object, got {type(metadata).__name__}")
-        return SceneGraph(rooms=rooms, anchors=anchors, edges=edges, metadata=metadata)
+        edges = []
+        for i, e in enumerate(doc.edges):
+            if e.source not in anchor_ids:
+                raise self.fail(f"edges[{i}].source", f"anchor {e.source} does not exist")
+            if e.target not in (room_ids if e.kind == "in_room" else anchor_ids):
+                kind = "room" if e.kind == "in_room" else "anchor"
+                raise self.fail(f"edges[{i}].target", f"{kind} {e.target} does not exist")
+            edges.append(Edge(e.kind, e.source, e.target))
+        provenance = getattr(doc, "provenance", None)
+        return SceneGraph(
+            rooms=rooms, anchors=anchors, edges=edges, metadata=doc.metadata, provenance=provenance
+        )
 
     def unique_ids(self, items: Sequence[Room] | Sequence[Anchor], name: str) -> None:
         seen: set[int] = set()
@@ -591,71 +672,3 @@ class _GraphReader:
             if item.id in seen:
                 raise self.fail(f"{name}[{i}].id", f"duplicate id {item.id}")
             seen.add(item.id)
-
-    def room(self, obj: Any, where: str) -> Room:
-        if not isinstance(obj, dict):
-            raise self.fail(where.rstrip("."), "expected an object")
-        rid = self.get(obj, "id", where, int)
-        rtype = self.get(obj, "type", where, str)
-        source = self.get(obj, "source", where, str)
-        if source not in ROOM_SOURCES:
-            raise self.fail(f"{where}source", f"expected one of {ROOM_SOURCES}, got {source!r}")
-        poly = self.get(obj, "polygon", where, list)
-        try:
-            arr = np.asarray(poly, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise self.fail(f"{where}polygon", "expected a list of [x, y] pairs") from None
-        if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.isfinite(arr).all():
-            raise self.fail(f"{where}polygon", f"expected >= 3 finite [x, y] pairs, got shape {arr.shape}")
-        return Room(id=rid, type=rtype, polygon=arr, source=source)  # type: ignore[arg-type]
-
-    def anchor(self, obj: Any, where: str) -> Anchor:
-        if not isinstance(obj, dict):
-            raise self.fail(where.rstrip("."), "expected an object")
-        conf = float(self.get(obj, "confidence", where, (int, float)))
-        if not (math.isfinite(conf) and 0.0 <= conf <= 1.0):
-            raise self.fail(f"{where}confidence", f"expected a value in [0, 1], got {conf}")
-        box_min, box_max = self.vector(obj, "box_min", where, 3), self.vector(obj, "box_max", where, 3)
-        if np.any(box_min > box_max):
-            raise self.fail(
-                f"{where}box_max", f"box_min {box_min.tolist()} exceeds box_max {box_max.tolist()}"
-            )
-        num_points = self.get(obj, "num_points", where, int)
-        n_obs = self.get(obj, "n_obs", where, int)
-        if num_points < 0 or n_obs < 0:
-            raise self.fail(f"{where}num_points", f"counts must be >= 0, got {num_points} and n_obs {n_obs}")
-        room_id = obj.get("room_id")
-        if room_id is not None and (isinstance(room_id, bool) or not isinstance(room_id, int)):
-            raise self.fail(f"{where}room_id", f"expected an integer or null, got {room_id!r}")
-        return Anchor(
-            id=self.get(obj, "id", where, int),
-            category=self.get(obj, "category", where, str),
-            confidence=conf,
-            centroid=self.vector(obj, "centroid", where, 3),
-            box_min=box_min,
-            box_max=box_max,
-            num_points=num_points,
-            n_obs=n_obs,
-            room_id=room_id,
-        )
-
-    def edge(self, obj: Any, where: str, anchor_ids: set[int], room_ids: set[int]) -> Edge:
-        if not isinstance(obj, dict):
-            raise self.fail(where.rstrip("."), "expected an object")
-        kind = self.get(obj, "kind", where, str)
-        if kind not in EDGE_KINDS:
-            raise self.fail(f"{where}kind", f"expected one of {EDGE_KINDS}, got {kind!r}")
-        src, dst = self.get(obj, "source", where, int), self.get(obj, "target", where, int)
-        if src not in anchor_ids:
-            raise self.fail(f"{where}source", f"anchor {src} does not exist")
-        if dst not in (room_ids if kind == "in_room" else anchor_ids):
-            raise self.fail(
-                f"{where}target", f"{'room' if kind == 'in_room' else 'anchor'} {dst} does not exist"
-            )
-        return Edge(kind, src, dst)  # type: ignore[arg-type]
-
-
-def _kind_name(kind: type | tuple[type, ...]) -> str:
-    names = {int: "an integer", float: "a number", str: "a string", list: "a list", dict: "an object"}
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    return " or ".join(names.get(k, k.__name__) for k in kinds)

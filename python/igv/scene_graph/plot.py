@@ -20,13 +20,47 @@ def category_colours(categories: list[str]) -> dict[str, tuple[float, float, flo
 
 def plot_scene_graph(graph: SceneGraph, out: str | Path, title: str | None = None, dpi: int = 150) -> Path:
     """Write the figure as PNG; returns its path. Works for a graph with no rooms or no anchors."""
+    return plot_scene_graphs([graph], out, [title] if title else None, dpi=dpi)
+
+
+def plot_scene_graphs(
+    graphs: list[SceneGraph],
+    out: str | Path,
+    titles: list[str] | None = None,
+    suptitle: str | None = None,
+    dpi: int = 150,
+) -> Path:
+    """Several scene graphs side by side on shared axes limits and category colours (e.g. a prior built
+    from a bag beside the one built from the simulator's index); writes a PNG and returns its path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    if not graphs:
+        raise ValueError("plot_scene_graphs needs at least one graph")
+    if titles is not None and len(titles) != len(graphs):
+        raise ValueError(f"{len(titles)} titles for {len(graphs)} graphs")
+    fig, axes = plt.subplots(1, len(graphs), figsize=(9 * len(graphs), 9), squeeze=False)
+    colours = category_colours([a.category for g in graphs for a in g.anchors])
+    for k, (ax, graph) in enumerate(zip(axes[0], graphs, strict=True)):
+        draw_scene_graph(ax, graph, None if titles is None else titles[k], colours)
+    if len(graphs) > 1:
+        _set_limits_many(axes[0], graphs)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=14)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def draw_scene_graph(ax, graph: SceneGraph, title: str | None = None, colours=None) -> None:
+    """Draw one scene graph on a matplotlib axis: rooms by type, anchor boxes by category, support edges."""
+    import matplotlib
     from matplotlib.patches import FancyArrowPatch, Polygon, Rectangle
 
-    fig, ax = plt.subplots(figsize=(9, 9))
     room_cmap = matplotlib.colormaps["Pastel2"]
     for k, room in enumerate(graph.rooms):
         ax.add_patch(
@@ -51,7 +85,7 @@ def plot_scene_graph(graph: SceneGraph, out: str | Path, title: str | None = Non
             color="0.25",
             weight="bold",
         )
-    colours = category_colours([a.category for a in graph.anchors])
+    colours = colours or category_colours([a.category for a in graph.anchors])
     for a in graph.anchors:
         (x0, y0), (x1, y1) = a.footprint
         ax.add_patch(
@@ -88,11 +122,6 @@ def plot_scene_graph(graph: SceneGraph, out: str | Path, title: str | None = Non
     ax.set_title(
         title or f"scene graph: {len(graph.rooms)} rooms, {len(graph.anchors)} anchors, {n_on} support edges"
     )
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    return out
 
 
 def _label_point(a) -> np.ndarray:
@@ -110,3 +139,16 @@ def _set_limits(ax, graph: SceneGraph) -> None:
     lo, hi = allp.min(axis=0) - 0.5, allp.max(axis=0) + 0.5
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
+
+
+def _set_limits_many(axes, graphs: list[SceneGraph]) -> None:
+    """One x/y range over every graph, so that side-by-side panels compare position for position."""
+    pts = [r.polygon for g in graphs for r in g.rooms]
+    pts += [np.stack([a.box_min[:2], a.box_max[:2]]) for g in graphs for a in g.anchors]
+    if not pts:
+        return
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0) - 0.5, allp.max(axis=0) + 0.5
+    for ax in axes:
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
