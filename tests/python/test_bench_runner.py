@@ -170,9 +170,12 @@ def test_sigint_stops_at_once_and_the_folder_resumes_to_the_same_records(
     gate.touch()  # the test-gated pairs hold while it exists
     driver = tmp_path / "driver.py"  # igv bench with the test methods registered (in the spawned workers too)
     driver.write_text(
-        f"import sys\nsys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        f"import signal, sys\nsys.path.insert(0, {str(Path(__file__).parent)!r})\n"
         "import test_bench_runner  # noqa: F401  registers the test methods\n"
         "if __name__ == '__main__':\n"
+        # A background job of a non-interactive shell (`make test &`, some CI runners) inherits SIGINT
+        # ignored, and Python keeps it ignored; a terminal's Ctrl-C, which this test plays, is not.
+        "    signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "    from igv.cli import main\n"
         "    sys.argv[0] = 'igv'\n"
         "    main()\n"
