@@ -37,7 +37,9 @@ class ConfigError(ValueError):
     """A config that cannot be used: names the file and the offending key."""
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
+    """A config section whose unknown keys are errors (a misspelt key must not be ignored)."""
+
     model_config = ConfigDict(extra="forbid")
 
 
@@ -56,7 +58,7 @@ def _existing_dir(value: Path | None) -> Path | None:
     return value
 
 
-class ScorerConfig(_Strict):
+class ScorerConfig(StrictModel):
     """The VLM scorer of eq. 6."""
 
     kind: Literal["caption", "oracle", "blip2", "none"] = "caption"
@@ -85,7 +87,7 @@ class ScorerConfig(_Strict):
         return self.kind in SIMULATED_SCORERS
 
 
-class DetectorConfig(_Strict):
+class DetectorConfig(StrictModel):
     """The target detector."""
 
     kind: Literal["sim", "grounded-sam", "none"] = "sim"
@@ -118,7 +120,7 @@ class DetectorConfig(_Strict):
         return self.kind in SIMULATED_DETECTORS
 
 
-class EmbedderConfig(_Strict):
+class EmbedderConfig(StrictModel):
     """The text embedder of the IGM (eq. 1) and the prompts: the bundled MiniLM or Numberbatch."""
 
     kind: Literal["minilm", "numberbatch"] = "minilm"
@@ -142,7 +144,7 @@ class EmbedderConfig(_Strict):
         return self
 
 
-class PerceptionConfig(_Strict):
+class PerceptionConfig(StrictModel):
     """Which backends perceive, by name (``igv.runs.backends`` builds them)."""
 
     scorer: ScorerConfig = ScorerConfig()
@@ -155,7 +157,7 @@ class PerceptionConfig(_Strict):
         return self.scorer.simulated or self.detector.simulated
 
 
-class SimConfig(_Strict):
+class SimConfig(StrictModel):
     """The world the simulated backends read: ``make_setup(houses, index, target, relocation, seed)``."""
 
     houses: str | None = Field(None, description="ProcTHOR houses file; null = the bundled houses")
@@ -176,7 +178,7 @@ def split_legacy_agent(agent: dict[str, Any]) -> tuple[dict[str, Any], dict[str,
     return agent, maps
 
 
-class RunConfig(_Strict):
+class RunConfig(StrictModel):
     """Everything the agent decides with (saved whole next to every result)."""
 
     agent: AgentConfig = AgentConfig()

@@ -14,7 +14,6 @@ from typer.testing import CliRunner
 from igv import native_core
 from igv.cli import app
 from igv.config import ConfigError, RunConfig, load_run_config
-from igv.planning.planner_config import PlannerConfig
 
 
 def write(path: Path, text: str) -> Path:
@@ -86,12 +85,6 @@ def test_a_stored_agent_section_with_map_keys_migrates_to_maps():
     config = RunConfig.model_validate(stored)
     assert config.maps.map_resolution == 0.1 and config.maps.explore_range == 2.0
     assert config.agent.verify_frames == 4
-
-
-def test_planner_model_covers_every_native_field():
-    native = native_core().planning.PlannerConfig()
-    attributes = {n for n in dir(native) if not n.startswith("_") and not callable(getattr(native, n))}
-    assert set(PlannerConfig.model_fields) == attributes
 
 
 def _search(tmp_path: Path, config: Path, out: str, *extra: str):

@@ -25,12 +25,13 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from igv.config import (
     ConfigError,
     RunConfig,
     SimConfig,
+    StrictModel,
     describe_validation_error,
     read_yaml_mapping,
     resolve_relative_paths,
@@ -39,10 +40,6 @@ from igv.core.motion import MAX_FORWARD, MAX_TURN
 from igv.ros import topics
 
 __all__ = ["ConfigError", "NodeConfig", "load_node_config"]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
 
 
 class TopicConfig(topics.SensorTopics):
@@ -60,7 +57,7 @@ class TopicConfig(topics.SensorTopics):
     status: str = topics.STATUS
 
 
-class PoseConfig(_Strict):
+class PoseConfig(StrictModel):
     """Where the robot pose comes from: ``nav_msgs/Odometry`` or a TF lookup map -> camera frame."""
 
     source: Literal["odometry", "tf"] = "odometry"
@@ -72,7 +69,7 @@ class PoseConfig(_Strict):
     tf_timeout_s: float = Field(0.1, ge=0)
 
 
-class CameraBlock(_Strict):
+class CameraBlock(StrictModel):
     """What CameraInfo does not say: mount height and usable depth range; the HFOV without CameraInfo;
     an optional processing size (frames are resampled to it, e.g. 640x480 -> 160x120 for mapping)."""
 

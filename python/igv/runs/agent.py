@@ -7,7 +7,6 @@ the backends of the run config (``igv.runs.backends``), the planner of the run c
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -108,14 +107,6 @@ class RobotAgentFactory:
         self.embedder = embedder or make_embedder(config.perception.embedder)
         bounds = bounds or scene_graph_bounds(graph)
         self.grid = grid_covering(bounds, config.maps.map_resolution, config.maps.map_margin)
-
-    @classmethod
-    def from_prior_file(cls, config: RunConfig, prior: str | Path, **kwargs) -> RobotAgentFactory:
-        from igv.scene_graph.graph import SceneGraph
-
-        if not Path(prior).exists():
-            raise FileNotFoundError(f"prior scene graph {prior} does not exist")
-        return cls(config, SceneGraph.load(prior), **kwargs)
 
     def backends(self, target: str, camera: CameraConfig):
         from igv.runs.backends import make_backends

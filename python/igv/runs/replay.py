@@ -26,13 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+import igv.config as config_names
 from igv.config import DetectorConfig, PerceptionConfig, RunConfig, ScorerConfig
 from igv.core.observation import CameraConfig
 from igv.ros.bag_reader import BagError, BagFrames, BagTopics, read_latched_string, read_poses
 from igv.viz import save_figure
 
-SCORERS = ("auto", "caption", "oracle", "blip2", "none")  # the run config's names and "auto"
-DETECTORS = ("auto", "sim", "grounded-sam", "none")
+SCORERS = ("auto", *config_names.SCORERS)  # the run config's names, and "auto" (module docstring)
+DETECTORS = ("auto", *config_names.DETECTORS)
 SIM_KEYS = ("houses", "index", "relocation", "seed")
 
 
