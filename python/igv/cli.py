@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from igv.cli_errors import CleanErrorsGroup, fail, output_dir
+from igv.cli_errors import CleanErrorsGroup, fail, output_dir, output_file
 
 # CleanErrorsGroup: bad input of any command (and of the sub-command groups) is one `error:` line, exit 2.
 app = typer.Typer(
@@ -119,9 +119,21 @@ def search(
         None, "--prior", help="Use this scene graph (e.g. built from a bag) instead of building the prior."
     ),
     prior_transform: str | None = typer.Option(None, "--prior-transform", help=PRIOR_TRANSFORM_HELP),
+    update_prior: Path | None = typer.Option(
+        None,
+        "--update-prior",
+        help="Also write the prior updated by this search here (scene graph JSON; docs/lifelong.md).",
+    ),
+    search_time: float | None = typer.Option(
+        None, "--time", help="Time of this search in the prior's history (default: its next sequence index)."
+    ),
 ) -> None:
-    """Run one IGV-RRT search episode and write metrics.json, config.json and episode.png."""
+    """Run one IGV-RRT search episode and write metrics.json, config.json, episode.png and evidence.npz
+    (what 'igv prior update' reads)."""
     output_dir(out)
+    output_file(update_prior, "--update-prior")
+    if update_prior is not None and prior is not None and update_prior.resolve() == prior.resolve():
+        fail(f"--update-prior {update_prior} is the --prior file; write the updated graph elsewhere")
     run_config = load_config_or_exit(config)
     from igv.runs.episode import load_prior, make_setup, run_search
     from igv.scene_graph.graph import parse_transform
@@ -148,11 +160,15 @@ def search(
             setup=setup,
             prior=prior,
             prior_transform=transform,
+            update_prior=update_prior,
+            search_time=search_time,
         )
     finally:
         if logger is not None:
             logger.close()
     _echo_outcome(metrics, out)
+    if update_prior is not None:
+        typer.echo(f"wrote the updated prior {update_prior}")
     if rerun is not None:
         typer.echo(f"wrote the rerun recording {rerun} (open with: rerun {rerun})")
 

@@ -182,6 +182,22 @@ CASES = [
     ("prior build --bag {d}/graph_bad.json --out {d}/new.json", ["graph_bad.json", "unknown bag format"]),
     ("prior record --bag {d}/a_folder", ["--bag", "a_folder", "is a folder"]),
     ("prior schema --out {d}/a_folder", ["--out", "a_folder", "is a folder"]),
+    (
+        "prior update {d}/nothing.json --from {d}/a_folder --out {d}/new.json",
+        ["a_folder", "no search evidence"],
+    ),
+    (
+        "prior update {d}/nothing.json --from {d}/gibson.npz --out {d}/new.json",
+        ["gibson.npz", "'meta': missing"],
+    ),
+    (
+        "prior update {d}/nothing.json --from {d}/gibson_garbage.npz --out {d}/new.json",
+        ["not a search-evidence"],
+    ),
+    (
+        "prior update {d}/graph_bad.json --from {d}/a_folder --out {d}/a_folder",
+        ["--out", "a_folder", "is a folder"],
+    ),
     # igv bench: houses, episodes files, counts, workers, --out a file
     (
         "bench --houses {d}/truncated.jsonl.gz --methods random --out {d}/" + NEW,

@@ -318,7 +318,7 @@ def _doc(bag_graph) -> dict:
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d.update(format_version=3), r"field 'format_version': version 3 is not supported"),
+        (lambda d: d.update(format_version=4), r"field 'format_version': version 4 is not supported"),
         (lambda d: d.pop("provenance"), r"field 'provenance': missing"),
         (lambda d: d["provenance"].pop("labeller"), r"field 'provenance\.labeller': missing"),
         (lambda d: d["provenance"]["frames"].update(used=-1), r"provenance\.frames\.used"),
@@ -341,11 +341,15 @@ def test_version_1_files_still_load(bag_graph, tmp_path):
     doc = _doc(bag_graph)
     doc["format_version"] = 1
     del doc["provenance"]
+    del doc["history"]  # version 3's lifelong fields (test_scene_graph_update checks versions 1 and 2)
+    for anchor in doc["anchors"]:
+        for key in ("belief", "last_seen", "created_by", "confirmed_by"):
+            del anchor[key]
     path = tmp_path / "v1.json"
     path.write_text(json.dumps(doc))
     graph = SceneGraph.load(path)
     assert graph.provenance is None and len(graph.anchors) == len(bag_graph[0].anchors)
-    assert json.loads(graph.save(tmp_path / "v2.json").read_text())["format_version"] == 2
+    assert json.loads(graph.save(tmp_path / "v3.json").read_text())["format_version"] == 3
     doc["provenance"] = _doc(bag_graph)["provenance"]  # version 1 has no provenance field
     path.write_text(json.dumps(doc))
     with pytest.raises(SceneGraphFormatError, match="'provenance': unknown field"):
@@ -622,7 +626,7 @@ def test_cli_build_from_bag_and_schema_and_eval(tour, tmp_path):
     )
     assert result.exit_code == 2 and "rooms are segmented" in text
     result, text = _run(["prior", "schema"])
-    assert result.exit_code == 0 and json.loads(result.output)["properties"]["format_version"]["const"] == 2
+    assert result.exit_code == 0 and json.loads(result.output)["properties"]["format_version"]["const"] == 3
 
 
 def test_cli_grounded_sam_from_a_node_config(tiny_models, short_bag, tmp_path):

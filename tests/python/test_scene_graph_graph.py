@@ -115,7 +115,7 @@ def test_json_round_trip(tmp_path, kitchen_and_bedroom):
     path = g.save(tmp_path / "sg.json")
     back = SceneGraph.load(path)
     assert back.to_dict() == g.to_dict()
-    assert json.loads(path.read_text())["format_version"] == 2  # v2 adds provenance
+    assert json.loads(path.read_text())["format_version"] == 3  # v3 adds beliefs and the history
     assert back.anchors[1].room_id == 0
     np.testing.assert_array_equal(back.rooms[1].polygon, rooms[1].polygon)
 

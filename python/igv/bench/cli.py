@@ -54,8 +54,22 @@ def bench(
     config_file: Path | None = typer.Option(
         None, "--config", help="Run config YAML (agent, maps, planner, perception; docs/config.md)."
     ),
+    sequence: int | None = typer.Option(
+        None,
+        "--sequence",
+        min=1,
+        help="Multi-day protocol: --count sequences of K searches per house and level, the changes "
+        "accumulating between searches (igv.bench.sequence).",
+    ),
+    sequence_start: str = typer.Option(
+        "seeded",
+        "--sequence-start",
+        help="With --sequence: search i > 1 starts at its seeded start ('seeded', keeps the methods "
+        "paired) or where the method's search i-1 ended ('last').",
+    ),
 ) -> None:
     """Run every (episode, method) pair; resumable (finished pairs in OUT/results.jsonl are skipped).
+    With --sequence K: every (sequence, method), one record per search (finished sequences are skipped).
 
     The methods' planner switches (Table II) apply on top of the run config's planner."""
     from igv.bench.methods import available_methods, parse_methods
@@ -63,7 +77,8 @@ def bench(
     if list_methods:
         for m in available_methods():
             flags = " [privileged]" if m.privileged else (" [prior]" if m.uses_prior else "")
-            typer.echo(f"{m.name:14s} {m.description}{flags}")
+            flags += " [updates its prior: --sequence only]" if m.updates_prior else ""
+            typer.echo(f"{m.name:15s} {m.description}{flags}")
         raise typer.Exit()
     if out is None:
         raise typer.BadParameter("--out is required", param_hint="--out")
@@ -74,6 +89,8 @@ def bench(
         fail(f"--count {count!r} is not an integer or a comma-separated list of integers")
     if not counts or any(c < 1 for c in counts):
         fail(f"--count must be >= 1 (episodes per relocation level), got {count!r}")
+    if sequence_start not in ("seeded", "last"):
+        fail(f"--sequence-start must be 'seeded' or 'last', got {sequence_start!r}")
     if workers < 1:
         fail(f"--workers must be >= 1 (1 = in this process, K > 1 = K spawned processes), got {workers}")
     from igv.bench.runner import run_bench
@@ -91,12 +108,14 @@ def bench(
             relocation=_floats(relocation, "--relocation"),
             episode_seed=seed,
             max_houses=max_houses,
-            methods=parse_methods(methods),
+            methods=parse_methods(methods, sequence=sequence is not None),
             workers=workers,
             ray_address=ray_address,
             max_steps=max_steps,
             prior_tour_steps=prior_tour_steps,
             run=run_config,
+            sequence=sequence,
+            sequence_start=sequence_start,
         )
         summary = run_bench(config, out, progress=not no_progress, retry_errors=retry_errors)
     except KeyError as exc:  # an unknown method name (the other bad input is mapped by igv.cli_errors)
@@ -105,6 +124,13 @@ def bench(
     except Exception:
         _remove_if_empty(out, created)  # refused input (e.g. a bad --episodes) leaves no new empty folder
         raise
+    if sequence is not None:
+        typer.echo(
+            f"{summary['ran']} sequences run, {summary['skipped']} already done, {summary['sequences']} in "
+            f"all ({summary['searches']} searches), {summary['wall_s']:.0f} s; results in "
+            f"{out / 'results.jsonl'}"
+        )
+        return
     typer.echo(
         f"{summary['ran']} pairs run, {summary['skipped']} already done, {summary['pairs']} in all, "
         f"{summary['wall_s']:.0f} s; results in {out / 'results.jsonl'}"

@@ -21,34 +21,57 @@ from igv.bench.tasks import BenchConfig, BenchError, PairTask
 from igv.bench.worker import init_pool_worker, init_worker
 
 OnResult = Callable[[dict[str, Any]], None]
+# A unit of work: a pair (``run_pair``) or a whole sequence of searches (``igv.bench.sequence``); the
+# task is plain data with a unique ``key``, its runner a module-level function (it pickles by name).
+RunTask = Callable[[Any], dict[str, Any]]
+FailTask = Callable[[Any, str], dict[str, Any]]
 
 
 def execute(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: OnResult,
+    on_prior: OnResult,
+    run_task: RunTask = run_pair,
+    fail_task: FailTask = failed_record,
 ) -> None:
     """Runs the tasks where the config says: ``ray_address`` set: Ray; ``workers = K > 1``: a pool of K
-    processes; otherwise this process."""
+    processes; otherwise this process. ``run_task(task)`` computes a task's result (default: a pair's
+    record), ``fail_task(task, why)`` stands for the result of a task whose worker was lost."""
+    units = (run_task, fail_task)
     if config.ray_address is not None:
-        run_ray(config, priors, pending, on_result, on_prior)
+        run_ray(config, priors, pending, on_result, on_prior, *units)
     elif config.workers > 1:
-        run_pool(config, priors, pending, on_result, on_prior)
+        run_pool(config, priors, pending, on_result, on_prior, *units)
     else:
-        run_here(config, priors, pending, on_result, on_prior)
+        run_here(config, priors, pending, on_result, on_prior, run_task)
 
 
 def run_here(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: OnResult,
+    on_prior: OnResult,
+    run_task: RunTask = run_pair,
 ) -> None:
     """In this process, one task after the other."""
     init_worker(config.torch_threads)
     for args in priors:
         on_prior(build_prior_task(*args))
     for task in pending:
-        on_result(run_pair(task))
+        on_result(run_task(task))
 
 
 def run_pool(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: OnResult,
+    on_prior: OnResult,
+    run_task: RunTask = run_pair,
+    fail_task: FailTask = failed_record,
 ) -> None:
     """Spawn-based pool (no fork after torch/OpenMP threads exist). A worker that dies breaks the pool:
     the pool is rebuilt and its in-flight pairs are retried once, then recorded as errors."""
@@ -74,7 +97,7 @@ def run_pool(
             jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
             for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
                 on_prior(fut.result())
-            futures = {pool.submit(run_pair, t): t for t in queue}
+            futures = {pool.submit(run_task, t): t for t in queue}
             remaining = set(futures)
             while remaining:
                 finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
@@ -86,7 +109,8 @@ def run_pool(
             for task in list(queue):
                 attempts[task.key] = attempts.get(task.key, 0) + 1
                 if attempts[task.key] >= 2:
-                    on_result(failed_record(task, "worker process died (twice) while running this pair"))
+                    unit = "pair" if isinstance(task, PairTask) else "sequence"
+                    on_result(fail_task(task, f"worker process died (twice) while running this {unit}"))
                     queue.remove(task)
         except BaseException:  # KeyboardInterrupt, SystemExit: stop now, not when the pairs in flight end
             _stop_pool(pool)
@@ -118,7 +142,13 @@ def _stop_pool(pool, grace_s: float = 5.0) -> None:
 
 
 def run_ray(
-    config: BenchConfig, priors: list[tuple], pending: list[PairTask], on_result: OnResult, on_prior: OnResult
+    config: BenchConfig,
+    priors: list[tuple],
+    pending: list[PairTask],
+    on_result: OnResult,
+    on_prior: OnResult,
+    run_task: RunTask = run_pair,
+    fail_task: FailTask = failed_record,
 ) -> None:
     """The same tasks as Ray tasks (one CPU each) on the cluster at ``ray_address``."""
     try:
@@ -136,7 +166,7 @@ def run_ray(
     @ray.remote(num_cpus=1, max_retries=1)
     def remote_pair(task: PairTask) -> dict[str, Any]:
         init_worker(config.torch_threads)
-        return run_pair(task)
+        return run_task(task)
 
     waiting = [remote_prior.remote(args) for args in priors]
     try:
@@ -150,7 +180,7 @@ def run_ray(
             try:
                 record = ray.get(ready[0])
             except Exception as exc:  # noqa: BLE001 - a lost worker or node is a failed pair, not a failed run
-                record = failed_record(task, f"ray task failed: {type(exc).__name__}: {exc}")
+                record = fail_task(task, f"ray task failed: {type(exc).__name__}: {exc}")
             on_result(record)
     except BaseException:  # KeyboardInterrupt: the cluster must not go on computing pairs nobody records
         for ref in waiting:

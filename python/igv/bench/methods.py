@@ -11,6 +11,11 @@ igm+vlm         (c) (a) + the VLM-SM term and VLM-biased sampling; no gating
 igv-rrt         (d) the full method
 ==============  =====================================================================================
 
+The multi-day protocol (``igv bench --sequence K``, ``igv.bench.sequence``) adds ``igv-rrt-updated``: the
+full method whose prior before search i of a sequence is the scene graph updated with the evidence of its
+own searches 1..i-1 (``igv.scene_graph.update``); ``igv-rrt`` there keeps the static prior of time T.
+Without a sequence it would be ``igv-rrt`` again, so ``all`` leaves it out of the pair protocol.
+
 Use :func:`available_methods` / ``igv bench --list-methods`` to list them; :func:`register_method` adds
 one (e.g. a tuned variant) under a new name.
 """
@@ -22,6 +27,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 REFERENCE_METHOD = "igv-rrt"
+UPDATED_METHOD = "igv-rrt-updated"
+# ``--methods all`` of a sequence run: the issue's four (static prior, updated prior, no prior, privileged).
+SEQUENCE_METHODS = (REFERENCE_METHOD, UPDATED_METHOD, "vlfm", "oracle")
 
 
 @dataclass(frozen=True)
@@ -45,6 +53,8 @@ class Method:
     privileged: bool = False
     uses_detector: bool = True  # False: the agent gets no detections (the oracle STOPs by the success test)
     planner_overrides: dict[str, Any] = field(default_factory=dict)
+    # True: before search i of a sequence the prior is the graph updated by searches 1..i-1 (sequences only)
+    updates_prior: bool = False
 
 
 _REGISTRY: dict[str, Method] = {}
@@ -71,10 +81,15 @@ def get_method(name: str) -> Method:
         raise KeyError(f"unknown method {name!r}; known: {', '.join(_REGISTRY)}") from None
 
 
-def parse_methods(text: str) -> list[str]:
-    """``"all"`` or a comma-separated list -> validated method names (order kept, duplicates removed)."""
+def parse_methods(text: str, sequence: bool = False) -> list[str]:
+    """``"all"`` or a comma-separated list -> validated method names (order kept, duplicates removed).
+
+    ``all``: every method that runs on pairs (an updating method needs a sequence); with ``sequence``:
+    :data:`SEQUENCE_METHODS`."""
     if text.strip().lower() == "all":
-        return [m.name for m in available_methods()]
+        if sequence:
+            return list(SEQUENCE_METHODS)
+        return [m.name for m in available_methods() if not m.updates_prior]
     names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
     if not names:
         raise ValueError("no method given (use 'all' or a comma-separated list)")
@@ -167,6 +182,15 @@ def _register_defaults() -> None:
         register_method(
             Method(name, description, _igv_rrt(overrides), uses_prior=True, planner_overrides=overrides)
         )
+    register_method(
+        Method(
+            UPDATED_METHOD,
+            "the full IGV-RRT with the prior updated by its own earlier searches of the sequence",
+            _igv_rrt({}),
+            uses_prior=True,
+            updates_prior=True,
+        )
+    )
 
 
 _register_defaults()

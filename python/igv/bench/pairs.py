@@ -102,6 +102,16 @@ def run_pair(task: PairTask, keep_trajectory: bool = False) -> dict[str, Any]:
 
 
 def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) -> dict[str, Any]:
+    body, _ = run_search_body(task, _load_prior(task.prior_path), start, keep_trajectory)
+    return body
+
+
+def run_search_body(
+    task: PairTask, graph, start: float, keep_trajectory: bool = False, on_step=None
+) -> tuple[dict[str, Any], Any]:
+    """One search of ``task``'s episode with the prior ``graph``: the record's outcome fields and the
+    agent after the search (a sequence reads its evidence; ``igv.bench.sequence``). ``on_step`` goes to
+    ``run_episode``. Raises on a failure inside the search (``run_pair`` records it)."""
     import numpy as np
 
     from igv.config import RunConfig
@@ -114,7 +124,6 @@ def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) 
     world_T = get_world(task.houses, episode.house, task.dataset)
     world_t = apply_relocations(world_T, episode.relocations)
     setup = SearchSetup(world_T, world_t, episode, CameraConfig())
-    graph = _load_prior(task.prior_path)
     config = RunConfig.model_validate(task.run)
     ctx = MethodContext(
         seed=task.seed,
@@ -134,7 +143,7 @@ def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) 
     if not method.uses_detector:
         agent.detector = NoDetections()
     setup_s = time.perf_counter() - start
-    metrics = run_episode(setup, agent, max_steps=task.max_steps)
+    metrics = run_episode(setup, agent, max_steps=task.max_steps, on_step=on_step)
     if not keep_trajectory:
         metrics.pop("trajectory", None)
     timings = agent.trace.timings
@@ -164,7 +173,7 @@ def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) 
             m: int(c) for m, c in zip(*np.unique(agent.trace.modes, return_counts=True), strict=True)
         },
         "planner": _changed_planner_settings(agent),
-    }
+    }, agent
 
 
 def _changed_planner_settings(agent) -> dict[str, Any] | None:

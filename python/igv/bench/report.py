@@ -10,6 +10,11 @@ targets checked against the data; where each paired SPL difference comes from (`
 
 A pair recorded as an error counts as a failed episode (success 0, SPL 0, cause "error"): dropping it
 would flatter the method that crashed.
+
+A folder written by ``igv bench --sequence K`` (records with ``sequence_index``) gets the tables above over
+all its searches, and ``summary["sequence"]`` (:func:`summarise_sequences`): SR and SPL of every method at
+each sequence index with bootstrap intervals, the paired tests of the updated prior against the static
+one at each index and pooled over indices >= 2, and the plot ``sr_spl_vs_index.png`` next to report.md.
 """
 
 from __future__ import annotations
@@ -22,8 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from igv.bench.methods import REFERENCE_METHOD, available_methods
-from igv.bench.stats import MIN_PAIRS, bootstrap_ci, mcnemar_exact, paired_bootstrap
+from igv.bench.methods import REFERENCE_METHOD, UPDATED_METHOD, available_methods
+from igv.bench.stats import (
+    MIN_PAIRS,
+    bootstrap_ci,
+    cluster_paired_bootstrap,
+    mcnemar_exact,
+    paired_bootstrap,
+)
 from igv.bench.store import CONFIG_FILE, RESULTS_FILE, latest_records, load_results
 from igv.bench.tasks import BenchError
 
@@ -87,7 +98,137 @@ def summarise(
                 entry["spl_sources"][name] = spl_sources([ref[e] for e in common], [other[e] for e in common])
         summary["levels"][level] = entry
     summary["targets"] = check_targets(summary, reference)
+    if any("sequence_index" in r for r in records):
+        summary["sequence"] = summarise_sequences(records, resamples=resamples, seed=seed)
     return summary
+
+
+POOLED_FROM = 2  # the pooled comparison: indices from 2 on (at 1 both methods have the prior of T)
+
+
+def summarise_sequences(
+    records: list[dict[str, Any]],
+    static: str = REFERENCE_METHOD,
+    updated: str = UPDATED_METHOD,
+    resamples: int = 10000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The multi-day section of summary.json, per relocation level: ``methods[name][index]`` = SR and SPL
+    (mean, 95% bootstrap interval, n) over the sequences; ``paired[index]`` and ``pooled`` = the tests of
+    ``updated`` against ``static`` on the searches both ran (same sequence and index): difference
+    updated - static (positive: the updated prior helps), paired bootstrap of success and SPL, McNemar's
+    exact test (b: only the updated method succeeds, c: only the static one), and for the pooled
+    searches also the bootstrap that resamples whole sequences (``cluster``: searches of one sequence
+    are not independent); ``targets`` = the issue's acceptance test."""
+    records = [r for r in latest_records(records) if "sequence_index" in r]
+    by_level: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        by_level[_level_key(r["relocation"])].append(r)
+    levels = {}
+    for level in sorted(by_level, key=float, reverse=True):
+        rows = by_level[level]
+        indices = sorted({int(r["sequence_index"]) for r in rows})
+        cells: dict[str, dict[str, dict]] = defaultdict(dict)
+        for name in _method_order({r["method"] for r in rows}):
+            for i in indices:
+                chosen = [r for r in rows if r["method"] == name and r["sequence_index"] == i]
+                cells[name][str(i)] = {
+                    m: bootstrap_ci([_value(r, key) for r in chosen], resamples, seed).to_dict()
+                    for m, key in (("sr", "success"), ("spl", "spl"))
+                }
+        entry = {
+            "indices": indices,
+            "sequences": len({r["sequence_id"] for r in rows}),
+            "methods": dict(cells),
+            "update_errors": sum(1 for r in rows if (r.get("update") or {}).get("error")),
+            "updates": sum(1 for r in rows if r.get("update")),
+            "update_seconds": float(sum((r.get("update") or {}).get("seconds", 0.0) for r in rows)),
+            "paired": {},
+            "pooled": None,
+        }
+        pairs = _sequence_pairs(rows, static, updated)
+        if pairs:
+            for i in indices:
+                entry["paired"][str(i)] = _paired_tests([p for p in pairs if p[0] == i], resamples, seed)
+            pooled = [p for p in pairs if p[0] >= POOLED_FROM]
+            entry["pooled"] = _paired_tests(pooled, resamples, seed, clustered=True) | {
+                "from_index": POOLED_FROM
+            }
+        levels[level] = entry
+    return {
+        "static": static,
+        "updated": updated,
+        "levels": levels,
+        "targets": sequence_targets(levels, static, updated),
+    }
+
+
+def _sequence_pairs(rows, static: str, updated: str) -> list[tuple[int, str, dict, dict]]:
+    """(index, sequence id, updated record, static record) of every search both methods ran."""
+    of = {
+        m: {(r["sequence_id"], int(r["sequence_index"])): r for r in rows if r["method"] == m}
+        for m in (static, updated)
+    }
+    common = sorted(set(of[static]) & set(of[updated]), key=lambda k: (k[1], k[0]))
+    return [(i, seq, of[updated][(seq, i)], of[static][(seq, i)]) for seq, i in common]
+
+
+def _paired_tests(pairs, resamples: int, seed: int, clustered: bool = False) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for metric in ("success", "spl"):
+        new = [_value(p[2], metric) for p in pairs]
+        old = [_value(p[3], metric) for p in pairs]
+        out[metric] = paired_bootstrap(new, old, resamples, seed).to_dict()
+        if clustered:
+            clusters = [p[1] for p in pairs]
+            out[f"cluster_{metric}"] = cluster_paired_bootstrap(new, old, clusters, resamples, seed).to_dict()
+    out["mcnemar"] = mcnemar_exact(
+        [_value(p[2], "success") for p in pairs], [_value(p[3], "success") for p in pairs]
+    ).to_dict()
+    return out
+
+
+def sequence_targets(levels: dict[str, Any], static: str, updated: str) -> list[dict[str, Any]]:
+    """Issue 16's acceptance on the multi-day protocol, per level: the updated prior ahead of the static
+    one in SR pooled over indices >= 2 with McNemar's exact p < 0.05, and not behind it at index 1
+    (dSR >= 0); None (not tested) without the two methods or on fewer than MIN_PAIRS pairs."""
+    targets = []
+    for level, entry in levels.items():
+        pooled, first = entry["pooled"], entry["paired"].get("1")
+        if pooled is None:
+            targets.append({"target": f"{updated} vs {static} (r={level})", "met": None, "detail": "missing"})
+            continue
+        test, mc = pooled["success"], pooled["mcnemar"]
+        detail = (
+            f"dSR {100 * test['mean_diff']:+.1f} points over {test['n']} searches; McNemar b / c = "
+            f"{mc['b']} / {mc['c']}, p = {mc['p_value']:.3f}"
+        )
+        met = bool(test["mean_diff"] > 0 and mc["p_value"] < 0.05)
+        if test["n"] < MIN_PAIRS:
+            met, detail = None, f"n = {test['n']} < {MIN_PAIRS} pairs: not tested; " + detail
+        targets.append(
+            {
+                "target": f"{updated} ahead of {static} in SR pooled over indices >= {POOLED_FROM}, "
+                f"McNemar p < 0.05 (r={level})",
+                "met": met,
+                "detail": detail,
+            }
+        )
+        if first is not None:
+            d = first["success"]
+            detail = f"dSR {100 * d['mean_diff']:+.1f} points over {d['n']} searches"
+            detail += f"; McNemar p = {first['mcnemar']['p_value']:.3f}"
+            met = bool(d["mean_diff"] >= 0)
+            if d["n"] < MIN_PAIRS:
+                met, detail = None, f"n = {d['n']} < {MIN_PAIRS} pairs: not tested; " + detail
+            targets.append(
+                {
+                    "target": f"{updated} not behind {static} at index 1 (r={level})",
+                    "met": met,
+                    "detail": detail,
+                }
+            )
+    return targets
 
 
 def _value(record: dict[str, Any], metric: str) -> float:
@@ -376,7 +517,75 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
         pb = summary["prior_builds"]
         lines += [f"Prior scene graphs: {pb['houses']} houses built in {pb['seconds']:.0f} s of worker time."]
         lines.append("")
+    if "sequence" in summary:
+        lines += sequence_markdown(summary["sequence"], config)
     return "\n".join(lines)
+
+
+def sequence_markdown(seq: dict[str, Any], config: dict[str, Any] | None = None) -> list[str]:
+    """The multi-day section of report.md (``summarise_sequences``)."""
+    static, updated = seq["static"], seq["updated"]
+    start = ((config or {}).get("config") or {}).get("sequence_start", "seeded")
+    lines = [
+        "## Multi-day sequences",
+        "",
+        f"Each sequence: K searches in one house, objects moved between consecutive searches (the changes "
+        f"accumulate); searches start at their {start} start. `{static}` keeps the prior of time T; "
+        f"`{updated}` searches with the graph updated by its own earlier searches of the sequence. SR and "
+        f"SPL in % [95% bootstrap interval] at each index; ({SMALL}): no interval.",
+        "",
+    ]
+    for level, entry in seq["levels"].items():
+        indices = [str(i) for i in entry["indices"]]
+        lines += [f"### Relocation {level}: {entry['sequences']} sequences", ""]
+        for metric in ("sr", "spl"):
+            lines += [
+                f"| {metric.upper()} | " + " | ".join(f"index {i}" for i in indices) + " |",
+                "|---|" + "---|" * len(indices),
+            ]
+            for name, by_index in entry["methods"].items():
+                row = [_ci(by_index[i][metric]) if i in by_index else "-" for i in indices]
+                lines.append(f"| {name} | " + " | ".join(row) + " |")
+            lines.append("")
+        if entry["updates"]:
+            lines += [f"Graph updates: {entry['updates']}, {entry['update_seconds']:.1f} s in all.", ""]
+        if entry["update_errors"]:
+            lines += [
+                f"**{entry['update_errors']} graph updates failed** (see `update.error` in the records).",
+                "",
+            ]
+        if not entry["paired"]:
+            lines += [f"No paired comparison: the run lacks `{static}` or `{updated}`.", ""]
+            continue
+        lines += [
+            f"Paired on the same searches: difference = {updated} - {static} in points (positive: the "
+            f"updated prior helps); two-sided paired bootstrap p; McNemar b (only {updated} succeeds) / "
+            f"c (only {static} succeeds) and its exact p; pooled: indices >= "
+            f"{entry['pooled']['from_index']}, with the bootstrap that resamples whole sequences "
+            "(cluster) next to the one over searches.",
+            "",
+            "| Index | N | dSR [95% CI] | p | McNemar b / c, p | dSPL [95% CI] | p |",
+            "|---|---:|---|---:|---|---|---:|",
+        ]
+        rows = [(i, entry["paired"][i]) for i in indices if i in entry["paired"]]
+        rows.append((f">= {entry['pooled']['from_index']}", entry["pooled"]))
+        for label, t in rows:
+            lines.append(
+                f"| {label} | {t['success']['n']} | {_paired_cells(t['success'])} | "
+                f"{_mcnemar_cell(t['mcnemar'])} | {_paired_cells(t['spl'])} |"
+            )
+        pooled = entry["pooled"]
+        lines.append(
+            f"| >= {pooled['from_index']} (cluster) | {pooled['cluster_success']['n']} | "
+            f"{_paired_cells(pooled['cluster_success'])} | - | {_paired_cells(pooled['cluster_spl'])} |"
+        )
+        lines.append("")
+    lines += ["| Target | Met | Numbers |", "|---|---|---|"]
+    for t in seq["targets"]:
+        met = "n/a" if t["met"] is None else ("yes" if t["met"] else "**no**")
+        lines.append(f"| {t['target']} | {met} | {t['detail']} |")
+    lines += ["", "Plot: `sr_spl_vs_index.png`.", ""]
+    return lines
 
 
 def _spl_sources_table(ref: str, sources: dict[str, dict[str, Any]]) -> list[str]:
@@ -523,6 +732,10 @@ def write_report(
     cfg_path = out / CONFIG_FILE
     config = json.loads(cfg_path.read_text(encoding="utf-8")) if cfg_path.exists() else None
     plots = plot_summary(summary, out / "plots")
+    if "sequence" in summary:
+        from igv.viz.sequence_figure import plot_sequence_index
+
+        plots.append(plot_sequence_index(summary["sequence"], out / "sr_spl_vs_index.png"))
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(_strict_json(summary), indent=2, allow_nan=False), encoding="utf-8")
     report_path = out / "report.md"

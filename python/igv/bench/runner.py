@@ -26,7 +26,7 @@ from igv.bench.store import (
     load_results,
     prepare,
 )
-from igv.bench.tasks import BenchConfig, make_tasks, missing_priors
+from igv.bench.tasks import BenchConfig, BenchError, make_tasks, missing_priors
 
 
 class BenchInterrupted(KeyboardInterrupt):
@@ -46,9 +46,18 @@ def run_bench(
 ) -> dict[str, Any]:
     """Runs every pending pair of the benchmark in ``out``; returns counts and wall time.
 
-    ``retry_errors``: pairs recorded as errors run again (their new record supersedes the old one)."""
+    ``retry_errors``: pairs recorded as errors run again (their new record supersedes the old one).
+    With ``config.sequence`` set, the multi-day protocol runs instead (``igv.bench.sequence``)."""
+    if config.sequence is not None:
+        from igv.bench.sequence import run_sequence_bench
+
+        return run_sequence_bench(config, out, progress=progress, retry_errors=retry_errors)
     for m in config.methods:
-        get_method(m)
+        if get_method(m).updates_prior:
+            raise BenchError(
+                f"method {m!r} updates its prior from the earlier searches of a sequence: "
+                "it runs only with --sequence K"
+            )
     out = Path(out)
     start = time.perf_counter()
     episodes = prepare(config, out)

@@ -5,6 +5,12 @@
   resampled and the two-sided p-value of "mean difference = 0" is the fraction of resampled means of the
   centred differences (d_i - mean d) at least as far from 0 as the observed mean (Efron & Tibshirani
   1993, sec. 16.4: bootstrap under the null by centring). p has the resolution 1 / (resamples + 1).
+* :func:`cluster_paired_bootstrap`: the paired bootstrap when the pairs come in dependent groups (the
+  searches of one multi-day sequence share a house, a robot history and, for an updating method, a prior
+  built from the earlier searches): whole groups are resampled with replacement and the statistic is the
+  mean difference over the searches drawn (sum of d / count; Davison & Hinkley 1997, sec. 3.8, the
+  "resample clusters" scheme), p by centring as above. With one search per group it is the paired
+  bootstrap.
 * :func:`mcnemar_exact`: the paired test for a binary outcome (success): only the discordant episodes
   count, b (the reference solves, the other does not) and c (the reverse); under "same success rate" b is
   Binomial(b + c, 1/2), and the two-sided exact p is ``scipy.stats.binomtest(b, b + c, 0.5)`` (McNemar
@@ -97,6 +103,34 @@ def paired_bootstrap(reference, other, resamples: int = 10000, seed: int = 0) ->
     lo, hi = np.percentile(means, [2.5, 97.5])
     centred = means - observed
     # A tiny tolerance so that resampled means equal to the observed one in exact arithmetic count.
+    extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
+    return PairedTest(int(d.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1))
+
+
+def cluster_paired_bootstrap(reference, other, clusters, resamples: int = 10000, seed: int = 0) -> PairedTest:
+    """Paired bootstrap of mean(reference - other) resampling whole ``clusters`` (one label per pair, e.g.
+    the sequence id); ``n`` is the number of pairs, the interval and p are those of the cluster scheme."""
+    a = np.asarray(reference, dtype=np.float64).ravel()
+    b = np.asarray(other, dtype=np.float64).ravel()
+    labels = np.asarray(clusters).ravel()
+    if a.shape != b.shape or a.shape != labels.shape:
+        raise ValueError(
+            f"paired samples and clusters must align: {a.size} reference, {b.size} other, "
+            f"{labels.size} labels"
+        )
+    if a.size == 0:
+        return PairedTest(0, float("nan"), float("nan"), float("nan"), float("nan"))
+    _, group = np.unique(labels, return_inverse=True)
+    d = a - b
+    sums = np.bincount(group, weights=d)
+    counts = np.bincount(group).astype(np.float64)
+    observed = float(d.mean())
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, sums.size, size=(resamples, sums.size))
+    means = sums[idx].sum(axis=1) / counts[idx].sum(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    # Under the null the differences are centred (d - mean d): a cluster's sum shifts by count * mean.
+    centred = (sums - counts * observed)[idx].sum(axis=1) / counts[idx].sum(axis=1)
     extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
     return PairedTest(int(d.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1))
 

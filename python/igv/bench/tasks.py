@@ -16,7 +16,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from igv.config import RunConfig
 
 # Fields that change what a pair computes: a rerun into the same folder must agree on them.
-EXPERIMENT_FIELDS = ("houses", "max_steps", "prior_seed", "prior_tour_steps", "run")
+EXPERIMENT_FIELDS = ("houses", "max_steps", "prior_seed", "prior_tour_steps", "run", "sequence_start")
+SEQUENCE_STARTS = ("seeded", "last")
 
 
 class BenchError(ValueError):
@@ -46,6 +47,12 @@ class BenchConfig(BaseModel):
     prior_tour_steps: int = Field(1500, ge=1)
     torch_threads: int = Field(1, ge=0, description="per worker; 0 = torch default (oversubscribes 2 cores)")
     run: RunConfig = Field(default_factory=RunConfig, description="agent, maps, planner, perception")
+    sequence: int | None = Field(
+        None, ge=1, description="searches per sequence (multi-day protocol, igv.bench.sequence); None: pairs"
+    )
+    sequence_start: str = Field(
+        "seeded", description="where search i > 1 of a sequence starts: 'seeded' or 'last' (where i-1 ended)"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -56,6 +63,13 @@ class BenchConfig(BaseModel):
             stored = {"agent": data["agent"], "perception": {"embedder": {"backend": "torch"}}}
             data = {k: v for k, v in data.items() if k != "agent"} | {"run": stored}
         return data
+
+    @field_validator("sequence_start")
+    @classmethod
+    def _known_start(cls, value: str) -> str:
+        if value not in SEQUENCE_STARTS:
+            raise ValueError(f"sequence_start must be one of {SEQUENCE_STARTS}, got {value!r}")
+        return value
 
     @field_validator("count")
     @classmethod
@@ -85,6 +99,7 @@ class BenchConfig(BaseModel):
             "relocation": self.relocation,
             "episode_seed": self.episode_seed,
             "max_houses": self.max_houses,
+            "sequence": self.sequence,
         }
 
     def embed_cache(self, out: Path) -> str | None:
@@ -166,6 +181,10 @@ def _generate(config: BenchConfig) -> list:
     from igv.bench.datasets import episode_options, generation_worlds
     from igv.sim.episodes import generate_episodes
 
+    if config.sequence is not None:  # the multi-day protocol draws whole sequences
+        from igv.bench.sequence import sequence_episodes
+
+        return sequence_episodes(config)
     if len(config.count) not in (1, len(config.relocation)):
         raise BenchError(
             f"--count has {len(config.count)} values for {len(config.relocation)} relocation levels"

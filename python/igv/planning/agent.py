@@ -83,6 +83,8 @@ class AgentTrace:
     blacklist: list[np.ndarray] = field(default_factory=list)
     absences: list[tuple[int, np.ndarray]] = field(default_factory=list)
     v_obs: list[float] = field(default_factory=list)
+    # (step, world centroid (3,), score, trustworthy) of every detection: the search's evidence (lifelong.md)
+    detections: list[tuple[int, np.ndarray, float, bool]] = field(default_factory=list)
 
 
 class GoalTracker:
@@ -293,6 +295,11 @@ class IGVAgent:
         self.trace.modes.append(mode)
         self.trace.timings.append(timing)
         self.trace.v_obs.append(v_obs)
+        self.trace.detections += [
+            (self.steps, d.centroid, float(d.score), bool(d.trustworthy))
+            for d in detections
+            if d.centroid is not None
+        ]
         self.steps += 1
         self._last = (obs.pose.copy(), action)
         return action

@@ -120,6 +120,11 @@ class NodeConfig(RunConfig):
         description="x, y, yaw (m, m, rad) from the prior's map frame into this map (docs/robot.md); "
         "null: the prior was built in this map",
     )
+    update_prior: Path | None = Field(
+        None,
+        description="write the prior updated by each search's evidence here (scene-graph JSON, "
+        "docs/lifelong.md) when the goal is reached and on shutdown; null: the prior is never changed",
+    )
     map_bounds: tuple[float, float, float, float] | None = Field(
         None, description="x_min, y_min, x_max, y_max (m); null: the scene graph's extent + maps.map_margin"
     )
@@ -138,6 +143,8 @@ class NodeConfig(RunConfig):
             )
         if self.prior is None and self.sim is None:
             raise ValueError("prior (a scene-graph JSON path) is required without a sim: block")
+        if self.update_prior is not None and self.prior is not None and self.update_prior == self.prior:
+            raise ValueError("update_prior must not be the prior file: the prior of time T is kept")
         if self.prior_transform is not None and not all(math.isfinite(v) for v in self.prior_transform):
             raise ValueError(f"prior_transform must be finite (x, y, yaw), got {self.prior_transform}")
         if self.map_bounds is not None:
@@ -166,7 +173,7 @@ def load_node_config(path: str | Path) -> NodeConfig:
     """Reads and validates a YAML node config; relative paths in it resolve against the file's folder."""
     path = Path(path)
     data = resolve_relative_paths(read_yaml_mapping(path, "node config"), path.parent)
-    for key in ("prior", "rerun"):
+    for key in ("prior", "rerun", "update_prior"):
         value = data.get(key)
         if isinstance(value, str) and not Path(value).is_absolute():
             data[key] = str((path.parent / value).resolve())

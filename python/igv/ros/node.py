@@ -29,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -146,10 +147,16 @@ class NodeCore:
         target: str | None = None,
         camera: CameraConfig | None = None,
         logger=None,
+        prior_graph=None,
     ) -> None:
-        """``logger``: an optional ``igv.viz.rerun_log.RerunLogger`` that gets every processed frame."""
+        """``logger``: an optional ``igv.viz.rerun_log.RerunLogger`` that gets every processed frame;
+        ``prior_graph``: the scene graph the agents' IGM comes from, for ``config.update_prior`` (default:
+        the ``factory.graph`` of ``build_agent``, as ``agent_factory`` makes it)."""
         self.config = config
         self._build_agent = build_agent
+        factory = getattr(build_agent, "factory", None)
+        self._prior_graph = prior_graph if prior_graph is not None else getattr(factory, "graph", None)
+        self._written_agent: IGVAgent | None = None  # the search whose evidence went into update_prior
         self.logger = logger
         self.target: str | None = None
         self.camera: CameraConfig | None = camera
@@ -260,6 +267,7 @@ class NodeCore:
         if action.stop:
             self.finished = True
             self.status = "found"
+            self.write_updated_prior()
         else:
             self.status = "approaching" if mode == "goal" else "searching"
         linear, angular = twist_from_action(action, cfg.control_period_s, cfg.max_linear, cfg.max_angular)
@@ -341,6 +349,31 @@ class NodeCore:
         """The node should stop spinning: failed, or the frame budget ``max_steps`` is spent."""
         budget = self.config.max_steps
         return self.failed or (budget is not None and self.counters.frames >= budget)
+
+    def write_updated_prior(self) -> Path | None:
+        """With ``config.update_prior``: the prior updated by this search's evidence (time: seconds since the
+        epoch), written there once per search (at the goal or on shutdown). Successive searches of one
+        node run accumulate in the file; the agents keep the prior they were built from. A failure is
+        logged, never raised: the robot must not stop over a file."""
+        path = self.config.update_prior
+        agent = self.agent
+        if path is None or agent is None or agent is self._written_agent or agent.steps == 0:
+            return None
+        if self._prior_graph is None:
+            LOG.warning("update_prior: no prior scene graph known to the node; nothing written")
+            return None
+        try:
+            from igv.scene_graph.update import evidence_from_agent, update_graph
+
+            evidence = evidence_from_agent(agent, time=time.time(), source=f"igv-node:{self.target}")
+            updated = update_graph(self._prior_graph, evidence)
+            updated.save(path)
+        except Exception as exc:
+            LOG.error("update_prior: writing %s failed: %s: %s", path, type(exc).__name__, exc)
+            return None
+        self._prior_graph, self._written_agent = updated, agent
+        LOG.info("wrote the updated prior %s (evidence %s)", path, evidence.evidence_id)
+        return Path(path)
 
     @property
     def detections(self) -> list:
@@ -686,6 +719,7 @@ def run_node(config: NodeConfig) -> int:
     try:
         node.spin()
     finally:
+        core.write_updated_prior()  # on shutdown too (no-op when written at the goal or not configured)
         if logger is not None:
             logger.close()
     latency = core.counters.processing_ms

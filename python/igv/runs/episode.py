@@ -170,6 +170,19 @@ def _percentiles(values: list[float]) -> dict[str, float]:
     }
 
 
+def save_evidence(agent, graph, out: Path, house: str, search_time: float | None, update_prior: Path | None):
+    """The search's evidence (``evidence_from_agent``) saved as ``out/evidence.npz``; with ``update_prior``
+    the graph updated by it is written there too. Returns the evidence."""
+    from igv.scene_graph.update import EVIDENCE_FILE, evidence_from_agent, next_search_time, update_graph
+
+    time_ = next_search_time(graph) if search_time is None else float(search_time)
+    evidence = evidence_from_agent(agent, time=time_, source=str(out), house=house)
+    evidence.save(out / EVIDENCE_FILE)
+    if update_prior is not None:
+        update_graph(graph, evidence).save(update_prior)
+    return evidence
+
+
 def run_search(
     houses: str | None,
     index: int,
@@ -184,14 +197,20 @@ def run_search(
     setup: SearchSetup | None = None,
     prior: Path | None = None,
     prior_transform: tuple[float, float, float] | None = None,
+    update_prior: Path | None = None,
+    search_time: float | None = None,
 ) -> dict:
-    """Builds or loads the prior, runs one episode; writes metrics.json, config.json and episode.png.
+    """Builds or loads the prior, runs one episode; writes metrics.json, config.json, episode.png and the
+    search's evidence (evidence.npz, ``igv.scene_graph.update``; ``igv prior update`` reads it).
 
     ``on_step``: per-step hook passed to :func:`run_episode` (``igv search --rerun`` logs with it);
     ``setup``: the episode of these arguments when the caller already made it (``make_setup``);
     ``prior``: a scene-graph file to use instead of building the prior (e.g. one built from a bag);
     ``prior_transform``: (x, y, yaw) from the prior's map frame into the episode's
-    (``SceneGraph.transformed``), applied to the loaded graph before the IGM is built."""
+    (``SceneGraph.transformed``), applied to the loaded graph before the IGM is built;
+    ``update_prior``: also write the prior updated by this search's evidence there (docs/lifelong.md; with a
+    prior transform the updated graph is in the episode's map frame, the transform kept in its metadata);
+    ``search_time``: the evidence's time (default: ``next_search_time`` of the prior, a sequence index)."""
     from igv.viz.episode_figure import episode_figure
 
     out = Path(out)
@@ -208,6 +227,7 @@ def run_search(
     agent = build_agent(setup, graph, config)
     metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps, on_step=on_step)
     metrics["episode"] = setup.episode.to_dict()
+    evidence = save_evidence(agent, graph, out, setup.world_T.name, search_time, update_prior)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     (out / "config.json").write_text(
         json.dumps(
@@ -219,6 +239,8 @@ def run_search(
                 "seed": seed,
                 "prior": str(prior) if prior is not None else "built (cached next to the results)",
                 "prior_transform": None if prior_transform is None else list(prior_transform),
+                "evidence": {"file": "evidence.npz", "id": evidence.evidence_id, "time": evidence.time},
+                "update_prior": None if update_prior is None else str(update_prior),
                 "run": config.model_dump(mode="json"),
                 "planner_native": native_planner_settings(agent),
                 "prompts": agent.prompts.prompts,

@@ -21,13 +21,24 @@ prior_app = typer.Typer(
 def show(
     graph: Path = typer.Argument(..., help="Scene graph JSON (written by SceneGraph.save)."),
     out: Path = typer.Option(..., "--out", help="Output PNG."),
+    before: Path = typer.Option(
+        None,
+        "--before",
+        help="An earlier version of the graph (e.g. the prior of time T): draw what changed since "
+        "(moved, appeared, lost belief; docs/lifelong.md).",
+    ),
 ) -> None:
-    """Draw a scene graph top-down: rooms by type, anchor boxes by category, support edges."""
+    """Draw a scene graph top-down: rooms by type, anchor boxes by category, support edges; with --before,
+    the change between the two versions."""
     output_file(out)
     from igv.scene_graph.graph import SceneGraph
-    from igv.scene_graph.plot import plot_scene_graph
+    from igv.scene_graph.plot import plot_graph_change, plot_scene_graph
 
     sg = SceneGraph.load(graph)
+    if before is not None:
+        figure = plot_graph_change(SceneGraph.load(before), sg, out)
+        typer.echo(f"wrote {figure} (the change from {before} to {graph})")
+        return
     figure = plot_scene_graph(sg, out)
     typer.echo(f"wrote {figure} ({len(sg.rooms)} rooms, {len(sg.anchors)} anchors)")
 
@@ -309,6 +320,51 @@ def record(
     typer.echo(
         f"wrote {written}: {rec.frames} frames of the tour of house {index}, coverage {rec.tour.coverage:.3f}"
     )
+
+
+@prior_app.command("update")
+def update(
+    graph: Path = typer.Argument(..., help="Scene graph JSON to update (any format version)."),
+    sources: list[Path] = typer.Option(
+        ...,
+        "--from",
+        help="A search's RUN_DIR (its evidence.npz) or an evidence .npz; repeat to apply several in order.",
+    ),
+    out: Path = typer.Option(..., "--out", help="Output scene graph JSON (format version 3)."),
+    force: bool = typer.Option(False, "--force", help="Allow --out to be the input graph (overwrite it)."),
+    figure: Path = typer.Option(None, "--figure", help="Also draw the change (PNG): moved, appeared, lost."),
+) -> None:
+    """Update a scene graph from the evidence of searches (docs/lifelong.md): confirm anchors seen again,
+    add detected objects, lower the belief of anchors that were well observed but not seen."""
+    output_file(out)
+    output_file(figure, "--figure")
+    if out.resolve() == graph.resolve() and not force:
+        fail(f"--out {out} is the input graph; give another path, or --force to overwrite it")
+    from igv.scene_graph.graph import SceneGraph
+    from igv.scene_graph.update import EVIDENCE_FILE, SearchEvidence, changes_of, update_graph
+
+    evidence = [SearchEvidence.load(s / EVIDENCE_FILE if s.is_dir() else s) for s in sources]  # all, first
+    before = SceneGraph.load(graph)
+    after = before
+    for ev in evidence:
+        applied = after.history.applied(ev.evidence_id)
+        after = update_graph(after, ev)
+        typer.echo(_update_line(ev, changes_of(after, ev.evidence_id), applied))
+    after.save(out)
+    typer.echo(f"wrote {out}: {len(after.anchors)} anchors ({len(after.anchors) - len(before.anchors)} new)")
+    if figure is not None:
+        from igv.scene_graph.plot import plot_graph_change
+
+        plot_graph_change(before, after, figure)
+        typer.echo(f"wrote {figure}")
+
+
+def _update_line(evidence, changes, already: bool) -> str:
+    where = f"evidence {evidence.evidence_id} of {evidence.source} (time {evidence.time:g})"
+    if already:
+        return f"{where}: already applied, nothing changed"
+    counts = {k: sum(c.kind == k for c in changes) for k in ("confirm", "move", "add", "lose_belief")}
+    return f"{where}: " + ", ".join(f"{v} {k}" for k, v in counts.items())
 
 
 @prior_app.command("schema")

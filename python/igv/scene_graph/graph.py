@@ -11,11 +11,14 @@ IGM's v_space embedding uses:
 * ``near``     anchor <-> anchor (stored once, source < target): centroid distance below
   ``near_distance``.
 
-File format (``format_version`` 2, ``docs/scene_graph.md``; the pydantic models and JSON Schema of
+File format (``format_version`` 3, ``docs/scene_graph.md``; the pydantic models and JSON Schema of
 ``igv.scene_graph.schema``): a JSON object with ``format_version``, ``provenance``, ``rooms``,
-``anchors``, ``edges`` and a free-form ``metadata`` object. Loading validates the file against the
-schema of its version (1 and 2 are read) and then the references between fields, and rejects unknown
-versions and malformed fields with a :class:`SceneGraphFormatError` naming the file and the field.
+``anchors`` (with the lifelong fields ``belief``, ``last_seen``, ``created_by``, ``confirmed_by``),
+``edges``, the bounded ``history`` of updates (``igv.scene_graph.history``) and a free-form
+``metadata`` object. Loading validates the file against the schema of its version (1, 2 and 3 are
+read; 1 and 2 give belief 1, last_seen None and an empty history) and then the references between
+fields, and rejects unknown versions and malformed fields with a :class:`SceneGraphFormatError`
+naming the file and the field.
 
 Frames: every coordinate is in metres in the map frame of the exploration that built the graph
 (``provenance.map_frame``); :meth:`SceneGraph.transformed` moves a graph into another map frame
@@ -35,6 +38,7 @@ import numpy as np
 from matplotlib.path import Path as MplPath
 from pydantic import BaseModel, ConfigDict, Field
 
+from igv.scene_graph.history import History
 from igv.scene_graph.schema import (  # noqa: F401  (re-exported: the format's names live in schema)
     EDGE_KINDS,
     FORMAT_VERSION,
@@ -107,6 +111,13 @@ class Anchor:
     num_points: int = 0
     n_obs: int = 1
     room_id: int | None = None
+    # Lifelong fields (format version 3, docs/lifelong.md): b_k, the probability that the object is still
+    # there (the IGM weighs it in: phi_k ~ b_k S_k); the time of the last search that saw it (None: only
+    # the prior's build); which search added it ("prior": the build) and which last confirmed it.
+    belief: float = 1.0
+    last_seen: float | None = None
+    created_by: str = "prior"
+    confirmed_by: str | None = None
 
     def __post_init__(self) -> None:
         self.centroid = np.asarray(self.centroid, dtype=np.float64).reshape(3)
@@ -122,6 +133,8 @@ class Anchor:
             raise ValueError(f"anchor {self.id} box_min {self.box_min} exceeds box_max {self.box_max}")
         if not 0.0 <= self.confidence <= 1.0:
             raise ValueError(f"anchor {self.id} confidence must lie in [0, 1], got {self.confidence}")
+        if not 0.0 <= self.belief <= 1.0:
+            raise ValueError(f"anchor {self.id} belief must lie in [0, 1], got {self.belief}")
 
     @property
     def position_2d(self) -> np.ndarray:
@@ -169,6 +182,7 @@ class SceneGraph:
     edges: list[Edge] = field(default_factory=list)
     metadata: dict[str, Any] = field(default_factory=dict)
     provenance: Provenance | None = None
+    history: History = field(default_factory=History)
 
     def room(self, room_id: int) -> Room:
         """The room with this id; KeyError naming it otherwise."""
@@ -215,10 +229,15 @@ class SceneGraph:
                     "num_points": int(a.num_points),
                     "n_obs": int(a.n_obs),
                     "room_id": a.room_id,
+                    "belief": float(a.belief),
+                    "last_seen": None if a.last_seen is None else float(a.last_seen),
+                    "created_by": a.created_by,
+                    "confirmed_by": a.confirmed_by,
                 }
                 for a in self.anchors
             ],
             "edges": [{"kind": e.kind, "source": e.source, "target": e.target} for e in self.edges],
+            "history": self.history.to_dict(),
             "metadata": self.metadata,
         }
 
@@ -245,8 +264,8 @@ class SceneGraph:
         ``map``, ``--prior-transform``). Centroids and room polygons move exactly; heights are kept;
         each axis-aligned box becomes the axis-aligned box of its rotated corners (exact for multiples of
         90 degrees, otherwise larger by up to a factor sqrt(2) per side). Ids, edges and room membership
-        are kept (a rigid motion changes no containment, support or distance); the transform is recorded
-        in ``metadata["prior_transforms"]``."""
+        are kept (a rigid motion changes no containment, support or distance); the centroids of the change
+        log move too; the transform is recorded in ``metadata["prior_transforms"]``."""
         import copy
 
         values = (float(x), float(y), float(yaw))
@@ -273,6 +292,7 @@ class SceneGraph:
                 + shift
             )
             a.box_min[:2], a.box_max[:2] = corners.min(axis=0), corners.max(axis=0)
+        out.history.changes = [_moved_change(c, rot, shift) for c in out.history.changes]
         out.metadata.setdefault("prior_transforms", []).append(
             {"x": values[0], "y": values[1], "yaw": values[2]}
         )
@@ -298,6 +318,19 @@ class SceneGraph:
     def from_dict(cls, data: Any, source: str = "<dict>") -> SceneGraph:
         """Validate and build; ``source`` names the origin in error messages."""
         return _GraphReader(source).read(data)
+
+
+def _moved_change(change, rot: np.ndarray, shift: np.ndarray):
+    """A change-log entry with its centroids moved by the planar transform (rot, shift)."""
+    from dataclasses import replace
+
+    def move(c):
+        if c is None:
+            return None
+        xy = rot @ np.array(c[:2]) + shift
+        return (float(xy[0]), float(xy[1]), float(c[2]))
+
+    return replace(change, old_centroid=move(change.old_centroid), new_centroid=move(change.new_centroid))
 
 
 def parse_transform(text: str, what: str = "--prior-transform") -> tuple[float, float, float]:
@@ -644,6 +677,11 @@ class _GraphReader:
                     num_points=a.num_points,
                     n_obs=a.n_obs,
                     room_id=a.room_id,
+                    # Versions 1 and 2 had no beliefs: every anchor is as the prior's build left it.
+                    belief=getattr(a, "belief", 1.0),
+                    last_seen=getattr(a, "last_seen", None),
+                    created_by=getattr(a, "created_by", "prior"),
+                    confirmed_by=getattr(a, "confirmed_by", None),
                 )
             )
         self.unique_ids(rooms, "rooms")
@@ -662,8 +700,17 @@ class _GraphReader:
                 raise self.fail(f"edges[{i}].target", f"{kind} {e.target} does not exist")
             edges.append(Edge(e.kind, e.source, e.target))
         provenance = getattr(doc, "provenance", None)
+        history = History.from_model(doc.history) if hasattr(doc, "history") else History()
+        for i, c in enumerate(history.changes):
+            if c.anchor not in anchor_ids:
+                raise self.fail(f"history.changes[{i}].anchor", f"anchor {c.anchor} does not exist")
         return SceneGraph(
-            rooms=rooms, anchors=anchors, edges=edges, metadata=doc.metadata, provenance=provenance
+            rooms=rooms,
+            anchors=anchors,
+            edges=edges,
+            metadata=doc.metadata,
+            provenance=provenance,
+            history=history,
         )
 
     def unique_ids(self, items: Sequence[Room] | Sequence[Anchor], name: str) -> None:

@@ -8,7 +8,12 @@ For a target category o_t and each anchor l_k of the graph:
 * spatial context v_space^(k): the embedding of "<support> in a <room type>" when the anchor rests
   on another anchor (an ``on`` edge), "<room type>" when it only has a room, and no term (sim = 0)
   when it has neither.
-* weights (eq. 4): phi_k = S_k / sum_j S_j.
+* weights (eq. 4, with the lifelong belief): phi_k = b_k S_k / sum_j b_j S_j, where b_k in [0, 1] is
+  the anchor's existence belief (``Anchor.belief``, updated from searches by ``igv.scene_graph.update``,
+  ``docs/lifelong.md``). A graph that was never updated has b_k = 1 for every anchor, so this is eq. 4
+  exactly; an anchor a search failed to see where it should have been weighs less, one seen again
+  (or newly added) where the target was last seen weighs more. An anchor at the belief floor stays in
+  the graph but contributes ~nothing.
 * component (eq. 5): mu_k = the anchor centroid projected on the floor; Sigma_k = the covariance of
   a uniform distribution over the anchor's footprint (half extents a: a^2 / 3 per axis) plus an
   isotropic target spread sigma_t^2 (default 0.4 m: a target sits on or beside its anchor, not in it).
@@ -76,8 +81,9 @@ class PriorComponents:
     anchor_ids: np.ndarray  # (K,) int
     mu: np.ndarray  # (K, 2)
     sigma: np.ndarray  # (K, 2, 2)
-    phi: np.ndarray  # (K,) sums to 1
+    phi: np.ndarray  # (K,) sums to 1: b_k S_k / sum_j b_j S_j (eq. 4 with belief)
     scores: np.ndarray  # (K,) S(o_t, l_k), eq. 2
+    beliefs: np.ndarray | None = None  # (K,) b_k (None: all 1)
 
 
 def spatial_context(
@@ -174,10 +180,12 @@ def prior_components(
     """The GMM of eqs. 3-5 for a target, or None when the graph carries no usable prior."""
     params = params or IgmParams()
     scores = association_scores(graph, target, embedder, params.temperature)
-    total = float(scores.sum()) if scores.size else 0.0
+    beliefs = np.array([a.belief for a in graph.anchors], dtype=np.float64)
+    weights = beliefs * scores  # b_k S_k: eq. 4 with the lifelong belief (module docstring)
+    total = float(weights.sum()) if weights.size else 0.0
     if total <= 0.0 or not np.isfinite(total):
         return None
-    keep = scores > 0
+    keep = weights > 0
     anchors = [a for a, k in zip(graph.anchors, keep, strict=True) if k]
     lo = np.array([a.box_min[:2] for a in anchors])
     hi = np.array([a.box_max[:2] for a in anchors])
@@ -189,8 +197,9 @@ def prior_components(
         anchor_ids=np.array([a.id for a in anchors], dtype=np.int64),
         mu=np.array([a.centroid[:2] for a in anchors]),  # the centroid's ground projection (eq. 3)
         sigma=sigma,
-        phi=scores[keep] / total,  # eq. 4
+        phi=weights[keep] / total,  # eq. 4 with belief: phi_k = b_k S_k / sum_j b_j S_j
         scores=scores[keep],
+        beliefs=beliefs[keep],
     )
 
 

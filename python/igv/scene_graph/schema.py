@@ -9,9 +9,13 @@ rooms that exist, ``box_min <= box_max``) follow in ``graph``.
 
 Versions (the version policy of ``docs/scene_graph.md``): a reader accepts every version in
 :data:`SUPPORTED_VERSIONS` and writes :data:`FORMAT_VERSION`. Version 1 had no ``provenance``;
-version 2 adds it (required). A new required field, a removed field or a changed meaning or unit is a
-new version; the free-form ``metadata`` object may grow without one. Unknown fields outside
-``metadata`` are errors (a misspelt key is never silently ignored).
+version 2 adds it (required); version 3 adds what the lifelong update (``igv.scene_graph.update``,
+``docs/lifelong.md``) keeps: per anchor ``belief``, ``last_seen``, ``created_by`` and ``confirmed_by``, and
+the graph's bounded ``history`` (change log and the ids of the searches applied). Reading a version-1 or
+-2 file gives every anchor belief 1, last_seen null, created_by "prior" and an empty history. A new
+required field, a removed field or a changed meaning or unit is a new version; the free-form
+``metadata`` object may grow without one. Unknown fields outside ``metadata`` are errors (a misspelt
+key is never silently ignored).
 
 ``scene_graph_json_schema()`` exports the JSON Schema (draft 2020-12) of the version written; the
 copy in ``docs/scene_graph.schema.json`` is checked against it by the tests.
@@ -31,11 +35,12 @@ from pydantic import (
     WithJsonSchema,
 )
 
-FORMAT_VERSION = 2
-SUPPORTED_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+SUPPORTED_VERSIONS = (1, 2, 3)
 ROOM_SOURCES = ("dataset", "segmented")
 EDGE_KINDS = ("in_room", "on", "near")
 PROVENANCE_SOURCES = ("simulator", "bag", "frames", "unknown")
+CHANGE_KINDS = ("confirm", "move", "add", "lose_belief")
 SCHEMA_ID = f"urn:igv:scene-graph:{FORMAT_VERSION}"
 
 
@@ -60,6 +65,17 @@ def _finite_vector(n: int):
 Vec3 = _finite_vector(3)
 Point2 = _finite_vector(2)
 NonNegInt = Annotated[int, Field(ge=0)]
+
+
+def _finite(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"value must be finite, got {value!r}")
+    return float(value)
+
+
+FiniteFloat = Annotated[float, PlainValidator(_finite), WithJsonSchema({"type": "number"})]
 
 
 class _Strict(BaseModel):
@@ -92,6 +108,58 @@ class AnchorModel(_Strict):
     num_points: NonNegInt = Field(description="fused voxels (or points) that support the anchor")
     n_obs: NonNegInt = Field(description="frames that observed it")
     room_id: int | None = Field(None, description="id of the room containing it, null when none")
+
+
+class AnchorModelV3(AnchorModel):
+    """An anchor of format version 3: the version-2 fields plus what the lifelong update keeps."""
+
+    belief: float = Field(
+        ge=0, le=1, description="b_k: probability that the object is still there (IGM weight phi_k ~ b_k S_k)"
+    )
+    last_seen: FiniteFloat | None = Field(
+        description="time of the last search that detected it (sequence index or seconds); "
+        "null: only the prior's build"
+    )
+    created_by: str = Field(description='"prior" for the graph\'s build, else the search that added it')
+    confirmed_by: str | None = Field(description="the last search that detected it again; null when none")
+
+
+class ChangeValues(_Strict):
+    """An anchor's belief and centroid before or after a change."""
+
+    belief: float = Field(ge=0, le=1)
+    centroid: Vec3
+
+
+class ChangeModel(_Strict):
+    """One entry of the change log: what a search changed on one anchor."""
+
+    time: FiniteFloat = Field(description="the search's time (SearchEvidence.time)")
+    evidence: str = Field(description="id of the search evidence that made the change")
+    anchor: int = Field(description="anchor id")
+    kind: Literal["confirm", "move", "add", "lose_belief"] = Field(
+        description="confirm: detected again in place; move: detected again, centroid refined by >= "
+        "move_threshold; add: a detection with no anchor near; lose_belief: well observed, not detected"
+    )
+    old: ChangeValues | None = Field(description="before (null for add)")
+    new: ChangeValues = Field(description="after")
+
+
+class AppliedEvidence(_Strict):
+    """A search whose evidence was applied (applying it again changes nothing)."""
+
+    id: str = Field(description="content hash of the evidence (SearchEvidence.evidence_id)")
+    time: FiniteFloat
+    source: str = Field(description="where the evidence came from, e.g. the run folder")
+
+
+class HistoryModel(_Strict):
+    """The graph's bounded history; the oldest entries beyond the bound are dropped and counted."""
+
+    changes: list[ChangeModel]
+    dropped_changes: NonNegInt = Field(description="oldest change entries dropped by the bound")
+    evidence: list[AppliedEvidence]
+    dropped_evidence: NonNegInt = Field(description="oldest applied-evidence ids dropped by the bound")
 
 
 class EdgeModel(_Strict):
@@ -167,20 +235,29 @@ class SceneGraphFileV1(_FileBase):
 
 
 class SceneGraphFileV2(_FileBase):
-    """A scene-graph file, format version 2 (the version written)."""
+    """Format version 2 (read only): provenance, no beliefs or history."""
 
-    model_config = ConfigDict(title="IGV scene graph", strict=True, extra="forbid")
-
-    format_version: Literal[2] = Field(description="2; readers reject versions they do not know")
+    format_version: Literal[2]
     provenance: Provenance
 
 
-MODELS: dict[int, type[_FileBase]] = {1: SceneGraphFileV1, 2: SceneGraphFileV2}
+class SceneGraphFileV3(_FileBase):
+    """A scene-graph file, format version 3 (the version written)."""
+
+    model_config = ConfigDict(title="IGV scene graph", strict=True, extra="forbid")
+
+    format_version: Literal[3] = Field(description="3; readers reject versions they do not know")
+    provenance: Provenance
+    anchors: list[AnchorModelV3]
+    history: HistoryModel
+
+
+MODELS: dict[int, type[_FileBase]] = {1: SceneGraphFileV1, 2: SceneGraphFileV2, 3: SceneGraphFileV3}
 
 
 def scene_graph_json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of the file version written (:data:`FORMAT_VERSION`)."""
-    schema = SceneGraphFileV2.model_json_schema()
+    schema = SceneGraphFileV3.model_json_schema()
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": SCHEMA_ID, **schema}
 
 
