@@ -80,9 +80,17 @@ format: venv
 	$(VENV)/bin/ruff format python tests benchmarks
 	$(VENV)/bin/clang-format -i $$(git ls-files 'cpp/*.hpp' 'cpp/*.cpp' 'bindings/*.cpp' 'bindings/*.hpp' 'tests/cpp/*.cpp')
 
+# Every benchmark (or BENCHES="bench_planner bench_sim") writes benchmarks/results/<name>.json; then the
+# README's benchmark table is rendered from those files and printed (benchmarks/render_readme.py; a test
+# checks that README.md agrees with the committed JSON). Not part of `make test`.
+BENCHES ?= $(patsubst benchmarks/%.py,%,$(sort $(wildcard benchmarks/bench_*.py)))
+BENCH_RESULTS ?= benchmarks/results
 bench: install
-	@mkdir -p outputs/bench
-	for b in benchmarks/bench_*.py; do $(PY) $$b --json outputs/bench/$$(basename $$b .py).json || exit 1; done
+	@mkdir -p $(BENCH_RESULTS)
+	@for b in $(BENCHES); do \
+	  echo "== $$b"; $(PY) benchmarks/$$b.py --json $(BENCH_RESULTS)/$$b.json || exit 1; \
+	done
+	$(PY) benchmarks/render_readme.py --results $(BENCH_RESULTS) --write
 
 clean:
 	rm -rf build outputs

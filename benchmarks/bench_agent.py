@@ -1,83 +1,221 @@
-"""Whole agent step (camera + mapping + perception + planning) and where its time goes.
+"""Whole agent step (camera + mapping + perception + planning), where its time goes, and how mapping scales
+with the house.
 
-Runs search episodes on bundled houses with the full IGV-RRT agent (caption scorer, sim detector)
-and reports per-stage medians and means per step, the agent step against the simulator step
-measured in the same run (render + env.step: the reference), and the projected 500-step episode
-time. Target (issue 6): agent step <= 15 ms median, a 500-step episode <= 8 s.
+Runs search episodes with the full IGV-RRT agent (caption scorer, sim detector) on the bundled houses and,
+when ../shared/data holds them, on the 26 m2 bundled house 0 and the 168 m2 house 0 of houses_large_dev.
+Per episode: the agent step's median and 10th / 90th percentile in wall time and process CPU time, the
+per-stage medians of the agent's own timings (wall: perception, mapping, planning, control), and the
+simulator step measured in the same run (render + env.step: the reference).
 
-    python benchmarks/bench_agent.py --json outputs/bench/bench_agent.json
+Mapping CPU: each episode's frames (and its v_obs) are replayed through a fresh ``MapState`` after the
+episode, timing ``update`` in thread CPU time frame by frame: the mapping stage on exactly the agent's
+frames without perception or planning between them. Scaling (issue 17: the 168 m2 house within 1.3x of the
+26 m2 one):
+
+* ``houses``: mapping CPU median of the 168 m2 house's episode over the 26 m2 house's (each its own frames:
+  bigger rooms also mean longer rays, so more voxels per frame), over all steps and over the first k steps
+  of both (k the shorter episode's length: the same phases, look-around then planning);
+* ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
+  same frames on its own grid (map size alone).
+
+Targets: agent step <= 5 ms median CPU (issue 17); the scaling ratios <= 1.3.
+
+    .venv/bin/python benchmarks/bench_agent.py --json outputs/bench/bench_agent.json
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
+import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from igv.config import RunConfig
-from igv.runs.episode import build_agent, load_or_build_prior, make_setup
-from igv.sim.env import make_env
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _emit import emit  # noqa: E402
+from igv import native_core  # noqa: E402
+from igv.config import RunConfig  # noqa: E402
+from igv.core.observation import Observation  # noqa: E402
+from igv.mapping.state import MapState  # noqa: E402
+from igv.runs.episode import build_agent, load_or_build_prior, make_setup  # noqa: E402
+from igv.sim.env import make_env  # noqa: E402
 
-EPISODES = [(1, "HousePlant", 0), (0, "Vase", 0), (2, "Laptop", 0)]
+LARGE_HOUSES = (
+    Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor" / "houses_large_dev.jsonl.gz"
+)
+# (houses file or None for the bundled sample, index, target, seed)
+EPISODES = [(None, 1, "HousePlant", 0), (None, 0, "Vase", 0), (None, 2, "Laptop", 0)]
+SMALL = (None, 0, "Book", 0)  # 26 m2 of navigable floor
+LARGE = (str(LARGE_HOUSES), 0, "Book", 0)  # 168 m2
 STAGES = ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
+TARGET_STEP_CPU_MS = 5.0
+TARGET_SCALING = 1.3
 
 
-def run(index: int, target: str, seed: int, steps: int, cache: Path) -> dict:
-    setup = make_setup(None, index, target, 1.0, seed)
-    graph = load_or_build_prior(setup, cache / f"prior_{index}_{seed}.json", seed)
-    agent = build_agent(setup, graph, RunConfig())
+def spread(values) -> dict[str, float]:
+    v = np.asarray(values, dtype=np.float64)
+    return {
+        "median": round(float(np.median(v)), 3),
+        "p10": round(float(np.percentile(v, 10)), 3),
+        "p90": round(float(np.percentile(v, 90)), 3),
+    }
+
+
+def replay_mapping(setup, frames, v_obs, config: RunConfig, grid=None) -> list[float]:
+    """Thread-CPU milliseconds of MapState.update for each recorded frame (a fresh map state on an IGM with
+    20 seeded anchors, so that the refresh keeps the best unexplored mode as the agent's does)."""
+    grid = grid if grid is not None else frames[0][2]
+    igm = native_core().mapping.InfoGainMap(grid)
+    rng = np.random.default_rng(0)
+    x0, y0 = grid.origin_x, grid.origin_y
+    size_x, size_y = grid.width * grid.resolution, grid.height * grid.resolution
+    mu = np.column_stack([x0 + rng.uniform(0.2, 0.8, 20) * size_x, y0 + rng.uniform(0.2, 0.8, 20) * size_y])
+    igm.set_anchors(mu, np.stack([np.eye(2) * 0.5] * 20), rng.uniform(0.2, 1.0, 20))
+    maps = MapState(igm, setup.camera, config.maps)
+    cpu = []
+    for (obs, _, _), v in zip(frames, v_obs, strict=True):
+        c = time.thread_time()
+        maps.update(obs, v)
+        cpu.append(1e3 * (time.thread_time() - c))
+    return cpu
+
+
+def run(houses: str | None, index: int, target: str, seed: int, steps: int, cache: Path) -> dict:
+    setup = make_setup(houses, index, target, 1.0, seed)
+    graph = load_or_build_prior(
+        setup, cache / f"prior_{Path(houses or 'bundled').stem}_{index}_{seed}.json", seed
+    )
+    config = RunConfig()
+    agent = build_agent(setup, graph, config)
     env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=steps)
-    obs, done, env_ms, agent_ms = env.reset(), False, [], []
+    obs, done = env.reset(), False
     agent.reset()
+    agent_wall, agent_cpu, env_ms, frames = [], [], [], []
+    grid = agent.maps.grid
     while not done:
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         action = agent.act(obs)
-        t1 = time.perf_counter()
+        w1, c1 = time.perf_counter(), time.process_time()
+        frames.append((Observation(obs.rgb, obs.depth, obs.pose, obs.camera, step=obs.step), action, grid))
         obs, done, _ = env.step(action)
-        env_ms.append((time.perf_counter() - t1) * 1e3)
-        agent_ms.append((t1 - t0) * 1e3)
+        env_ms.append(1e3 * (time.perf_counter() - w1))
+        agent_wall.append(1e3 * (w1 - w0))
+        agent_cpu.append(1e3 * (c1 - c0))
     timings = agent.trace.timings
+    mapping_cpu = replay_mapping(setup, frames, agent.trace.v_obs, config)
     return {
         "episode": f"{setup.world_T.name}/{target}/seed{seed}",
-        "steps": len(agent_ms),
-        "agent_step_ms": {"median": float(np.median(agent_ms)), "mean": float(np.mean(agent_ms))},
-        "sim_step_ms": {"median": float(np.median(env_ms)), "mean": float(np.mean(env_ms))},
-        "stages_mean_ms": {s: float(np.mean([getattr(t, s) for t in timings])) for s in STAGES},
-        "stages_median_ms": {s: float(np.median([getattr(t, s) for t in timings])) for s in STAGES},
+        "grid": list(grid.shape),
+        "steps": len(agent_wall),
+        "agent_step_wall_ms": spread(agent_wall),
+        "agent_step_cpu_ms": spread(agent_cpu),
+        "sim_step_wall_ms": spread(env_ms),
+        "stages_median_wall_ms": {
+            s: round(float(np.median([getattr(t, s) for t in timings])), 3) for s in STAGES
+        },
+        "mapping_replay_cpu_ms": spread(mapping_cpu),
+        "_mapping_cpu": mapping_cpu,
+        "_frames": frames,
+        "_v_obs": list(agent.trace.v_obs),
+        "_setup": setup,
     }
+
+
+def grid_scaling(small: dict, large_grid_shape: list[int]) -> dict:
+    """The small house's frames on its own grid and on a grid of the large house's size (same frames)."""
+    config = RunConfig()
+    own = small["_frames"][0][2]
+    h, w = large_grid_shape
+    big = native_core().mapping.Grid2D(
+        own.origin_x - 0.5 * (w - own.width) * own.resolution,
+        own.origin_y - 0.5 * (h - own.height) * own.resolution,
+        own.resolution,
+        w,
+        h,
+    )
+    on_own = replay_mapping(small["_setup"], small["_frames"], small["_v_obs"], config, own)
+    on_big = replay_mapping(small["_setup"], small["_frames"], small["_v_obs"], config, big)
+    return {
+        "own_grid": list(own.shape),
+        "large_grid": [h, w],
+        "own_cpu_ms": spread(on_own),
+        "large_cpu_ms": spread(on_big),
+        "ratio": round(float(np.median(on_big) / np.median(on_own)), 3),
+    }
+
+
+def public(row: dict) -> dict:
+    return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--no-scaling", action="store_true", help="skip the 26 / 168 m2 episodes")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [run(i, t, s, args.steps, Path(tmp)) for i, t, s in EPISODES]
-    print(f"{'episode':34s} {'steps':>5s} {'agent med':>9s} {'sim med':>8s} {'ratio':>6s}  stage means (ms)")
-    for r in rows:
-        ratio = r["agent_step_ms"]["median"] / max(r["sim_step_ms"]["median"], 1e-9)
-        stages = "  ".join(f"{k[:-3]} {v:.2f}" for k, v in r["stages_mean_ms"].items())
-        print(
-            f"{r['episode']:34s} {r['steps']:5d} {r['agent_step_ms']['median']:9.2f} "
-            f"{r['sim_step_ms']['median']:8.2f} {ratio:6.1f}  {stages}"
-        )
-    all_agent = np.median([r["agent_step_ms"]["median"] for r in rows])
-    all_sim = np.median([r["sim_step_ms"]["median"] for r in rows])
-    projected = 500 * (all_agent + all_sim) / 1e3
-    verdict = "meets" if all_agent <= 15.0 else "misses"
+        runs = {episode: run(*episode, args.steps, Path(tmp)) for episode in EPISODES}
+        rows = list(runs.values())
+        scaling = None
+        if not args.no_scaling and LARGE_HOUSES.exists():
+            small = runs[SMALL] if SMALL in runs else run(*SMALL, args.steps, Path(tmp))
+            large = run(*LARGE, args.steps, Path(tmp))
+            houses_ratio = large["mapping_replay_cpu_ms"]["median"] / small["mapping_replay_cpu_ms"]["median"]
+            # The same phases of both searches (the initial 360 look, then planning): their first k steps.
+            k = min(small["steps"], large["steps"])
+            prefix_ratio = float(np.median(large["_mapping_cpu"][:k]) / np.median(small["_mapping_cpu"][:k]))
+            scaling = {
+                "small": public(small),
+                "large": public(large),
+                "houses_ratio": round(houses_ratio, 3),
+                "houses_ratio_first_steps": {"steps": k, "ratio": round(prefix_ratio, 3)},
+                "grid": grid_scaling(small, large["grid"]),
+            }
     print(
-        f"agent step median {all_agent:.2f} ms ({verdict} <= 15 ms); "
-        f"projected 500-step episode {projected:.1f} s"
+        f"{'episode':34s} {'steps':>5s} {'cpu med':>8s} {'wall med':>8s} {'map cpu':>8s}  "
+        "stage medians (wall ms)"
     )
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        summary = {"agent_step_median_ms": all_agent, "projected_episode_s": projected}
-        args.json.write_text(json.dumps({"episodes": rows, "summary": summary}, indent=2))
+    for r in rows + ([scaling["large"]] if scaling else []):
+        stages = "  ".join(f"{k[:-3]} {v:.2f}" for k, v in r["stages_median_wall_ms"].items())
+        print(
+            f"{r['episode']:34s} {r['steps']:5d} {r['agent_step_cpu_ms']['median']:8.2f} "
+            f"{r['agent_step_wall_ms']['median']:8.2f} {r['mapping_replay_cpu_ms']['median']:8.2f}  {stages}"
+        )
+    step_cpu = float(np.median([r["agent_step_cpu_ms"]["median"] for r in rows]))
+    summary = {
+        "agent_step_cpu_median_ms": round(step_cpu, 3),
+        "agent_step_wall_median_ms": round(
+            float(np.median([r["agent_step_wall_ms"]["median"] for r in rows])), 3
+        ),
+        "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
+    }
+    print(
+        f"agent step median {step_cpu:.2f} ms CPU "
+        f"({'meets' if summary['meets_step_target'] else 'misses'} <= {TARGET_STEP_CPU_MS} ms)"
+    )
+    if scaling:
+        summary["mapping_scaling_houses"] = scaling["houses_ratio"]
+        summary["mapping_scaling_houses_first_steps"] = scaling["houses_ratio_first_steps"]["ratio"]
+        summary["mapping_scaling_grid"] = scaling["grid"]["ratio"]
+        print(
+            f"mapping CPU per step, 168 / 26 m2: houses {scaling['houses_ratio']}x (own frames; "
+            f"{scaling['houses_ratio_first_steps']['ratio']}x over the first "
+            f"{scaling['houses_ratio_first_steps']['steps']} steps of each), grid "
+            f"{scaling['grid']['ratio']}x (same frames on a {scaling['grid']['large_grid']} grid); target <= "
+            f"{TARGET_SCALING}x"
+        )
+    result = {
+        "episodes": [public(r) for r in rows],
+        "scaling": scaling,
+        "summary": summary,
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+    }
+    emit(result, args.json)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,11 @@ per-object and room views) along ``--episodes`` search episodes of the bundled h
 thread (``embed([caption])`` on an empty cache: tokenizer, forward, bookkeeping), CPU time and wall
 time, both backends interleaved caption by caption in the same run, and their ratio.
 
+Then int8 dynamic quantisation of the ONNX export (``--int8``), the route issue 17 suggests to reach
+5 ms per caption: each variant (every weight matrix; only the feed-forward ones; only the attention
+blocks) against the fp32 export on the same captions, min cosine and CPU ms per caption, so the choice
+of fp32 as the default rests on a measurement (int8 must keep cosine >= 0.999 with torch).
+
 Then, for 200 distinct category phrases (the size of a large scene graph), on the default backend:
   * cold: first ``embed`` through MiniLM on CPU (the model forward, one string at a time), against
     cold_batched, the same with batches of 64 (torch: faster, but not bit-reproducible),
@@ -178,6 +183,66 @@ def backend_comparison(captions: list[str], timed: int) -> dict:
     return result
 
 
+INT8_VARIANTS = {
+    "all_matmuls": lambda names: {"op_types_to_quantize": ["MatMul", "Attention"]},
+    "feed_forward": lambda names: {
+        "nodes_to_quantize": [
+            n for n in names if "intermediate" in n or ("output/dense" in n and "attention" not in n)
+        ]
+    },
+    "attention_blocks": lambda names: {"op_types_to_quantize": ["Attention"]},
+}
+
+
+def int8_study(captions: list[str], timed: int) -> dict:
+    """Min cosine against the fp32 export and CPU ms per caption of int8 dynamic-quantised variants."""
+    import onnx
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    from igv.knowledge.embeddings import _OnnxMiniLM
+
+    fp32 = MiniLMEmbedder(backend="onnx")._onnx
+    manifest = json.loads((fp32.folder / "export.json").read_text(encoding="utf-8"))
+    names = [n.name for n in onnx.load(str(fp32.folder / "model.onnx")).graph.node]
+    reference = np.stack([_unit(fp32.embed_one(c)) for c in captions])
+    out = {"fp32_cpu_ms_per_caption": _summary(_cpu_ms(fp32, captions[:timed]))}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, options in INT8_VARIANTS.items():
+            folder = Path(tmp) / name
+            folder.mkdir()
+            (folder / "tokenizer.json").write_bytes((fp32.folder / "tokenizer.json").read_bytes())
+            # DefaultTensorType: the fused graph's contrib ops (Attention, SkipLayerNorm) have no type info.
+            quantize_dynamic(
+                str(fp32.folder / "model.onnx"),
+                str(folder / "model.onnx"),
+                per_channel=True,
+                weight_type=QuantType.QInt8,
+                extra_options={"DefaultTensorType": 1},
+                **options(names),
+            )
+            runtime = _OnnxMiniLM(folder, manifest)
+            rows = np.stack([_unit(runtime.embed_one(c)) for c in captions])
+            out[name] = {
+                "min_cosine_vs_fp32": float(np.sum(rows * reference, axis=1).min()),
+                "cpu_ms_per_caption": _summary(_cpu_ms(runtime, captions[:timed])),
+            }
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _cpu_ms(runtime, captions: list[str]) -> list[float]:
+    runtime.embed_one("warm-up")
+    ms = []
+    for caption in captions:
+        c0 = time.thread_time()
+        runtime.embed_one(caption)
+        ms.append(1e3 * (time.thread_time() - c0))
+    return ms
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the results here")
@@ -188,6 +253,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20, help="episodes whose captions are compared")
     parser.add_argument("--steps", type=int, default=200, help="step budget of each of those episodes")
     parser.add_argument("--timed", type=int, default=200, help="captions timed on both backends")
+    parser.add_argument("--int8", action="store_true", help="also measure int8-quantised exports")
     args = parser.parse_args()
 
     captions, episodes = episode_captions(args.episodes, args.steps, MiniLMEmbedder())
@@ -200,6 +266,16 @@ def main() -> None:
         f"{torch_ms['median']:.2f} [{torch_ms['p10']:.2f}, {torch_ms['p90']:.2f}]: "
         f"{backends['torch_over_onnx_cpu']:.1f}x (wall {backends['torch_over_onnx_wall']:.1f}x)"
     )
+
+    if args.int8:
+        backends["int8"] = int8_study(captions, args.timed)
+        for name in INT8_VARIANTS:
+            v = backends["int8"][name]
+            print(
+                f"int8 {name}: min cosine vs fp32 {v['min_cosine_vs_fp32']:.5f}, "
+                f"{v['cpu_ms_per_caption']['median']:.2f} CPU ms per caption "
+                f"(fp32 {backends['int8']['fp32_cpu_ms_per_caption']['median']:.2f})"
+            )
 
     vocab = Vocabulary.default()
     words = [*vocab.rooms, *vocab.furniture, *vocab.objects]

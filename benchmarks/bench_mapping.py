@@ -1,11 +1,20 @@
-"""Map-layer speed: VLM-SM and explored-mask updates, IGM build, and E/S queries on a 20 x 20 m map.
+"""Map-layer speed: the visible wedge, M_exp and VLM-SM updates, the IGM refresh, build and E/S queries, and
+the navigable mask, native against numpy references and whole-map passes on the same frames.
 
-Setup (issue 2): a 400 x 400 grid at 0.05 m, 160 x 120 depth frames (HFOV 79 deg, camera at 0.88 m, depth
-0.5-5 m) ray-cast once up front in numpy from a seeded box room (12 x 10 m, furniture boxes) along a loop
-of camera poses. Per-frame costs of the native layers are compared with the numpy references measured in
-the same run (``tests/python/reference/mapping_reference.py``): ``vlm_update`` is a VLFM-style full-map
-update (every cell's angle, occlusion and eqs. 7-9 over the whole map), ``explored_update`` the same for
-M_exp.
+Setup: a 400 x 400 grid at 0.05 m, 160 x 120 depth frames (HFOV 79 deg, camera at 0.88 m, depth 0.5-5 m)
+ray-cast once up front in numpy from a seeded box room (12 x 10 m, furniture boxes) along a loop of camera
+poses. Every frame goes through both sides of each comparison, one after the other, and each call is timed
+on its own: per-call medians with 10th / 90th percentiles, thread CPU time (the figure targets use) next to
+wall time.
+
+* ``vlm_update`` / ``explored_update``: the native layers (each with its own wedge) against the numpy
+  full-map references (``tests/python/reference/mapping_reference.py``: every cell's visibility and eqs. 7-9
+  over the whole map, VLFM-style);
+* ``wedge`` + ``explored_from_wedge`` + ``vlm_from_wedge``: the agent's path, one shared wedge;
+* ``igm_refresh_window`` against ``igm_refresh_full``: the IGM refreshed over the wedge's box or the map;
+* ``navigable_update`` (NavigableMap: the cells the frame changed) against ``navigable_full`` (the exact EDT
+  over the map, as the agent did before), both after the same OccupancyMap insert;
+* ``igm_build_200`` and ``gain_query_2000`` against numpy (repeated calls, not per frame).
 
 Targets: VLM-SM update >= 20x faster than the full-map reference and <= 1 ms; explored mask <= 1 ms; IGM
 build for 200 anchors <= 10 ms; E and S for 2,000 points <= 1 ms.
@@ -16,7 +25,6 @@ build for 200 anchors <= 10 ms; E and S for 2,000 points <= 1 ms.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -28,6 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from igv import native_core
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _emit import emit  # noqa: E402
 
 # The numpy references are test code, not part of the installed package: they live beside the tests.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
@@ -42,6 +53,8 @@ ROOM = (-6.0, -5.0, 6.0, 5.0, 2.6)
 VLM_MAX_RANGE = 5.0
 EXPLORE_RANGE = 3.0
 QUERY_RADIUS = 0.5
+ROBOT_RADIUS = 0.18
+BAND = (0.1, 1.5)
 
 
 def room_boxes(rng: np.random.Generator, count: int = 14) -> np.ndarray:
@@ -72,21 +85,32 @@ def random_anchors(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.nda
     return mu, 0.5 * (sigma + sigma.transpose(0, 2, 1)), rng.uniform(0.1, 1.0, k)
 
 
-def time_per_call(fn: Callable[[int], object], calls: int, repeats: int = 5) -> dict[str, float]:
-    """Per-call milliseconds over `repeats` batches of `calls` calls (fn gets the call index).
+class Timer:
+    """Per-call thread CPU and wall milliseconds of named steps."""
 
-    ``cpu_ms`` is this thread's CPU time (the native calls run on the calling thread), the figure the targets
-    are checked against: on a shared machine wall time also counts the time other processes hold the core.
-    ``wall_ms`` is reported next to it. Both are minima over batches; ``wall_median_ms`` shows the spread.
-    """
-    cpu, wall = [], []
-    for _ in range(repeats):
+    def __init__(self) -> None:
+        self.cpu: dict[str, list[float]] = {}
+        self.wall: dict[str, list[float]] = {}
+
+    def __call__(self, step: str, fn: Callable[..., object], *args, **kwargs) -> object:
         c0, w0 = time.thread_time(), time.perf_counter()
-        for i in range(calls):
-            fn(i)
-        cpu.append((time.thread_time() - c0) / calls * 1e3)
-        wall.append((time.perf_counter() - w0) / calls * 1e3)
-    return {"cpu_ms": float(min(cpu)), "wall_ms": float(min(wall)), "wall_median_ms": float(np.median(wall))}
+        out = fn(*args, **kwargs)
+        self.cpu.setdefault(step, []).append(1e3 * (time.thread_time() - c0))
+        self.wall.setdefault(step, []).append(1e3 * (time.perf_counter() - w0))
+        return out
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        def spread(v: list[float]) -> dict[str, float]:
+            return {
+                "median": float(np.median(v)),
+                "p10": float(np.percentile(v, 10)),
+                "p90": float(np.percentile(v, 90)),
+            }
+
+        return {
+            k: {"calls": len(v), "cpu_ms": spread(v), "wall_ms": spread(self.wall[k])}
+            for k, v in self.cpu.items()
+        }
 
 
 def main() -> None:
@@ -106,76 +130,122 @@ def main() -> None:
         f"ray-cast {len(depths)} frames of {WIDTH}x{HEIGHT} in {time.perf_counter() - t0:.1f} s (numpy, once)"
     )
     n = len(poses)
-
-    results: dict[str, dict[str, float]] = {}
-    vlm = mapping.VlmScoreMap(grid)
     scores = rng.uniform(0.0, 1.0, n)
-    results["vlm_update"] = time_per_call(
-        lambda i: vlm.update(poses[i % n], depths[i % n], scores[i % n], HFOV, VLM_MAX_RANGE), n
-    )
-    explored = mapping.ExploredMask(grid, explore_range=EXPLORE_RANGE)
-    results["explored_update"] = time_per_call(
-        lambda i: explored.update(depths[i % n], poses[i % n], HFOV), n
-    )
+    mu, sigma, phi = random_anchors(rng, 200)
+    timer = Timer()
 
+    # Per frame, every side of every comparison on the same frame.
+    vlm, explored = mapping.VlmScoreMap(grid), mapping.ExploredMask(grid, explore_range=EXPLORE_RANGE)
+    shared_vlm, shared_explored = (
+        mapping.VlmScoreMap(grid),
+        mapping.ExploredMask(grid, explore_range=EXPLORE_RANGE),
+    )
+    igm_window, igm_full = mapping.InfoGainMap(grid), mapping.InfoGainMap(grid)
+    igm_window.set_anchors(mu, sigma, phi)
+    igm_full.set_anchors(mu, sigma, phi)
+    occupancy = mapping.OccupancyMap(grid, 0.1)
+    navigable = mapping.NavigableMap(grid, ROBOT_RADIUS, *BAND)
     conf = np.zeros(grid.shape, np.float32)
     value = np.zeros(grid.shape, np.float32)
-
-    def reference_vlm(i: int) -> None:
-        nonlocal conf, value
-        conf, value = ref.vlm_update(conf, value, grid, poses[i], depths[i], scores[i], HFOV, VLM_MAX_RANGE)
-
-    results["vlm_update_numpy_full_map"] = time_per_call(reference_vlm, 4, repeats=2)
     mask_ref = np.zeros(grid.shape, np.uint8)
-    results["explored_update_numpy_full_map"] = time_per_call(
-        lambda i: ref.explored_update(mask_ref, grid, depths[i], poses[i], HFOV, EXPLORE_RANGE), 4, repeats=2
-    )
+    for i in range(n):
+        pose, depth = poses[i], depths[i]
+        timer("vlm_update", vlm.update, pose, depth, scores[i], HFOV, VLM_MAX_RANGE)
+        timer("explored_update", explored.update, depth, pose, HFOV)
+        conf, value = timer(
+            "vlm_update_numpy_full_map",
+            ref.vlm_update,
+            conf,
+            value,
+            grid,
+            pose,
+            depth,
+            scores[i],
+            HFOV,
+            VLM_MAX_RANGE,
+        )
+        mask_ref = timer(
+            "explored_update_numpy_full_map",
+            ref.explored_update,
+            mask_ref,
+            grid,
+            depth,
+            pose,
+            HFOV,
+            EXPLORE_RANGE,
+        )
+        wedge = timer("wedge", mapping.VisibleWedge, grid, depth, pose, HFOV, VLM_MAX_RANGE)
+        timer("explored_from_wedge", shared_explored.update_from, wedge)
+        timer("vlm_from_wedge", shared_vlm.update_from, wedge, scores[i], VLM_MAX_RANGE)
+        timer("igm_refresh_window", igm_window.refresh, shared_explored, shared_vlm, wedge.bounding_box)
+        timer("igm_refresh_full", igm_full.refresh, shared_explored, shared_vlm)
+        occupancy.insert_depth(depth, pose, HFOV, VLM_MAX_RANGE)
+        timer("navigable_update", navigable.update, occupancy, float(pose[0]), float(pose[1]))
+        timer("navigable_full", occupancy.navigable, ROBOT_RADIUS, *BAND)
+    if not np.array_equal(np.asarray(shared_explored.mask()), mask_ref):
+        raise AssertionError("the native explored mask differs from the numpy reference")
 
-    mu, sigma, phi = random_anchors(rng, 200)
-    igm = mapping.InfoGainMap(grid)
-    results["igm_build_200"] = time_per_call(lambda i: igm.set_anchors(mu, sigma, phi), 5)
-    results["igm_build_200_numpy_full_map"] = time_per_call(
-        lambda i: ref.igm_mass(grid, mu, sigma, phi), 1, 1
-    )
-    results["igm_refresh"] = time_per_call(lambda i: igm.refresh(explored, vlm), 10)
-
+    for _ in range(5):
+        timer("igm_build_200", igm_window.set_anchors, mu, sigma, phi)
+    timer("igm_build_200_numpy_full_map", ref.igm_mass, grid, mu, sigma, phi)
     points = np.column_stack([rng.uniform(-6.0, 6.0, 2000), rng.uniform(-5.0, 5.0, 2000)])
-    results["gain_query_2000"] = time_per_call(lambda i: igm.query(points, QUERY_RADIUS), 20)
-    # The direct numpy disc sums are O(map) per point: time 50 points and scale to 2,000.
+    for _ in range(20):
+        timer("gain_query_2000", igm_window.query, points, QUERY_RADIUS)
+    # The direct numpy disc sums are O(map) per point: 50 points per call, scaled to 2,000 below.
     sub = points[:50]
-    sums = time_per_call(
-        lambda i: ref.gain_queries(grid, igm.entropy(), explored.mask(), vlm.value(), sub, QUERY_RADIUS), 1, 1
-    )
-    results["gain_query_2000_numpy_disc_sums"] = {k: v * len(points) / len(sub) for k, v in sums.items()}
+    for _ in range(3):
+        timer(
+            "gain_query_50_numpy_disc_sums",
+            ref.gain_queries,
+            grid,
+            igm_window.entropy(),
+            shared_explored.mask(),
+            shared_vlm.value(),
+            sub,
+            QUERY_RADIUS,
+        )
+    results = timer.summary()
+    scaled = results.pop("gain_query_50_numpy_disc_sums")
+    factor = len(points) / len(sub)
+    results["gain_query_2000_numpy_disc_sums"] = {
+        "calls": scaled["calls"],
+        **{k: {s: v * factor for s, v in d.items()} for k, d in scaled.items() if k != "calls"},
+    }
 
     def ratio(reference: str, native: str) -> float:
-        return results[reference]["cpu_ms"] / results[native]["cpu_ms"]
+        return results[reference]["cpu_ms"]["median"] / results[native]["cpu_ms"]["median"]
 
     ratios = {
         "vlm_speedup_vs_full_map": ratio("vlm_update_numpy_full_map", "vlm_update"),
         "explored_speedup_vs_full_map": ratio("explored_update_numpy_full_map", "explored_update"),
+        "igm_window_speedup_vs_full_refresh": ratio("igm_refresh_full", "igm_refresh_window"),
+        "navigable_speedup_vs_full_edt": ratio("navigable_full", "navigable_update"),
         "igm_build_speedup_vs_numpy": ratio("igm_build_200_numpy_full_map", "igm_build_200"),
         "query_speedup_vs_numpy": ratio("gain_query_2000_numpy_disc_sums", "gain_query_2000"),
     }
+    cpu = {k: v["cpu_ms"]["median"] for k, v in results.items()}
     targets = {
-        "vlm_update <= 1 ms": results["vlm_update"]["cpu_ms"] <= 1.0,
+        "vlm_update <= 1 ms": cpu["vlm_update"] <= 1.0,
         "vlm >= 20x full-map numpy": ratios["vlm_speedup_vs_full_map"] >= 20.0,
-        "explored_update <= 1 ms": results["explored_update"]["cpu_ms"] <= 1.0,
-        "igm_build_200 <= 10 ms": results["igm_build_200"]["cpu_ms"] <= 10.0,
-        "gain_query_2000 <= 1 ms": results["gain_query_2000"]["cpu_ms"] <= 1.0,
+        "explored_update <= 1 ms": cpu["explored_update"] <= 1.0,
+        "igm_build_200 <= 10 ms": cpu["igm_build_200"] <= 10.0,
+        "gain_query_2000 <= 1 ms": cpu["gain_query_2000"] <= 1.0,
     }
 
-    print(f"{'measurement':34s} {'cpu ms':>10s} {'wall ms':>10s} {'wall med':>10s}")
+    print(f"{'measurement':34s} {'calls':>5s} {'cpu med':>9s} {'p10':>8s} {'p90':>8s} {'wall med':>9s}")
     for key, t in results.items():
-        print(f"{key:34s} {t['cpu_ms']:10.3f} {t['wall_ms']:10.3f} {t['wall_median_ms']:10.3f}")
-    for key, ratio in ratios.items():
-        print(f"{key:34s} {ratio:10.1f}x")
+        c = t["cpu_ms"]
+        print(
+            f"{key:34s} {t['calls']:5d} {c['median']:9.3f} {c['p10']:8.3f} {c['p90']:8.3f} "
+            f"{t['wall_ms']['median']:9.3f}"
+        )
+    for key, value_ in ratios.items():
+        print(f"{key:34s} {value_:10.1f}x")
     for key, ok in targets.items():
         print(f"target {key:27s} {'PASS' if ok else 'MISS'}")
 
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        payload = {
+    emit(
+        {
             "setup": {
                 "grid": [grid.height, grid.width, grid.resolution],
                 "frame": [HEIGHT, WIDTH],
@@ -185,7 +255,7 @@ def main() -> None:
                 "query_radius_m": QUERY_RADIUS,
                 "anchors": 200,
                 "seed": args.seed,
-                "timing": "per call, min over batches; targets use this thread's CPU time",
+                "timing": "per call; median, p10, p90; targets use this thread's CPU time",
             },
             "results_ms": results,
             "ratios": ratios,
@@ -195,9 +265,9 @@ def main() -> None:
                 "cpus": os.cpu_count(),
                 "load_average": os.getloadavg(),
             },
-        }
-        args.json.write_text(json.dumps(payload, indent=2))
-        print(f"wrote {args.json}")
+        },
+        args.json,
+    )
 
 
 if __name__ == "__main__":

@@ -1,11 +1,24 @@
-"""OccupancyMap speed: OctoMap insert + incremental 2D projection per 160 x 120 frame on a 20 x 20 m map.
+"""OccupancyMap speed: OctoMap insert + incremental 2D projection per 160 x 120 frame, against the library's
+own insertion on the same frames.
 
-Target (issue 2): insert + projection <= 15 ms per frame at 0.1 m voxels. The reference measured in the same
-run is the full re-projection (``project_full``: a walk over every octree leaf in the height band), so the
-printed ratio is what the incremental projection saves. Frames are rendered up front by the simulator's
-ray caster (``igv._core.sim.BoxWorld``) in a seeded 16 x 16 m box house (floor, outer and inner walls,
-furniture), along a scripted loop with the benchmark camera (79 deg HFOV, 0.88 m, depth 0.5-5 m, NaN
-outside); rendering is not timed.
+Target (issue 17): insert + projection <= 3 ms per frame at 0.1 m voxels (median thread CPU time), with the
+occupancy of the library's full insertion (``insertPointCloud``, discretised: what the map did before).
+Both sides run on the same frames, in alternating passes (batched, reference, batched, reference, ...), each
+on a fresh map so that only one octree is in memory at a time (as in the agent), times pooled per method:
+
+* ``batched``: ``insert_depth`` (default method) + ``project`` of the obstacle band;
+* ``octomap``: ``insert_depth(method="octomap")`` into a second map + its ``project``: the reference.
+
+The printed ratio is reference / batched (CPU medians). Agreement: the fraction of grid cells whose
+projected state (unknown / free / occupied) is the same in both maps, for two bands, after every 10th frame
+and at the end. Frames (rendering is not timed):
+
+* ``episode``: a scripted episode in the bundled house 0 through the simulator (a 360 look, then drives and
+  turns), the camera's observations as the agent receives them;
+* ``episode_large``: the same in the 168 m2 house 0 of ``houses_large_dev`` (when ../shared/data has it);
+* ``loop``: a loop around a seeded 16 x 16 m box house (``BoxWorld``), pitch wobbling +-0.1 rad.
+
+Per step: median, 10th and 90th percentile of thread CPU time and of wall time (ms).
 
     .venv/bin/python benchmarks/bench_occupancy.py --json outputs/bench/bench_occupancy.json
 """
@@ -13,20 +26,28 @@ outside); rendering is not timed.
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from igv import native_core
-from igv.core.observation import CameraConfig
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _emit import emit  # noqa: E402
+from igv import native_core  # noqa: E402
+from igv.core.observation import CameraConfig  # noqa: E402
 
 core = native_core()
-TARGET_MS = 15.0
-HOUSE = 16.0  # metres, centred in the 20 x 20 m map
+TARGET_MS = 3.0
+AGREEMENT_TARGET = 0.99
+HOUSE = 16.0  # metres, centred in the 20 x 20 m map of the loop frames
+BANDS = ((0.1, 1.5), (0.3, 0.9))
+LARGE_HOUSES = (
+    Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor" / "houses_large_dev.jsonl.gz"
+)
 
 
 def box_house(seed: int) -> np.ndarray:
@@ -46,121 +67,190 @@ def box_house(seed: int) -> np.ndarray:
     return np.asarray(boxes, dtype=np.float64)
 
 
-def render_frames(frames: int, seed: int, cfg: CameraConfig) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Camera poses on a loop (looking outward-ahead, slight pitch wobble) and their depth frames."""
+def loop_frames(frames: int, seed: int, cfg: CameraConfig):
+    """(grid, [(depth, camera pose)]) on a loop looking outward-ahead in the box house."""
     boxes = box_house(seed)
     ids = np.arange(len(boxes), dtype=np.int32)
     world = core.sim.BoxWorld(boxes, ids, ids)
-    poses, depths = [], []
+    out = []
     for i in range(frames):
         a = 2.0 * math.pi * i / frames
-        pose = np.array(
-            [
-                4.5 * math.cos(a),
-                4.5 * math.sin(a),
-                cfg.mount_height,
-                a + 0.5 * math.pi + 0.6 * math.sin(3 * a),
-            ]
-            + [0.1 * math.sin(5 * a)]
-        )
+        yaw = a + 0.5 * math.pi + 0.6 * math.sin(3 * a)
+        pose = np.array([4.5 * math.cos(a), 4.5 * math.sin(a), cfg.mount_height, yaw, 0.1 * math.sin(5 * a)])
         depth, _, _ = world.render(pose, cfg.width, cfg.height, cfg.hfov, cfg.min_depth, cfg.max_depth)
-        poses.append(pose)
-        depths.append(depth)
-    return np.asarray(poses), depths
+        out.append((depth, pose))
+    return core.mapping.Grid2D.covering(-10.0, -10.0, 20.0, 20.0, 0.05), out
 
 
-def timed(fn, *args) -> tuple[float, float, object]:
-    """Wall and CPU milliseconds of one call. The work is single-threaded C++ in this thread (GIL
-    released), so thread CPU time is the wall time minus waiting for a core on a shared machine."""
+def episode_frames(frames: int, houses: str | None = None, house: int = 0):
+    """(grid, [(depth, camera pose)]) of a simulator episode in a ProcTHOR house (default: the bundled
+    house 0): a 360 look, then it drives while the view ahead is open for 1 m and turns otherwise (a
+    wanderer, deterministic)."""
+    from igv.core.motion import Action
+    from igv.runs.episode import make_setup
+    from igv.sim.env import make_env
+
+    setup = make_setup(houses, house, "Book", 1.0, 0)
+    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=frames + 1)
+    obs = env.reset()
+    out = [(obs.depth, obs.camera)]
+    for k in range(frames - 1):
+        ahead = obs.depth[50:70, 70:90]
+        open_ahead = np.isfinite(ahead).all() and float(ahead.min()) > 1.0
+        action = Action(turn=math.radians(30)) if k < 12 or not open_ahead else Action(forward=0.25)
+        obs, done, _ = env.step(action)
+        out.append((obs.depth, obs.camera))
+        if done:
+            break
+    return setup.world_T.grid, out
+
+
+def timed(fn, *args, **kwargs) -> tuple[float, float, object]:
+    """Wall and thread-CPU milliseconds of one call (single-threaded C++ in this thread, GIL released)."""
     wall, cpu = time.perf_counter(), time.thread_time()
-    result = fn(*args)
+    result = fn(*args, **kwargs)
     return 1e3 * (time.perf_counter() - wall), 1e3 * (time.thread_time() - cpu), result
 
 
-def bench(frames: int, seed: int, grid_resolution: float, octree_resolution: float) -> dict:
-    cfg = CameraConfig()
-    poses, depths = render_frames(frames, seed, cfg)
-    grid = core.mapping.Grid2D.covering(-10.0, -10.0, 20.0, 20.0, grid_resolution)
-    occ = core.mapping.OccupancyMap(grid, octree_resolution)
-    band = core.mapping.OccupancyMap.DEFAULT_BAND
-    steps = ("insert", "project", "insert_project", "project_full", "navigable", "frontiers")
-    wall: dict[str, list[float]] = {k: [] for k in steps}
-    cpu: dict[str, list[float]] = {k: [] for k in steps}
-
-    def record(step: str, wall_ms: float, cpu_ms: float) -> None:
-        wall[step].append(wall_ms)
-        cpu[step].append(cpu_ms)
-
-    occ.project(*band)  # the first projection of a band is a full one; later ones are incremental
-    for pose, depth in zip(poses, depths, strict=True):
-        w_insert, c_insert, _ = timed(occ.insert_depth, depth, pose, cfg.hfov, cfg.max_depth, cfg.min_depth)
-        w_project, c_project, incremental = timed(occ.project, *band)
-        w_full, c_full, full = timed(occ.project_full, *band)
-        if not np.array_equal(incremental, full):
-            raise AssertionError("incremental projection differs from the full recompute")
-        record("insert", w_insert, c_insert)
-        record("project", w_project, c_project)
-        record("insert_project", w_insert + w_project, c_insert + c_project)
-        record("project_full", w_full, c_full)
-        record("navigable", *timed(occ.navigable, 0.18, *band)[:2])
-        record("frontiers", *timed(occ.frontiers, *band)[:2])
-    median = {k: float(np.median(v)) for k, v in wall.items()}
-    median_cpu = {k: float(np.median(v)) for k, v in cpu.items()}
-    p = occ.project(*band)
+def spread(values: list[float]) -> dict[str, float]:
+    v = np.asarray(values)
     return {
-        "frames": frames,
-        "depth": f"{cfg.width}x{cfg.height}",
-        "grid": f"{grid.width}x{grid.height} @ {grid_resolution} m",
+        "median": round(float(np.median(v)), 3),
+        "p10": round(float(np.percentile(v, 10)), 3),
+        "p90": round(float(np.percentile(v, 90)), 3),
+    }
+
+
+def agreement(a, b) -> float:
+    return float((np.asarray(a) == np.asarray(b)).mean())
+
+
+def run_pass(grid, frames, cfg: CameraConfig, octree_resolution: float, method: str):
+    """One map fed every frame with `method`: per-frame (wall, CPU) of insert and of the band's projection,
+    the projections of both bands at every 10th frame and at the end, and the map."""
+    occ = core.mapping.OccupancyMap(grid, octree_resolution)
+    band = BANDS[0]
+    occ.project(*band)  # the first projection of a band is a full one; later ones are incremental
+    times: dict[str, list[tuple[float, float]]] = {
+        "insert": [],
+        "project": [],
+        "frontiers": [],
+        "project_full": [],
+    }
+    snapshots = []
+    for k, (depth, pose) in enumerate(frames):
+        w_i, c_i, _ = timed(occ.insert_depth, depth, pose, cfg.hfov, cfg.max_depth, method=method)
+        w_p, c_p, _ = timed(occ.project, *band)
+        times["insert"].append((w_i, c_i))
+        times["project"].append((w_p, c_p))
+        if method == "batched":
+            times["frontiers"].append(timed(occ.frontiers, *band)[:2])
+            times["project_full"].append(timed(occ.project_full, *band)[:2])
+        if k % 10 == 9 or k == len(frames) - 1:
+            snapshots.append([occ.project(*b) for b in BANDS])
+    return times, snapshots, occ
+
+
+def bench(grid, frames, cfg: CameraConfig, octree_resolution: float, repeats: int) -> dict:
+    """Both methods on the same frames: `repeats` rounds of a batched pass then a reference pass, each on a
+    fresh map (one map in memory at a time, as the agent has), per-frame times pooled over the rounds."""
+    wall: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}
+
+    def add(step: str, pairs) -> None:
+        wall.setdefault(step, []).extend(w for w, _ in pairs)
+        cpu.setdefault(step, []).extend(c for _, c in pairs)
+
+    for _ in range(repeats):
+        ours, our_snaps, batched = run_pass(grid, frames, cfg, octree_resolution, "batched")
+        theirs, their_snaps, reference = run_pass(grid, frames, cfg, octree_resolution, "octomap")
+        add("insert", ours["insert"])
+        add("project", ours["project"])
+        add(
+            "insert_project",
+            [(a[0] + b[0], a[1] + b[1]) for a, b in zip(ours["insert"], ours["project"], strict=True)],
+        )
+        add("frontiers", ours["frontiers"])
+        add("project_full", ours["project_full"])
+        add("reference_insert", theirs["insert"])
+        add(
+            "reference_insert_project",
+            [(a[0] + b[0], a[1] + b[1]) for a, b in zip(theirs["insert"], theirs["project"], strict=True)],
+        )
+    checks = [
+        min(agreement(x, y) for x, y in zip(a, b, strict=True))
+        for a, b in zip(our_snaps, their_snaps, strict=True)
+    ]
+    final = {
+        f"{lo}-{hi} m": agreement(batched.project(lo, hi), reference.project(lo, hi)) for lo, hi in BANDS
+    }
+    p = batched.project(*BANDS[0])
+    ratio = float(np.median(cpu["reference_insert_project"]) / np.median(cpu["insert_project"]))
+    return {
+        "frames": len(frames),
+        "repeats": repeats,
+        "grid": f"{grid.width}x{grid.height} @ {grid.resolution} m",
         "octree_resolution_m": octree_resolution,
-        "band_m": list(band),
-        "median_ms": {k: round(v, 3) for k, v in median.items()},
-        "p90_ms": {k: round(float(np.percentile(v, 90)), 3) for k, v in wall.items()},
-        "median_cpu_ms": {k: round(v, 3) for k, v in median_cpu.items()},
-        "full_over_incremental_projection": round(median_cpu["project_full"] / median_cpu["project"], 1),
-        "target_insert_project_ms": TARGET_MS,
-        "meets_target": bool(median["insert_project"] <= TARGET_MS),
-        "meets_target_cpu": bool(median_cpu["insert_project"] <= TARGET_MS),
-        "octree_nodes": int(occ.num_nodes),
+        "cpu_ms": {k: spread(v) for k, v in cpu.items()},
+        "wall_ms": {k: spread(v) for k, v in wall.items()},
+        "reference_over_batched_cpu": round(ratio, 2),
+        "cell_agreement_final": final,
+        "cell_agreement_min_over_checks": round(min(checks), 6),
+        "octree_nodes": {"batched": int(batched.num_nodes), "reference": int(reference.num_nodes)},
         "cells": {
             "free": int((p == 0).sum()),
             "occupied": int((p == 1).sum()),
             "unknown": int((p == -1).sum()),
         },
+        "meets_target_cpu": bool(np.median(cpu["insert_project"]) <= TARGET_MS),
+        "meets_agreement": bool(min(final.values()) >= AGREEMENT_TARGET),
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
-    parser.add_argument("--frames", type=int, default=100, help="frames timed (median over them), >= 50")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--grid-resolution", type=float, default=0.05)
-    parser.add_argument("--octree-resolution", type=float, default=0.1)
-    args = parser.parse_args()
-    if args.frames < 50:
-        parser.error(f"--frames must be >= 50, got {args.frames}")
-    result = bench(args.frames, args.seed, args.grid_resolution, args.octree_resolution)
-    result["machine"] = {"platform": platform.platform(), "processor": platform.processor()}
-    print(
-        f"OccupancyMap, {result['frames']} frames {result['depth']}, grid {result['grid']}, octree "
-        f"{result['octree_resolution_m']} m, band {result['band_m']} m"
+    parser.add_argument(
+        "--frames", type=int, default=100, help="frames per scenario (median over them), >= 20"
     )
-    print(f"{'step':<16}{'median ms':>11}{'p90 ms':>9}{'median CPU ms':>15}")
-    for key, value in result["median_ms"].items():
-        print(f"{key:<16}{value:>11.2f}{result['p90_ms'][key]:>9.2f}{result['median_cpu_ms'][key]:>15.2f}")
-    for label, times, ok in (
-        ("wall", result["median_ms"], result["meets_target"]),
-        ("CPU", result["median_cpu_ms"], result["meets_target_cpu"]),
-    ):
-        verdict = "meets" if ok else "MISSES"
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--octree-resolution", type=float, default=0.1)
+    parser.add_argument("--repeats", type=int, default=2, help="rounds of (batched pass, reference pass)")
+    args = parser.parse_args()
+    if args.frames < 20:
+        parser.error(f"--frames must be >= 20, got {args.frames}")
+    cfg = CameraConfig()
+    scenarios = {"episode": episode_frames(args.frames)}
+    if LARGE_HOUSES.exists():  # the 168 m2 house of the shared development data
+        scenarios["episode_large"] = episode_frames(args.frames, str(LARGE_HOUSES), 0)
+    scenarios["loop"] = loop_frames(args.frames, args.seed, cfg)
+    result = {
+        "setup": {
+            "depth": f"{cfg.width}x{cfg.height}",
+            "band_m": list(BANDS[0]),
+            "target_insert_project_cpu_ms": TARGET_MS,
+            "agreement_target": AGREEMENT_TARGET,
+            "timing": "per frame, thread CPU and wall; both methods on the same frames, alternating passes; "
+            "median / p10 / p90 over frames and rounds",
+        },
+        "scenarios": {
+            name: bench(g, f, cfg, args.octree_resolution, args.repeats) for name, (g, f) in scenarios.items()
+        },
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+    }
+    print(f"{'scenario':13s} {'step':26s} {'cpu med':>8s} {'p10':>7s} {'p90':>7s} {'wall med':>9s}")
+    for name, r in result["scenarios"].items():
+        for step in ("insert_project", "reference_insert_project", "project", "frontiers"):
+            c, w = r["cpu_ms"][step], r["wall_ms"][step]
+            print(
+                f"{name:9s} {step:26s} {c['median']:8.2f} {c['p10']:7.2f} {c['p90']:7.2f} {w['median']:9.2f}"
+            )
         print(
-            f"insert + project ({label}) {times['insert_project']:.2f} ms "
-            f"vs target <= {TARGET_MS} ms: {verdict}"
+            f"{name:13s} reference / batched {r['reference_over_batched_cpu']}x CPU; agreement "
+            f"{r['cell_agreement_final']}; target <= {TARGET_MS} ms CPU: "
+            f"{'meets' if r['meets_target_cpu'] else 'MISSES'}"
         )
-    print(f"full re-projection / incremental projection (CPU): {result['full_over_incremental_projection']}x")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    emit(result, args.json)
 
 
 if __name__ == "__main__":

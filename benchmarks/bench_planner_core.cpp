@@ -1,12 +1,24 @@
 // Planner speed benchmark core (driven by benchmarks/bench_planner.py; prints one JSON object).
 //
 // On one seeded 20 x 20 m map (0.05 m cells, border walls and random boxes):
-//  1. tree insertion + rewiring throughput (vertices/s) of our RrtTree, straight (R^2) and Dubins edges,
-//     against OMPL's geometric::RRTstar in R^2 with the same validity checker (a navigable-grid lookup),
-//     both grown from one start to the same vertex count;
-//  2. full IgvPlanner::plan() latency with a 2,000-node tree (IGM, M_exp, VLM-SM, frontiers all set).
+//  1. tree insertion + rewiring throughput (vertices/s), every tree grown from one start to the same
+//     vertex count with the same grid-lookup validity checker: our RrtTree with straight (R^2) and Dubins
+//     edges; OMPL's geometric::RRTstar in R^2 with its defaults (k-nearest rewiring, k = ceil(k_rrt log n),
+//     about 35.9 ln n neighbours); and OMPL's RRTstar with our neighbourhood (the 20 nearest within 1 m,
+//     through a capped nearest-neighbour structure), so the ratio compares the same amount of rewiring.
+//     Each repeat reports wall and thread-CPU seconds and the mean neighbourhood size.
+//  2. full IgvPlanner::plan() cycles at several node budgets (--nodes), the maps changing every cycle as
+//     in an episode (M_exp and the VLM-SM updated from the robot's camera and the IGM refreshed between
+//     cycles, untimed; a new obstacle every 10 cycles). Two planners run the same sequence one after the
+//     other (neither evicts the other's tree from the caches): the default one (incremental E/S,
+//     GainCache) and the reference that re-queries every candidate. Their decisions are compared cycle by
+//     cycle (they must be identical); per cycle wall and thread-CPU time, the stage split and the share of
+//     candidates queried on the IGM are recorded.
+// Flags: --vertices N (throughput target), --ompl-seconds S (time limit of each OMPL run), --repeats R,
+// --cycles C (timed cycles per budget), --nodes a,b,c.
 #include <ompl/base/goals/GoalRegion.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/datastructures/NearestNeighborsGNATNoThreadSafety.h>
 #include <ompl/geometric/planners/rrt/RRTstar.h>
 #include <ompl/util/Console.h>
 #include <time.h>
@@ -17,6 +29,7 @@
 #include <cstdlib>
 #include <limits>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -36,12 +49,14 @@ namespace {
 constexpr double kSize = 20.0;
 constexpr double kRes = 0.05;
 constexpr double kStep = 0.5;
+constexpr double kRewireRadius = 1.0;  // our default neighbourhood: rewire_radius ...
+constexpr int kNeighbours = 20;        // ... and max_neighbors
 
 // Thread CPU time: on a shared machine it excludes the time the scheduler gives to other processes.
-double thread_cpu_ms() {
+double thread_cpu_s() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return 1e3 * ts.tv_sec + 1e-6 * ts.tv_nsec;
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
 double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -79,18 +94,75 @@ Map make_map(std::uint64_t seed) {
   return m;
 }
 
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * (v.size() - 1);
+  const std::size_t lo = static_cast<std::size_t>(pos);
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - lo) * (v[hi] - v[lo]);
+}
+
+// {"median": .., "p10": .., "p90": .., "min": .., "max": ..} of a sample.
+std::string spread(const std::vector<double>& v) {
+  char buf[200];
+  std::snprintf(
+      buf, sizeof buf, "{\"median\": %.4f, \"p10\": %.4f, \"p90\": %.4f, \"min\": %.4f, \"max\": %.4f}",
+      percentile(v, 0.5), percentile(v, 0.1), percentile(v, 0.9), percentile(v, 0.0), percentile(v, 1.0));
+  return buf;
+}
+
+// --- throughput -------------------------------------------------------------------------------------
+
+// OMPL's default nearest-neighbour structure for RRTstar in R^2, optionally cut to our neighbourhood (the
+// `cap` nearest within `radius`), counting the neighbourhood sizes it hands out. RRTstar constructs it
+// itself (setNearestNeighbors<>), hence the static settings.
+struct NeighbourStats {
+  static inline std::size_t cap = 0;  // 0 = OMPL's k unchanged
+  static inline double radius = std::numeric_limits<double>::infinity();
+  static inline double handed_out = 0;
+  static inline double queries = 0;
+  static inline const void* live = nullptr;  // the structure of the running planner (its size = vertices)
+  static inline std::size_t (*size_of)(const void*) = nullptr;
+};
+
+template <typename T>
+class CountedNN : public ompl::NearestNeighborsGNATNoThreadSafety<T> {
+ public:
+  CountedNN() {
+    NeighbourStats::live = this;
+    NeighbourStats::size_of = [](const void* p) { return static_cast<const CountedNN*>(p)->size(); };
+  }
+  ~CountedNN() override {
+    if (NeighbourStats::live == this) NeighbourStats::live = nullptr;
+  }
+  void nearestK(const T& data, std::size_t k, std::vector<T>& nbh) const override {
+    if (NeighbourStats::cap > 0) k = std::min(k, NeighbourStats::cap);
+    ompl::NearestNeighborsGNATNoThreadSafety<T>::nearestK(data, k, nbh);
+    if (std::isfinite(NeighbourStats::radius)) {
+      nbh.erase(std::remove_if(nbh.begin(), nbh.end(),
+                               [&](const T& m) { return this->distFun_(data, m) > NeighbourStats::radius; }),
+                nbh.end());
+    }
+    NeighbourStats::handed_out += nbh.size();
+    NeighbourStats::queries += 1;
+  }
+};
+
 class NeverSatisfied : public ob::GoalRegion {
  public:
   explicit NeverSatisfied(const ob::SpaceInformationPtr& si) : ob::GoalRegion(si) { setThreshold(0.0); }
   double distanceGoal(const ob::State*) const override { return std::numeric_limits<double>::infinity(); }
 };
 
-struct OmplRun {
-  unsigned vertices;
-  double seconds;
+struct GrowthRun {
+  std::size_t vertices = 0;
+  double wall_s = 0, cpu_s = 0;
+  double mean_neighbours = 0;
 };
 
-OmplRun run_ompl(const Map& map, double time_limit, std::uint64_t seed) {
+// OMPL RRTstar grown to `target` vertices (or until time_limit): matched = our neighbourhood.
+GrowthRun run_ompl(const Map& map, std::size_t target, double time_limit, bool matched, std::uint64_t seed) {
   auto space = std::make_shared<ob::RealVectorStateSpace>(2);
   ob::RealVectorBounds bounds(2);
   bounds.setLow(0.0);
@@ -111,29 +183,37 @@ OmplRun run_ompl(const Map& map, double time_limit, std::uint64_t seed) {
   start[1] = 10.0;
   pdef->addStartState(start);
   pdef->setGoal(std::make_shared<NeverSatisfied>(si));
+  NeighbourStats::cap = matched ? kNeighbours : 0;
+  NeighbourStats::radius = matched ? kRewireRadius : std::numeric_limits<double>::infinity();
+  NeighbourStats::handed_out = NeighbourStats::queries = 0;
   og::RRTstar planner(si);
   planner.setRange(kStep);
   planner.setProblemDefinition(pdef);
+  planner.setNearestNeighbors<CountedNN>();
   planner.setup();
   const auto t0 = Clock::now();
-  planner.solve(ob::timedPlannerTerminationCondition(time_limit));
-  const double elapsed = seconds(t0);
+  const double cpu0 = thread_cpu_s();
+  const ob::PlannerTerminationCondition grown([&] {
+    return NeighbourStats::live != nullptr && NeighbourStats::size_of(NeighbourStats::live) >= target;
+  });
+  planner.solve(ob::plannerOrTerminationCondition(grown, ob::timedPlannerTerminationCondition(time_limit)));
+  GrowthRun run;
+  run.cpu_s = thread_cpu_s() - cpu0;
+  run.wall_s = seconds(t0);
   ob::PlannerData data(si);
   planner.getPlannerData(data);
-  return {data.numVertices(), elapsed};
+  run.vertices = data.numVertices();
+  run.mean_neighbours =
+      NeighbourStats::queries > 0 ? NeighbourStats::handed_out / NeighbourStats::queries : 0;
+  return run;
 }
 
-struct OursRun {
-  int vertices;
-  double seconds;
-  long samples;
-};
-
-OursRun run_ours(const Map& map, int target_vertices, double turning_radius, std::uint64_t seed) {
+GrowthRun run_ours(const Map& map, std::size_t target, double turning_radius, std::uint64_t seed) {
   ip::PlannerConfig cfg;
-  cfg.max_nodes = target_vertices + 1;
+  cfg.max_nodes = static_cast<int>(target) + 1;
   cfg.step_size = kStep;
-  cfg.rewire_radius = 1.0;
+  cfg.rewire_radius = kRewireRadius;
+  cfg.max_neighbors = kNeighbours;
   cfg.turning_radius = turning_radius;
   ip::RrtTree tree(cfg);
   tree.reset(map.grid, {10.0, 10.0, 0.0});
@@ -142,93 +222,159 @@ OursRun run_ours(const Map& map, int target_vertices, double turning_radius, std
   std::uniform_real_distribution<double> u(0.0, kSize);
   long samples = 0;
   const auto t0 = Clock::now();
-  while (tree.size() < target_vertices && samples < 50L * target_vertices) {
+  const double cpu0 = thread_cpu_s();
+  while (tree.size() < static_cast<int>(target) && samples < 50L * static_cast<long>(target)) {
     tree.extend({u(rng), u(rng)}, checker);
     ++samples;
   }
-  return {tree.size(), seconds(t0), samples};
+  GrowthRun run;
+  run.cpu_s = thread_cpu_s() - cpu0;
+  run.wall_s = seconds(t0);
+  run.vertices = tree.size();
+  run.mean_neighbours = kNeighbours;  // at most: the 20 nearest within 1 m
+  return run;
 }
 
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const std::size_t lo = static_cast<std::size_t>(pos);
-  const std::size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (pos - lo) * (v[hi] - v[lo]);
+std::string growth_json(const GrowthRun& r) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "{\"vertices\": %zu, \"wall_s\": %.5f, \"cpu_s\": %.5f, \"vertices_per_s\": %.1f, "
+                "\"vertices_per_cpu_s\": %.1f, \"mean_neighbours\": %.1f}",
+                r.vertices, r.wall_s, r.cpu_s, r.vertices / r.wall_s, r.vertices / r.cpu_s,
+                r.mean_neighbours);
+  return buf;
 }
 
-struct CycleStats {
-  std::vector<double> ms, cpu_ms, upkeep, expand, graph, select;
-  double mean_tree = 0;
-  int min_tree = std::numeric_limits<int>::max();
+// --- planning cycles --------------------------------------------------------------------------------
+
+struct Series {
+  std::vector<double> wall_ms, cpu_ms, upkeep, expand, graph, select, queried_share, tree_size;
 };
 
-CycleStats run_cycles(Map map, int warmup, int cycles, std::uint64_t seed) {
+void record(Series& s, const ip::PlanResult& r, double cpu_ms) {
+  s.wall_ms.push_back(r.cycle_ms);
+  s.cpu_ms.push_back(cpu_ms);
+  s.upkeep.push_back(r.upkeep_ms);
+  s.expand.push_back(r.expand_ms);
+  s.graph.push_back(r.graph_ms);
+  s.select.push_back(r.select_ms);
+  s.tree_size.push_back(r.tree_size);
+  if (r.mode == ip::PlanMode::kLocal || r.mode == ip::PlanMode::kGlobalFallback) {
+    s.queried_share.push_back(r.tree_size > 1 ? static_cast<double>(r.gain_queries) / (r.tree_size - 1)
+                                              : 0.0);
+  }
+}
+
+std::string series_json(const Series& s) {
+  std::ostringstream o;
+  o << "{\"wall_ms\": " << spread(s.wall_ms) << ", \"cpu_ms\": " << spread(s.cpu_ms)
+    << ", \"stage_median_ms\": {\"upkeep\": " << percentile(s.upkeep, 0.5)
+    << ", \"expand\": " << percentile(s.expand, 0.5) << ", \"graph\": " << percentile(s.graph, 0.5)
+    << ", \"select\": " << percentile(s.select, 0.5)
+    << "}, \"queried_share_median\": " << percentile(s.queried_share, 0.5) << "}";
+  return o.str();
+}
+
+// A fingerprint of one cycle's decision: mode, sub-goal, tree size, valid sub-goals, utility and path.
+std::uint64_t decision_hash(const ip::PlanResult& r) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const void* p, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
+  };
+  mix(&r.mode, sizeof r.mode);
+  mix(&r.sub_goal, sizeof r.sub_goal);
+  mix(&r.tree_size, sizeof r.tree_size);
+  mix(&r.valid_subgoals, sizeof r.valid_subgoals);
+  mix(&r.terms.utility, sizeof r.terms.utility);
+  for (const auto& p : r.path) mix(p.data(), 2 * sizeof(double));
+  return h;
+}
+
+struct Pass {
+  Series series;
+  std::vector<std::uint64_t> decisions;  // every cycle's, warm-up included
+  int warmup = 0;
+};
+
+// The depth frame (z-depth, metres) of a level camera at 0.88 m on the robot: floor returns, and walls
+// 2.5 m high wherever the map is blocked; NaN (no return) beyond 5.6 m. Pixel centres follow pinhole.hpp.
+constexpr int kDepthH = 60, kDepthW = 80;
+constexpr double kHfov = 1.38, kCameraZ = 0.88, kMaxDepth = 5.6, kWallZ = 2.5;
+
+void render_depth(const Map& map, const ip::Pose& robot, std::vector<float>& depth) {
+  const double f = 0.5 * kDepthW / std::tan(0.5 * kHfov);
+  depth.assign(kDepthH * kDepthW, std::numeric_limits<float>::quiet_NaN());
+  for (int u = 0; u < kDepthW; ++u) {
+    const double xn = (u + 0.5 - 0.5 * kDepthW) / f;  // camera x / z of the column (x to the right)
+    const double bearing = robot.yaw - std::atan(xn), stretch = std::sqrt(1.0 + xn * xn);
+    double wall = std::numeric_limits<double>::infinity();  // horizontal distance to the first blocked cell
+    for (double d = 0.0; d <= kMaxDepth * stretch; d += 0.5 * kRes) {
+      if (!map.free_at(robot.x + d * std::cos(bearing), robot.y + d * std::sin(bearing))) {
+        wall = d;
+        break;
+      }
+    }
+    for (int v = 0; v < kDepthH; ++v) {
+      const double yn = (v + 0.5 - 0.5 * kDepthH) / f;  // camera y / z (y down)
+      double z = std::numeric_limits<double>::infinity();
+      if (yn > 0) z = kCameraZ / yn;          // the ray meets the floor
+      const double at_wall = wall / stretch;  // z-depth of the wall along this column
+      if (at_wall < z && kCameraZ - at_wall * yn < kWallZ) z = at_wall;
+      if (z <= kMaxDepth) depth[v * kDepthW + u] = static_cast<float>(z);
+    }
+  }
+}
+
+// One planner through the episode-like sequence: grown to the budget, then `cycles` timed cycles.
+Pass run_pass(Map map, int max_nodes, int cycles, std::uint64_t seed, bool incremental) {
   const im::Grid2D& grid = map.grid;
   im::ExploredMask explored(grid, 3.0);
   im::VlmScoreMap vlm(grid);
   im::InfoGainMap igm(grid);
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> pos(1.0, kSize - 1.0), yaw(-M_PI, M_PI);
+  std::uniform_real_distribution<double> pos(1.0, kSize - 1.0), score(0.2, 0.9);
   std::vector<im::GaussianAnchor> anchors;
   for (int k = 0; k < 40; ++k)
     anchors.push_back({{pos(rng), pos(rng)}, Eigen::Matrix2d::Identity() * 0.4, 0.2 + pos(rng)});
   igm.set_anchors(anchors);
-  std::vector<float> depth(60 * 80, std::numeric_limits<float>::quiet_NaN());
-  const im::DepthView dv{depth.data(), 60, 80};
-  for (int k = 0; k < 6; ++k) {
-    const im::CameraPose pose{10.0 + 0.3 * k, 10.0, 0.88, yaw(rng), 0.0};
-    explored.update(dv, pose, 1.38);
-    vlm.update(pose, dv, 0.3 + 0.1 * k, 1.38, 5.0);
-  }
-  igm.refresh(explored, vlm);
-  // Frontier-like cells: explored cells next to unexplored ones (the benchmark map has no unknown space).
-  std::vector<im::Cell> frontiers;
-  for (int r = 1; r + 1 < grid.height(); ++r) {
-    for (int c = 1; c + 1 < grid.width(); ++c) {
-      if (explored.explored(r, c) && map.nav[grid.index(r, c)] &&
-          (!explored.explored(r + 1, c) || !explored.explored(r - 1, c) || !explored.explored(r, c + 1) ||
-           !explored.explored(r, c - 1))) {
-        frontiers.push_back({r, c});
-      }
-    }
-  }
-  ip::PlannerConfig cfg;  // defaults: 2,000 nodes, 100 samples per cycle, Dubins radius 0.2 m
+  std::vector<float> depth;
+  ip::PlannerConfig cfg;  // defaults (100 samples per cycle, straight edges) at this node budget
+  cfg.max_nodes = max_nodes;
   cfg.seed = seed;
   ip::IgvPlanner planner(cfg);
+  planner.set_incremental_gains(incremental);
   ip::PlannerInputs in;
   in.grid = &grid;
   in.navigable = map.view();
   in.explored = {explored.data(), grid.height(), grid.width()};
   in.vlm_value = {vlm.value_data(), grid.height(), grid.width()};
   in.igm = &igm;
-  in.frontiers = frontiers;
   in.robot = {10.0, 10.0, 0.0};
-  for (int k = 0; k < warmup || planner.tree().size() < cfg.max_nodes - cfg.samples_per_cycle; ++k) {
-    planner.plan(in);
-    if (k > 50 * warmup) break;
-  }
-  CycleStats stats;
-  for (int k = 0; k < cycles; ++k) {
+  Pass pass;
+  const int max_warmup = 20 + 3 * max_nodes / cfg.samples_per_cycle;
+  for (int k = 0;; ++k) {
+    if (pass.warmup == 0 && (planner.tree().size() >= max_nodes - cfg.samples_per_cycle || k >= max_warmup)) {
+      pass.warmup = k;  // this cycle is the first timed one
+    }
+    if (pass.warmup > 0 && k - pass.warmup >= cycles) break;
+    // The frame of this step: M_exp and VLM-SM from the robot's camera, then the IGM's E/S sums (the
+    // mapping stage's work, not timed here).
+    render_depth(map, in.robot, depth);
+    const im::DepthView dv{depth.data(), kDepthH, kDepthW};
+    const im::CameraPose camera{in.robot.x, in.robot.y, kCameraZ, in.robot.yaw, 0.0};
+    explored.update(dv, camera, kHfov);
+    vlm.update(camera, dv, score(rng), kHfov, 5.0);
+    igm.refresh(explored, vlm);
     if (k % 10 == 9) {  // a map update: a new obstacle somewhere (exercises cut-and-repair)
       const double x = pos(rng), y = pos(rng);
       if (std::hypot(x - in.robot.x, y - in.robot.y) > 1.0) map.block(x, y, x + 0.3, y + 0.3);
     }
-    const double cpu0 = thread_cpu_ms();
+    const double cpu0 = thread_cpu_s();
     const ip::PlanResult r = planner.plan(in);
-    stats.cpu_ms.push_back(thread_cpu_ms() - cpu0);
-    if (std::getenv("IGV_BENCH_TRACE")) {
-      std::fprintf(
-          stderr, "cycle %d mode %s tree %d total %.2f upkeep %.2f expand %.2f graph %.2f select %.2f\n", k,
-          ip::to_string(r.mode), r.tree_size, r.cycle_ms, r.upkeep_ms, r.expand_ms, r.graph_ms, r.select_ms);
-    }
-    stats.ms.push_back(r.cycle_ms);
-    stats.upkeep.push_back(r.upkeep_ms);
-    stats.expand.push_back(r.expand_ms);
-    stats.graph.push_back(r.graph_ms);
-    stats.select.push_back(r.select_ms);
-    stats.mean_tree += r.tree_size;
-    stats.min_tree = std::min(stats.min_tree, r.tree_size);
+    const double cpu_ms = 1e3 * (thread_cpu_s() - cpu0);
+    pass.decisions.push_back(decision_hash(r));
+    if (pass.warmup > 0) record(pass.series, r, cpu_ms);
     // The robot executes a short piece of the prefix (<= 0.25 m per decision step, as in the simulator).
     if (r.prefix.size() >= 2) {
       Eigen::Vector2d next = r.prefix.back();
@@ -237,24 +383,63 @@ CycleStats run_cycles(Map map, int warmup, int cycles, std::uint64_t seed) {
       if (map.free_at(next.x(), next.y())) {
         in.robot = {next.x(), next.y(), std::atan2(next.y() - from.y(), next.x() - from.x())};
       }
+    } else {
+      in.robot.yaw = std::remainder(in.robot.yaw + 0.5, 2 * M_PI);  // idle: turn to look around
     }
   }
-  stats.mean_tree /= cycles;
-  return stats;
+  return pass;
+}
+
+// The default planner and the full-rescoring reference on the same sequence, one after the other (so
+// neither evicts the other's tree from the caches); returns the JSON object of one node budget.
+std::string run_budget(const Map& map, int max_nodes, int cycles, std::uint64_t seed) {
+  const Pass inc = run_pass(map, max_nodes, cycles, seed, true);
+  const Pass full = run_pass(map, max_nodes, cycles, seed, false);
+  int differing = 0;
+  const std::size_t n = std::min(inc.decisions.size(), full.decisions.size());
+  for (std::size_t i = 0; i < n; ++i) differing += inc.decisions[i] != full.decisions[i];
+  differing += static_cast<int>(std::max(inc.decisions.size(), full.decisions.size()) - n);
+  std::ostringstream o;
+  o << "{\"max_nodes\": " << max_nodes << ", \"warmup_cycles\": " << inc.warmup << ", \"cycles\": " << cycles
+    << ", \"tree_size_median\": " << percentile(inc.series.tree_size, 0.5)
+    << ", \"decisions_compared\": " << n << ", \"differing_decisions\": " << differing
+    << ",\n      \"incremental\": " << series_json(inc.series)
+    << ",\n      \"full_rescoring\": " << series_json(full.series) << "}";
+  return o.str();
+}
+
+std::vector<int> parse_list(const std::string& s) {
+  std::vector<int> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');) out.push_back(std::atoi(item.c_str()));
+  return out;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
-  double ompl_seconds = 1.0;
+  double ompl_seconds = 10.0;
+  std::size_t vertices = 4000;
   int cycles = 200;
   int repeats = 3;
+  std::vector<int> budgets{2000, 8000, 32000};
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
-    if (flag == "--ompl-seconds") ompl_seconds = std::atof(argv[i + 1]);
-    if (flag == "--cycles") cycles = std::atoi(argv[i + 1]);
-    if (flag == "--repeats") repeats = std::atoi(argv[i + 1]);
+    if (flag == "--ompl-seconds") {
+      ompl_seconds = std::atof(argv[i + 1]);
+    } else if (flag == "--vertices") {
+      vertices = static_cast<std::size_t>(std::atol(argv[i + 1]));
+    } else if (flag == "--cycles") {
+      cycles = std::atoi(argv[i + 1]);
+    } else if (flag == "--repeats") {
+      repeats = std::atoi(argv[i + 1]);
+    } else if (flag == "--nodes") {
+      budgets = parse_list(argv[i + 1]);
+    } else {
+      std::fprintf(stderr, "bench_planner_core: unknown flag %s\n", flag.c_str());
+      return 2;
+    }
   }
   const Map map = make_map(42);
   std::printf("{\n  \"map\": {\"size_m\": %.1f, \"resolution\": %.2f, \"navigable_fraction\": %.3f},\n",
@@ -262,28 +447,22 @@ int main(int argc, char** argv) {
               std::count(map.nav.begin(), map.nav.end(), 1) / static_cast<double>(map.nav.size()));
   std::printf("  \"throughput\": [\n");
   for (int rep = 0; rep < repeats; ++rep) {
-    const OmplRun o = run_ompl(map, ompl_seconds, 100 + rep);
-    const OursRun straight = run_ours(map, static_cast<int>(o.vertices), 0.0, 200 + rep);
-    const OursRun dubins = run_ours(map, static_cast<int>(o.vertices), 0.2, 300 + rep);
+    const GrowthRun def = run_ompl(map, vertices, ompl_seconds, false, 100 + rep);
+    const GrowthRun matched = run_ompl(map, vertices, ompl_seconds, true, 100 + rep);
+    const GrowthRun straight = run_ours(map, vertices, 0.0, 200 + rep);
+    const GrowthRun dubins = run_ours(map, vertices, 0.2, 300 + rep);
     std::printf(
-        "    {\"vertices\": %u, \"ompl_rrtstar_s\": %.4f, \"ompl_vertices_per_s\": %.1f, "
-        "\"ours_r2_s\": %.4f, \"ours_r2_vertices\": %d, \"ours_r2_vertices_per_s\": %.1f, "
-        "\"ours_dubins_s\": %.4f, \"ours_dubins_vertices\": %d, \"ours_dubins_vertices_per_s\": %.1f}%s\n",
-        o.vertices, o.seconds, o.vertices / o.seconds, straight.seconds, straight.vertices,
-        straight.vertices / straight.seconds, dubins.seconds, dubins.vertices,
-        dubins.vertices / dubins.seconds, rep + 1 < repeats ? "," : "");
+        "    {\"ompl_default\": %s,\n     \"ompl_matched\": %s,\n     \"ours_r2\": %s,\n     "
+        "\"ours_dubins\": %s}%s\n",
+        growth_json(def).c_str(), growth_json(matched).c_str(), growth_json(straight).c_str(),
+        growth_json(dubins).c_str(), rep + 1 < repeats ? "," : "");
   }
-  std::printf("  ],\n");
-  const CycleStats c = run_cycles(map, 30, cycles, 7);
-  std::printf(
-      "  \"cycle\": {\"cycles\": %d, \"median_ms\": %.4f, \"cpu_median_ms\": %.4f, \"cpu_p90_ms\": %.4f, "
-      "\"p90_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": %.4f, \"mean_tree_size\": %.1f, \"min_tree_size\": "
-      "%d,\n"
-      "    \"stage_median_ms\": {\"upkeep\": %.4f, \"expand\": %.4f, \"graph\": %.4f, \"select\": "
-      "%.4f}}\n}\n",
-      cycles, percentile(c.ms, 0.5), percentile(c.cpu_ms, 0.5), percentile(c.cpu_ms, 0.9),
-      percentile(c.ms, 0.9), percentile(c.ms, 0.99), percentile(c.ms, 1.0), c.mean_tree, c.min_tree,
-      percentile(c.upkeep, 0.5), percentile(c.expand, 0.5), percentile(c.graph, 0.5),
-      percentile(c.select, 0.5));
+  std::printf("  ],\n  \"cycles\": [\n");
+  for (std::size_t b = 0; b < budgets.size(); ++b) {
+    std::printf("    %s%s\n", run_budget(map, budgets[b], cycles, 7).c_str(),
+                b + 1 < budgets.size() ? "," : "");
+    std::fflush(stdout);
+  }
+  std::printf("  ]\n}\n");
   return 0;
 }

@@ -1,21 +1,24 @@
-"""Simulator speed: camera frames/s in a 6-room house and geodesic distance on a 400 x 400 grid.
+"""Simulator speed: camera frames/s on ProcTHOR houses (level and pitched at -0.3 rad) and geodesic distance.
 
-The camera goal (issue 3) is >= 300 frames/s at 160 x 120 on one core. The reference measured in the same
-run is the same C++ renderer with its acceleration grid disabled (every box tested per pixel), so the
-printed ratio is the grid's speed-up. Houses: a seeded synthetic 6-room house (walls with doors, furniture,
-small objects on furniture) and, when the data and H3's loader are present, the real ProcTHOR house with the
-most rooms among the first dev houses.
+The camera goal (issues 3 and 17) is >= 300 frames/s at 160 x 120 on one core, level and pitched at
+-0.3 rad, on the ProcTHOR houses. Every frame is timed (wall and thread CPU); a house's figure is the
+median frame, with p10-p90. The reference measured in the same run is the same C++ renderer with its
+acceleration disabled (every box tested per pixel) on the first frames of the same poses, so the printed
+ratio is the acceleration's speed-up; those frames are also compared pixel for pixel (they must be
+identical). Houses: a seeded synthetic 6-room house and, when the data is present, the first --houses
+ProcTHOR dev houses plus the one with the most rooms among the first 200. --quick: 2 ProcTHOR houses, fewer
+frames (a check, not a measurement).
 
-    .venv/bin/python benchmarks/bench_sim.py --json outputs/bench/bench_sim.json
+    .venv/bin/python benchmarks/bench_sim.py --json benchmarks/results/bench_sim.json
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import platform
+import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -25,8 +28,13 @@ from igv import native_core
 from igv.core.observation import CameraConfig
 from igv.mapping.geodesic import geodesic_distance
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _emit import command_line, emit, machine, readme_row, spread  # noqa: E402
+
 sim = native_core().sim
 REPO = Path(__file__).resolve().parents[1]
+TARGET_FPS = 300
+PITCHES = (0.0, -0.3)
 WALL_HEIGHT, WALL_THICKNESS, DOOR_WIDTH, DOOR_HEIGHT = 2.6, 0.1, 0.9, 2.1
 
 
@@ -102,25 +110,28 @@ def synthetic_house(seed: int = 0, rooms_x: int = 3, rooms_y: int = 2, room: flo
     return boxes_arr, np.arange(len(boxes_arr), dtype=np.int32), np.asarray(categories, dtype=np.int32)
 
 
-def procthor_house(max_index: int = 200):
-    """The dev house with the most rooms, then objects, among the first ``max_index`` (ProcTHOR houses here
-    have 2-3 rooms), or None without the data or H3's loader."""
+def procthor_houses(first: int, max_index: int = 200) -> list[tuple]:
+    """(name, boxes, instance ids, category ids) of the first ``first`` dev houses and of the one with the
+    most rooms, then objects, among the first ``max_index``; [] without the data."""
     data = Path(os.environ.get("IGV_SHARED_DATA", REPO.parent / "shared" / "data")) / "procthor"
     houses = data / "houses_dev.jsonl.gz"
     try:
         from igv.sim.procthor import iter_house_lines, load_procthor
     except ImportError:
-        return None
+        return []
     if not houses.exists():
-        return None
+        return []
     sizes = []  # (rooms, top-level objects) per house; the data holds 2-3 room houses only
     for _, house in iter_house_lines(houses):
         sizes.append((len(house.get("rooms", [])), len(house.get("objects", []))))
         if len(sizes) == max_index:
             break
-    index = max(range(len(sizes)), key=lambda i: sizes[i])
-    world = load_procthor(houses, index)
-    return f"procthor dev #{index} ({len(world.rooms)} rooms)", *world.box_arrays()
+    largest = max(range(len(sizes)), key=lambda i: sizes[i])
+    out = []
+    for index in [*range(min(first, len(sizes))), largest] if largest >= first else range(first):
+        world = load_procthor(houses, index)
+        out.append((f"procthor dev #{index} ({len(world.rooms)} rooms)", *world.box_arrays()))
+    return out
 
 
 def free_camera_poses(world, boxes: np.ndarray, count: int, height: float, seed: int) -> np.ndarray:
@@ -136,39 +147,57 @@ def free_camera_poses(world, boxes: np.ndarray, count: int, height: float, seed:
     return np.asarray(poses)
 
 
-def time_frames(world, poses: np.ndarray, cfg: CameraConfig, accelerated: bool) -> float:
-    """Frames per second rendering the poses once each into preallocated buffers."""
+def time_frames(world, poses: np.ndarray, cfg: CameraConfig, accelerated: bool) -> tuple[list, list, list]:
+    """Per-frame wall and thread-CPU seconds rendering each pose into preallocated buffers, and the
+    instance images of the first 20 frames (for the comparison with the reference)."""
     depth = np.empty((cfg.height, cfg.width), np.float32)
     inst, cat = np.empty_like(depth, dtype=np.int32), np.empty_like(depth, dtype=np.int32)
-    start = time.perf_counter()
+    wall, cpu, images = [], [], []
     for pose in poses:
+        t0, c0 = time.perf_counter(), time.thread_time()
         world.render_into(
             pose, cfg.hfov, cfg.min_depth, cfg.max_depth, depth, inst, cat, accelerated=accelerated
         )
-    return len(poses) / (time.perf_counter() - start)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        if len(images) < 20:
+            images.append((depth.copy(), inst.copy()))
+    return wall, cpu, images
 
 
 def bench_camera(name: str, boxes, inst, cat, frames: int, reference_frames: int, pitch: float) -> dict:
-    """Level poses (pitch 0, the robot's camera) take the renderer's column fast path; pitched ones the
-    general per-pixel grid traversal. Both are compared with the brute-force renderer on the same poses."""
+    """Level poses (pitch 0, the robot's camera) take the renderer's column path, pitched ones its
+    direction bins (box_world.hpp). Both are compared with the brute-force renderer on the same poses."""
     cfg = CameraConfig()
     world = sim.BoxWorld(boxes, inst, cat)
     poses = free_camera_poses(world, boxes, frames, cfg.mount_height, seed=1)
     poses[:, 4] = pitch
     time_frames(world, poses[:20], cfg, True)  # warm-up
-    fast = time_frames(world, poses, cfg, True)
-    slow = time_frames(world, poses[:reference_frames], cfg, False)
+    wall, cpu, fast_images = time_frames(world, poses, cfg, True)
+    ref_wall, ref_cpu, ref_images = time_frames(world, poses[:reference_frames], cfg, False)
+    identical = all(
+        np.array_equal(a[1], b[1]) and np.array_equal(a[0], b[0], equal_nan=True)
+        for a, b in zip(fast_images, ref_images, strict=False)
+    )
+    frame_ms = spread([1e3 * t for t in wall])
+    cpu_ms = spread([1e3 * t for t in cpu])
+    ref_cpu_ms = spread([1e3 * t for t in ref_cpu])
     return {
         "house": name,
         "pitch": pitch,
         "boxes": int(len(boxes)),
         "resolution": f"{cfg.width}x{cfg.height}",
-        "grid_cell_m": round(world.cell_size, 3),
-        "fps": round(fast, 1),
-        "fps_brute_force": round(slow, 1),
-        "speedup": round(fast / slow, 1),
-        "target_fps": 300,
-        "meets_target": bool(fast >= 300),
+        "frames": len(poses),
+        "frame_ms": frame_ms,
+        "frame_cpu_ms": cpu_ms,
+        "fps": 1e3 / frame_ms["median"],
+        "fps_cpu": 1e3 / cpu_ms["median"],
+        "fps_brute_force_cpu": 1e3 / ref_cpu_ms["median"],
+        "brute_force_frames": len(ref_wall),
+        "speedup_cpu": ref_cpu_ms["median"] / cpu_ms["median"],
+        "identical_to_brute_force": bool(identical),
+        "target_fps": TARGET_FPS,
+        "meets_target": bool(1e3 / frame_ms["median"] >= TARGET_FPS),
     }
 
 
@@ -190,47 +219,84 @@ def bench_geodesic(repeats: int) -> dict:
             start = time.perf_counter()
             geodesic_distance(grid, [[200, 200]], 0.05)
             times.append(time.perf_counter() - start)
-        out[f"geodesic_400x400_{name}_ms"] = round(1e3 * min(times), 1)
+        out[f"geodesic_400x400_{name}_ms"] = round(1e3 * statistics.median(times), 1)  # median of repeats
     return out
 
 
-def main() -> None:
+def camera_rows(camera: list[dict]) -> list[dict]:
+    """README rows: per pitch, the ProcTHOR houses' median-frame fps (the worst and best house as spread)."""
+    rows = []
+    for pitch in PITCHES:
+        runs = [r for r in camera if r["pitch"] == pitch and r["house"].startswith("procthor")]
+        if not runs:
+            continue
+        fps = [r["fps"] for r in runs]
+        brute = statistics.median(r["fps_brute_force_cpu"] for r in runs)
+        rows.append(
+            readme_row(
+                f"camera 160x120, {'level' if pitch == 0 else f'pitched {pitch:g} rad'}, "
+                f"{len(runs)} ProcTHOR houses (median house; range over houses)",
+                statistics.median(fps),
+                "frames/s",
+                low=min(fps),
+                high=max(fps),
+                cpu=statistics.median(r["fps_cpu"] for r in runs),
+                reference=f"faster than testing every box per pixel ({brute:.0f} frames/CPU-s)",
+                ratio=statistics.median(r["speedup_cpu"] for r in runs),
+                target=f">= {TARGET_FPS} frames/s in every house",
+                met=min(fps) >= TARGET_FPS,
+            )
+        )
+    return rows
+
+
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
-    parser.add_argument("--frames", type=int, default=600)
-    parser.add_argument("--reference-frames", type=int, default=20)
+    parser.add_argument("--quick", action="store_true", help="a short check run (not for the README)")
+    parser.add_argument("--frames", type=int, default=None, help="timed frames per house and pitch (300)")
+    parser.add_argument("--reference-frames", type=int, default=None, help="brute-force frames (20)")
+    parser.add_argument("--houses", type=int, default=None, help="first ProcTHOR dev houses (8)")
     args = parser.parse_args()
-
+    frames = args.frames or (60 if args.quick else 300)
+    reference_frames = args.reference_frames or (5 if args.quick else 20)
     houses = [("synthetic 6-room house (seed 0)", *synthetic_house(seed=0))]
-    real = procthor_house()
-    if real is not None:
-        houses.append(real)
+    houses += procthor_houses(args.houses or (2 if args.quick else 8))
     camera = [
-        bench_camera(*h, frames=args.frames, reference_frames=args.reference_frames, pitch=pitch)
+        bench_camera(*h, frames=frames, reference_frames=reference_frames, pitch=pitch)
         for h in houses
-        for pitch in (0.0, -0.3)
+        for pitch in PITCHES
     ]
     geodesic = bench_geodesic(repeats=3)
 
-    print(f"{'house':42s} {'pitch':>5s} {'boxes':>5s} {'fps':>8s} {'brute fps':>10s} {'speed-up':>8s}")
+    print(
+        f"{'house':34s} {'pitch':>5s} {'boxes':>5s} {'fps':>7s} {'[p10':>6s} {'p90]':>6s} {'CPU fps':>8s}"
+        f" {'brute':>6s} {'speed-up':>8s}"
+    )
     for r in camera:
         target = "met" if r["meets_target"] else "NOT met"
+        lo, hi = 1e3 / r["frame_ms"]["p90"], 1e3 / r["frame_ms"]["p10"]
+        same = "" if r["identical_to_brute_force"] else "  DIFFERS FROM BRUTE FORCE"
         print(
-            f"{r['house']:42s} {r['pitch']:5.1f} {r['boxes']:5d} {r['fps']:8.1f} {r['fps_brute_force']:10.1f}"
-            f" {r['speedup']:7.1f}x  (target >= 300 fps: {target})"
+            f"{r['house']:34s} {r['pitch']:5.1f} {r['boxes']:5d} {r['fps']:7.0f} {lo:6.0f} {hi:6.0f}"
+            f" {r['fps_cpu']:8.0f} {r['fps_brute_force_cpu']:6.0f} {r['speedup_cpu']:7.1f}x  "
+            f"(>= {TARGET_FPS}: {target}){same}"
         )
     for k, v in geodesic.items():
         print(f"{k}: {v} ms")
     result = {
+        "benchmark": "bench_sim",
+        "command": command_line(sys.argv),
+        "quick": args.quick,
+        "machine": machine(),
+        "threads": 1,
         "camera": camera,
         "geodesic": geodesic,
-        "machine": platform.processor() or platform.machine(),
-        "threads": 1,
+        "readme": camera_rows(camera),
     }
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+    emit(result, args.json, quiet=True)
+    return 0 if all(r["identical_to_brute_force"] for r in camera) else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

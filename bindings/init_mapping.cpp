@@ -12,6 +12,7 @@
 #include "igv/mapping/explored_mask.hpp"
 #include "igv/mapping/grid2d.hpp"
 #include "igv/mapping/info_gain_map.hpp"
+#include "igv/mapping/navigable_map.hpp"
 #include "igv/mapping/occupancy_map.hpp"
 #include "igv/mapping/visible_wedge.hpp"
 #include "igv/mapping/vlm_score_map.hpp"
@@ -24,11 +25,13 @@ using igv::bindings::owned_array;
 using igv::bindings::require_shape;
 using igv::bindings::to_array;
 using igv::mapping::CameraPose;
+using igv::mapping::CellBox;
 using igv::mapping::DepthView;
 using igv::mapping::ExploredMask;
 using igv::mapping::GaussianAnchor;
 using igv::mapping::Grid2D;
 using igv::mapping::InfoGainMap;
+using igv::mapping::VisibleWedge;
 using igv::mapping::VlmScoreMap;
 using igv::mapping::WedgeOptions;
 
@@ -87,7 +90,7 @@ void bind_grid(py::module_& m) {
       });
 }
 
-// ---- Map layers: ExploredMask, VlmScoreMap, InfoGainMap (the shared VisibleWedge inside) ----
+// ---- Map layers: VisibleWedge, ExploredMask, VlmScoreMap, InfoGainMap ----
 
 // A camera pose given as (x, y, z, yaw) or (x, y, z, yaw, pitch); non-finite values are rejected in C++.
 CameraPose layer_pose(const ArrayArg<double>& pose_arg) {
@@ -119,18 +122,48 @@ CArray<float> layer_metric_depth(const py::array& depth) {
   return to_array<float>(depth, "depth");
 }
 
-WedgeOptions layer_wedge_options(double z_min, double z_max, double empty_column_range) {
-  return WedgeOptions{z_min, z_max, empty_column_range};
+// Visibility model by name: "rays" (the default: cells the camera's rays reach) or "sector" (the previous
+// model, kept for the prior-building tour); empty_column_range applies to "sector" only.
+WedgeOptions layer_wedge_options(double z_min, double z_max, const std::string& visibility = "rays",
+                                 double empty_column_range = std::numeric_limits<double>::infinity()) {
+  WedgeOptions options{z_min, z_max};
+  if (visibility == "sector") {
+    options.visibility = igv::mapping::Visibility::Sector;
+  } else if (visibility != "rays") {
+    throw std::invalid_argument("visibility must be 'rays' or 'sector', got '" + visibility + "'");
+  }
+  options.empty_column_range = empty_column_range;
+  options.validate();
+  return options;
 }
 
-// A read-only (height, width) numpy view of memory owned by `owner` (kept alive as the array's base).
+py::tuple box_tuple(const CellBox& box) {
+  return py::make_tuple(box.row_min, box.row_max, box.col_min, box.col_max);
+}
+
+CellBox box_from(const py::sequence& window) {
+  if (py::len(window) != 4) {
+    throw std::invalid_argument("window must be (row_min, row_max, col_min, col_max), got " +
+                                std::to_string(py::len(window)) + " values");
+  }
+  return CellBox{window[0].cast<int>(), window[1].cast<int>(), window[2].cast<int>(), window[3].cast<int>()};
+}
+
+// A (height, width) numpy view of memory owned by `owner` (kept alive as the array's base); read-only
+// unless `writeable`.
 template <typename T>
-py::array readonly_grid_view(const py::object& owner, const T* data, const Grid2D& grid) {
-  py::array view(py::dtype::of<T>(), {grid.height(), grid.width()},
+py::array grid_view(const py::object& owner, const T* data, const Grid2D& grid, bool writeable = false,
+                    const py::dtype& dtype = py::dtype::of<T>()) {
+  py::array view(dtype, {grid.height(), grid.width()},
                  {static_cast<py::ssize_t>(sizeof(T)) * grid.width(), static_cast<py::ssize_t>(sizeof(T))},
                  data, owner);
-  view.attr("flags").attr("writeable") = false;
+  if (!writeable) view.attr("flags").attr("writeable") = false;
   return view;
+}
+
+template <typename T>
+py::array readonly_grid_view(const py::object& owner, const T* data, const Grid2D& grid) {
+  return grid_view(owner, data, grid);
 }
 
 // A bound method returning a zero-copy read-only view of one of the owner's (H, W) layers.
@@ -150,13 +183,16 @@ const double* points_xy(const CArray<double>& points) {
 void bind_explored_mask(py::module_& m) {
   py::class_<ExploredMask>(m, "ExploredMask",
                            "M_exp (eq. 10): cells seen inside the FOV, unoccluded, within explore_range.")
-      .def(py::init(
-               [](const Grid2D& grid, double explore_range, double z_min, double z_max, double empty_range) {
-                 return ExploredMask(grid, explore_range, layer_wedge_options(z_min, z_max, empty_range));
-               }),
+      .def(py::init([](const Grid2D& grid, double explore_range, double z_min, double z_max,
+                       const std::string& visibility, double empty_range) {
+             return ExploredMask(grid, explore_range,
+                                 layer_wedge_options(z_min, z_max, visibility, empty_range));
+           }),
            py::arg("grid"), py::arg("explore_range") = 3.0, py::arg("obstacle_z_min") = 0.1,
-           py::arg("obstacle_z_max") = 2.0,
-           py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
+           py::arg("obstacle_z_max") = 2.0, py::arg("visibility") = "rays",
+           py::arg("empty_column_range") = std::numeric_limits<double>::infinity(),
+           "visibility: 'rays' (cells the camera's rays reach) or 'sector' (the previous FOV-sector model; "
+           "empty_column_range: the reach of an image column without returns); see visible_wedge.hpp.")
       .def_property_readonly("grid", &ExploredMask::grid)
       .def_property_readonly("explore_range", &ExploredMask::explore_range)
       .def(
@@ -169,7 +205,16 @@ void bind_explored_mask(py::module_& m) {
             return self.update(view, camera, hfov);
           },
           py::arg("depth"), py::arg("pose"), py::arg("hfov"),
-          "Marks the cells visible in this (H, W) float32 depth frame; returns how many were new.")
+          "Marks the cells this (H, W) float32 depth frame has seen (visible_wedge.hpp); returns how many "
+          "were new.")
+      .def(
+          "update_from",
+          [](ExploredMask& self, const VisibleWedge& wedge) {
+            py::gil_scoped_release release;
+            return self.update(wedge);
+          },
+          py::arg("wedge"),
+          "The same from a VisibleWedge shared with other layers (range_limit >= explore_range).")
       .def(
           "contains",
           [](const ExploredMask& self, const ArrayArg<double>& points_arg) {
@@ -194,10 +239,12 @@ void bind_explored_mask(py::module_& m) {
 void bind_vlm_score_map(py::module_& m) {
   py::class_<VlmScoreMap>(m, "VlmScoreMap",
                           "VLM score map (eqs. 7-9): per-cell confidence C_t and score V_t.")
-      .def(py::init([](const Grid2D& grid, double z_min, double z_max, double empty_range) {
-             return VlmScoreMap(grid, layer_wedge_options(z_min, z_max, empty_range));
+      .def(py::init([](const Grid2D& grid, double z_min, double z_max, const std::string& visibility,
+                       double empty_range) {
+             return VlmScoreMap(grid, layer_wedge_options(z_min, z_max, visibility, empty_range));
            }),
            py::arg("grid"), py::arg("obstacle_z_min") = 0.1, py::arg("obstacle_z_max") = 2.0,
+           py::arg("visibility") = "rays",
            py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
       .def_property_readonly("grid", &VlmScoreMap::grid)
       .def(
@@ -211,8 +258,17 @@ void bind_vlm_score_map(py::module_& m) {
             return self.update(camera, view, v_obs, hfov, max_range);
           },
           py::arg("pose"), py::arg("depth"), py::arg("v_obs"), py::arg("hfov"), py::arg("max_range"),
-          "Fuses v_obs (finite, |v_obs| <= 1e6) into the visible wedge up to max_range (eqs. 8-9); returns "
-          "the number of cells changed.")
+          "Fuses v_obs (finite, |v_obs| <= 1e6) into the cells the frame has seen up to max_range (eqs. "
+          "8-9); "
+          "returns the number of cells changed.")
+      .def(
+          "update_from",
+          [](VlmScoreMap& self, const VisibleWedge& wedge, double v_obs, double max_range) {
+            py::gil_scoped_release release;
+            return self.update(wedge, v_obs, max_range);
+          },
+          py::arg("wedge"), py::arg("v_obs"), py::arg("max_range"),
+          "The same from a VisibleWedge shared with other layers (range_limit >= max_range).")
       .def("confidence", grid_view_of(&VlmScoreMap::confidence_data),
            "Zero-copy read-only (H, W) float32 view of C_t.")
       .def("value", grid_view_of(&VlmScoreMap::value_data), "Zero-copy read-only (H, W) float32 view of V_t.")
@@ -266,12 +322,24 @@ void bind_info_gain_map(py::module_& m) {
            "Uniform prior (no anchors): mass 1/N per cell, entropy -(1/N) log2(1/N); has_anchors -> False.")
       .def(
           "refresh",
-          [](InfoGainMap& self, const ExploredMask& explored, const VlmScoreMap& vlm) {
+          [](InfoGainMap& self, const ExploredMask& explored, const VlmScoreMap& vlm,
+             const py::object& window) {
+            if (window.is_none()) {
+              py::gil_scoped_release release;
+              self.refresh(explored, vlm);
+              return;
+            }
+            if (!py::isinstance<py::sequence>(window) || py::isinstance<py::str>(window)) {
+              throw std::invalid_argument("window must be None or (row_min, row_max, col_min, col_max)");
+            }
+            const CellBox box = box_from(window.cast<py::sequence>());
             py::gil_scoped_release release;
-            self.refresh(explored, vlm);
+            self.refresh(explored, vlm, box);
           },
-          py::arg("explored_mask"), py::arg("vlm_map"),
-          "Copies M_exp and V_t (same grid) and rebuilds the query sums and the best unexplored mode.")
+          py::arg("explored_mask"), py::arg("vlm_map"), py::arg("window") = py::none(),
+          "Copies M_exp and V_t (same grid) and updates the query sums and the best unexplored mode; with "
+          "window = (row_min, row_max, col_min, col_max) (inclusive, clipped) only over it: exact when the "
+          "layers changed nowhere else since the previous refresh, O(window).")
       .def(
           "query",
           [](const InfoGainMap& self, const ArrayArg<double>& points_arg, double radius) {
@@ -303,7 +371,47 @@ void bind_info_gain_map(py::module_& m) {
            "Zero-copy read-only (H, W) float64 view of -P log2 P.");
 }
 
+void bind_visible_wedge(py::module_& m) {
+  py::class_<VisibleWedge>(
+      m, "VisibleWedge",
+      "The cells one depth frame has seen (reached by its rays; visible_wedge.hpp), shared "
+      "by ExploredMask and VlmScoreMap.")
+      .def(py::init([](const Grid2D& grid, const py::array& depth, const ArrayArg<double>& pose, double hfov,
+                       double range_limit, double z_min, double z_max, const std::string& visibility,
+                       double empty_range) {
+             const CArray<float> metres = layer_metric_depth(depth);
+             const DepthView view = layer_depth(metres);
+             const CameraPose camera = layer_pose(pose);
+             const WedgeOptions options = layer_wedge_options(z_min, z_max, visibility, empty_range);
+             py::gil_scoped_release release;
+             return VisibleWedge(grid, view, camera, hfov, range_limit, options);
+           }),
+           py::arg("grid"), py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("range_limit"),
+           py::arg("obstacle_z_min") = 0.1, py::arg("obstacle_z_max") = 2.0, py::arg("visibility") = "rays",
+           py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
+      .def_property_readonly("grid", &VisibleWedge::grid)
+      .def_property_readonly("range_limit", &VisibleWedge::range_limit)
+      .def_property_readonly(
+          "bounding_box", [](const VisibleWedge& w) { return box_tuple(w.bounding_box()); },
+          "(row_min, row_max, col_min, col_max), inclusive: the FOV sector's box at range_limit (the only "
+          "cells "
+          "the frame can change).")
+      .def(
+          "mask",
+          [](const VisibleWedge& w) {
+            const Grid2D& g = w.grid();
+            py::array_t<std::uint8_t> out({g.height(), g.width()});
+            std::uint8_t* o = out.mutable_data();
+            for (int r = 0; r < g.height(); ++r) {
+              for (int c = 0; c < g.width(); ++c) o[g.index(r, c)] = w.seen(r, c) ? 1 : 0;
+            }
+            return out;
+          },
+          "(H, W) uint8 copy, 1 = seen within range_limit (O(map): for tests and figures).");
+}
+
 void bind_layers(py::module_& m) {
+  bind_visible_wedge(m);
   bind_explored_mask(m);
   bind_vlm_score_map(m);
   bind_info_gain_map(m);
@@ -352,17 +460,24 @@ void bind_occupancy(py::module_& m) {
       .def(
           "insert_depth",
           [](OccupancyMap& self, const py::array& depth, const ArrayArg<double>& pose, double hfov,
-             double max_range, double min_range, bool clear_no_return) {
+             double max_range, double min_range, bool clear_no_return, const std::string& method) {
+            igv::mapping::InsertMethod how = igv::mapping::InsertMethod::Batched;
+            if (method == "octomap") {
+              how = igv::mapping::InsertMethod::OctomapReference;
+            } else if (method != "batched") {
+              throw std::invalid_argument("method must be 'batched' or 'octomap', got '" + method + "'");
+            }
             const CArray<float> metres = layer_metric_depth(depth);
             const DepthView view = layer_depth(metres);
             const CameraPose camera = layer_pose(pose);
             py::gil_scoped_release release;
-            return self.insert_depth(view, camera, {hfov, max_range, min_range, clear_no_return});
+            return self.insert_depth(view, camera, {hfov, max_range, min_range, clear_no_return, how});
           },
           py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("max_range"),
-          py::arg("min_range") = 0.0, py::arg("clear_no_return") = false,
+          py::arg("min_range") = 0.0, py::arg("clear_no_return") = false, py::arg("method") = "batched",
           "Inserts an (H, W) float depth frame (z-buffer metres) seen from pose (x, y, z, yaw[, pitch]); "
-          "ValueError, inserting nothing, when origin +- max_range leaves the octree key range.")
+          "ValueError, inserting nothing, when origin +- max_range leaves the octree key range. method: "
+          "'batched' (default) or 'octomap' (the library's insertPointCloud, the same octree, ~5x slower).")
       .def(
           "project",
           [](OccupancyMap& self, double z_min, double z_max) {
@@ -447,10 +562,61 @@ void bind_occupancy(py::module_& m) {
           "Replaces the octree by a .bt file's (OSError when unreadable, ValueError when not a valid .bt).");
 }
 
+void bind_navigable(py::module_& m) {
+  using igv::mapping::NavigableMap;
+  using igv::mapping::OccupancyMap;
+  py::class_<NavigableMap>(m, "NavigableMap",
+                           "The robot's navigable mask kept up to date from each frame's changed cells, with "
+                           "bumps and the robot's footprint (navigable_map.hpp).")
+      .def(py::init<const Grid2D&, double, double, double>(), py::arg("grid"), py::arg("robot_radius"),
+           py::arg("z_min") = igv::mapping::kDefaultBandMin, py::arg("z_max") = igv::mapping::kDefaultBandMax)
+      .def_property_readonly("grid", &NavigableMap::grid)
+      .def_property_readonly("robot_radius", &NavigableMap::robot_radius)
+      .def(
+          "update",
+          [](NavigableMap& self, OccupancyMap& occupancy, double x, double y) {
+            py::gil_scoped_release release;
+            self.update(occupancy, x, y);
+          },
+          py::arg("occupancy"), py::arg("robot_x"), py::arg("robot_y"),
+          "Takes the band's changed cells from occupancy and forces the footprint at (robot_x, robot_y).")
+      .def("add_bump", &NavigableMap::add_bump, py::arg("x"), py::arg("y"), py::arg("radius"),
+           py::arg("keep_x"), py::arg("keep_y"),
+           "Cells within radius of (x, y) become bumped, except the robot's disc at (keep_x, keep_y).")
+      .def(
+          "recompute",
+          [](const NavigableMap& self) {
+            return owned_array(self.recompute(), {self.grid().height(), self.grid().width()});
+          },
+          "(H, W) uint8: the rule recomputed over the whole map (the reference for the incremental mask).")
+      .def(
+          "navigable",
+          [](py::object self) {
+            auto& nav = self.cast<NavigableMap&>();
+            return grid_view(self, static_cast<const std::uint8_t*>(nav.navigable_data()), nav.grid(), true);
+          },
+          "Zero-copy writable (H, W) uint8 view, 1 = navigable (writes are for hand-built states in tests).")
+      .def(
+          "projection",
+          [](py::object self) {
+            auto& nav = self.cast<NavigableMap&>();
+            return grid_view(self, static_cast<const std::int8_t*>(nav.projection_data()), nav.grid(), true);
+          },
+          "Zero-copy writable (H, W) int8 view of the band's projection as of the last update.")
+      .def(
+          "bumped",
+          [](py::object self) {
+            const auto& nav = self.cast<const NavigableMap&>();
+            return grid_view(self, nav.bumped_data(), nav.grid(), false, py::dtype::of<bool>());
+          },
+          "Zero-copy read-only (H, W) bool view of the bumped cells.");
+}
+
 }  // namespace
 
 void init_mapping(py::module_& m) {
   bind_grid(m);
   bind_layers(m);
   bind_occupancy(m);
+  bind_navigable(m);
 }

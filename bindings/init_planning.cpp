@@ -106,6 +106,8 @@ void bind_result(py::module_& m) {
       .def_readonly("tree_size", &ip::PlanResult::tree_size)
       .def_readonly("graph_vertices", &ip::PlanResult::graph_vertices)
       .def_readonly("valid_subgoals", &ip::PlanResult::valid_subgoals)
+      .def_readonly("gain_queries", &ip::PlanResult::gain_queries,
+                    "IGM disc queries this cycle (candidates whose E, S the map left unchanged reuse theirs)")
       .def_readonly("escape_sector", &ip::PlanResult::escape_sector)
       .def_property_readonly("sector_counts",
                              [](const ip::PlanResult& r) {
@@ -229,6 +231,10 @@ void init_planning(py::module_& m) {
       .def("reset", &ip::IgvPlanner::reset)
       .def_property_readonly("config", &ip::IgvPlanner::config)
       .def_property_readonly("cycles", &ip::IgvPlanner::cycles)
+      .def_property(
+          "incremental_gains", &ip::IgvPlanner::incremental_gains, &ip::IgvPlanner::set_incremental_gains,
+          "True (default): E, S of tree nodes are kept while the map leaves them unchanged (exact); "
+          "False: every candidate is re-queried each cycle (the reference; same results)")
       .def_property_readonly("tree_size", [](const ip::IgvPlanner& p) { return p.tree().size(); })
       .def("tree", &tree_arrays,
            "dict of arrays: pose (N, 3), parent (N,) (-1 for the root), cost, edge_cost, utility (N,), root "

@@ -7,7 +7,8 @@ reads it back. Sections::
     agent:       goal logic, spin, verification, absences   (igv.planning.agent.AgentConfig)
     maps:        grid, octree, bands, ranges                (igv.mapping.state.MapConfig)
     planner:     IGV-RRT parameters, eqs. 10-13             (igv.planning.planner_config.PlannerConfig)
-    perception:  the backends by name and their local model directories
+    perception:  the backends by name and their local model directories, and the survey of the anchor
+                 vocabulary that feeds the lifelong prior update (``perception.survey``)
 
 Backends (one spelling everywhere): scorers ``caption`` / ``oracle`` (the simulator's, they read its
 ground truth), ``blip2`` (local weights), ``none``; detectors ``sim``, ``grounded-sam``, ``none``; text
@@ -144,12 +145,70 @@ class EmbedderConfig(StrictModel):
         return self
 
 
+class SurveyConfig(StrictModel):
+    """The survey of the anchor vocabulary during a search (``igv.planning.survey``, docs/lifelong.md):
+    the detector also looks for the prior's other categories, so the prior update sees where they are now
+    and where they no longer are. Its detections are evidence only; the goal logic never sees them."""
+
+    enabled: bool | Literal["auto"] = Field(
+        "auto",
+        description="auto: only when the run updates the prior (igv search --update-prior, the node's "
+        "update_prior, the benchmark's igv-rrt-updated); true: always (its detections go to evidence.npz); "
+        "false: never",
+    )
+    every: int = Field(
+        2,
+        ge=1,
+        description="survey every k-th step (steps 0, k, 2k, ...); a miss then counts only where the "
+        "surveyed frames looked",
+    )
+    vocabulary: list[str] | Literal["prior", "anchors"] = Field(
+        "prior",
+        description="prior: the prior graph's provenance vocabulary (its anchor categories when it records "
+        "none); anchors: its anchor categories; or a list of category names. The target is never surveyed "
+        "(the search's own detector looks for it every step)",
+    )
+    seed: int = Field(
+        0, description="the simulated detector's survey stream (its own, apart from the search's)"
+    )
+
+    @field_validator("enabled", mode="before")
+    @classmethod
+    def _tristate(cls, value: Any) -> Any:
+        if isinstance(value, bool) or value == "auto":
+            return value
+        raise ValueError(f"expected true, false or 'auto', got {value!r}")
+
+    @field_validator("vocabulary", mode="before")
+    @classmethod
+    def _names(cls, value: Any) -> Any:
+        if value in ("prior", "anchors"):
+            return value
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"expected 'prior', 'anchors' or a list of category names, got {value!r}")
+        if not value:
+            raise ValueError("an empty list surveys nothing (use enabled: false, or 'prior' / 'anchors')")
+        for i, v in enumerate(value):
+            if not isinstance(v, str) or not v.strip():
+                raise ValueError(f"entry {i} must be a category name, got {v!r}")
+        names = [v.strip() for v in value]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"names a category twice: {repeated}")
+        return names
+
+    def active(self, updates_prior: bool) -> bool:
+        """Whether a run surveys: ``enabled`` true / false, or (auto) when it updates the prior."""
+        return updates_prior if self.enabled == "auto" else bool(self.enabled)
+
+
 class PerceptionConfig(StrictModel):
     """Which backends perceive, by name (``igv.runs.backends`` builds them)."""
 
     scorer: ScorerConfig = ScorerConfig()
     detector: DetectorConfig = DetectorConfig()
     embedder: EmbedderConfig = EmbedderConfig()
+    survey: SurveyConfig = SurveyConfig()
 
     @property
     def simulated(self) -> bool:

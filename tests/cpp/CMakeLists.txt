@@ -18,6 +18,7 @@ igv_add_test(scene_graph LIBS igv::scene_graph)
 igv_add_test(box_camera LIBS igv::sim)
 igv_add_test(geodesic LIBS igv::mapping)
 igv_add_test(occupancy_map LIBS igv::mapping)
+igv_add_test(navigable_map LIBS igv::mapping)
 igv_add_test(planner LIBS igv::planning)
 # Planner speed benchmark core (run by benchmarks/bench_planner.py, not by ctest).
 add_executable(bench_planner_core ${PROJECT_SOURCE_DIR}/benchmarks/bench_planner_core.cpp)

@@ -206,3 +206,50 @@ TEST(BoxCamera, AcceleratedMatchesBruteForceWithABoxAtTheCoordinateLimit) {
   }
   EXPECT_GT(seen, 100);  // the comparison is not vacuous
 }
+
+TEST(BoxCamera, PitchedCameraMatchesBruteForceIncludingTiesAndNearbyBoxes) {
+  // The pitched path bins boxes by horizontal direction. Worlds with exact ties (each box listed twice,
+  // the copy with another id: the lower index must win, as in the brute-force loop), cameras under tables
+  // (inside a footprint, outside the box), right beside walls, far boxes, and pitches up to the fall-back.
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> pos(0.0, 8.0), size(0.05, 2.5), yaw(-M_PI, M_PI), z(0.0, 1.5);
+  std::vector<BoxSpec> boxes{{4.0, 4.0, -0.05, 8.0, 8.0, 0.1, 0.0},   // floor
+                             {4.0, 8.05, 1.3, 8.2, 0.1, 2.6, 0.0},    // a wall along y = 8
+                             {3.0, 3.0, 0.72, 1.2, 0.8, 0.04, 0.3}};  // a table top at 0.7-0.74 m
+  for (int i = 0; i < 80; ++i)
+    boxes.push_back({pos(rng), pos(rng), z(rng), size(rng), size(rng), size(rng), yaw(rng)});
+  boxes.push_back({-igv::sim::kMaxBoxCoordinate, 3.0, 0.5, 1.0, 1.0, 1.0, 0.0});
+  const std::size_t n = boxes.size();
+  for (std::size_t i = 0; i < n; ++i) boxes.push_back(boxes[i]);  // exact duplicates, higher indices
+  std::vector<int> inst(boxes.size()), cat(boxes.size());
+  for (std::size_t i = 0; i < boxes.size(); ++i) {
+    inst[i] = static_cast<int>(i);
+    cat[i] = static_cast<int>(i % 9);
+  }
+  const BoxWorld world(boxes, inst, cat);
+  const BoxCamera cam(48, 36, 1.38, {0.05, 6.0});
+  std::uniform_real_distribution<double> pitch(-1.3, 1.3);
+  std::vector<CameraPose> poses{{3.0, 3.0, 0.4, 0.2, -0.3},   // under the table top
+                                {3.0, 3.0, 0.4, 2.0, 0.5},    // under it, looking up past its edge
+                                {4.0, 7.99, 0.9, 0.0, -0.3},  // touching the wall's footprint
+                                {4.0, 7.9, 0.9, 1.5, -0.2}};  // facing the wall from 10 cm
+  for (int k = 0; k < 30; ++k) poses.push_back({pos(rng), pos(rng), 0.3 + z(rng), yaw(rng), pitch(rng)});
+  // Level (the column path) and nearly vertical (rays going backwards: the grid walk) for the tie rule.
+  for (double p : {0.0, 0.0, 0.0, 1.5, -1.5})
+    poses.push_back({pos(rng), pos(rng), 0.3 + z(rng), yaw(rng), p});
+  int compared = 0, duplicates_seen = 0;
+  for (const CameraPose& pose : poses) {
+    const Frame a = render(world, cam, pose, true), b = render(world, cam, pose, false);
+    for (std::size_t k = 0; k < a.depth.size(); ++k) {
+      ASSERT_EQ(std::isnan(a.depth[k]), std::isnan(b.depth[k])) << "pixel " << k;
+      if (!std::isnan(b.depth[k])) {
+        EXPECT_EQ(a.depth[k], b.depth[k]) << "pixel " << k;
+      }
+      EXPECT_EQ(a.instance[k], b.instance[k]) << "pixel " << k;
+      compared += b.instance[k] >= 0;
+      duplicates_seen += b.instance[k] >= static_cast<int>(n);
+    }
+  }
+  EXPECT_GT(compared, 10000);
+  EXPECT_EQ(duplicates_seen, 0);  // a tie goes to the lower index, in both renderers
+}

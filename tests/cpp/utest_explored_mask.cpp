@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "floor_frames.hpp"
 #include "igv/mapping/explored_mask.hpp"
 #include "igv/mapping/visible_wedge.hpp"
 
@@ -14,127 +15,184 @@ using igv::mapping::ExploredMask;
 using igv::mapping::Grid2D;
 using igv::mapping::VisibleWedge;
 using igv::mapping::WedgeOptions;
+using igv::test::Box3;
+using igv::test::FrameSpec;
+using igv::test::render;
 
 namespace {
 
-constexpr int kW = 64;
-constexpr int kH = 48;
+constexpr int kW = 160;
+constexpr int kH = 120;
 const double kHfov = 79.0 * M_PI / 180.0;
+const double kFocal = 0.5 * kW / std::tan(0.5 * kHfov);  // pinhole.hpp
+constexpr double kCameraZ = 0.88;
+// Off the cell borders (multiples of 5 cm), so that returns from faces at kCameraX + 1.8 m or + 2.0 m
+// fall inside a cell rather than on its edge.
+constexpr double kCameraX = 0.012;
 const float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-// A 10 x 10 m grid centred on the origin; the camera looks along +x from (0, 0) at 0.88 m.
-Grid2D test_grid() { return Grid2D(-5.0, -5.0, 0.05, 200, 200); }
-CameraPose camera() { return CameraPose{0.0, 0.0, 0.88, 0.0, 0.0}; }
+// A 12 x 12 m grid centred on the origin; the camera looks along +x from (0, 0.025), a row of cell centres.
+Grid2D test_grid() { return Grid2D(-6.0, -6.0, 0.05, 240, 240); }
+CameraPose camera(double pitch = 0.0) { return CameraPose{kCameraX, 0.025, kCameraZ, 0.0, pitch}; }
 DepthView view(const std::vector<float>& depth) { return DepthView{depth.data(), kH, kW}; }
 
-// A wall x = wall_x facing a level camera at the origin: every pixel's z-buffer depth is wall_x.
-std::vector<float> wall_depth(float wall_x) { return std::vector<float>(kW * kH, wall_x); }
+// Centres x of the cells on the optical axis (row of y = 0.025) between x_lo and x_hi.
+std::vector<double> axis_cells(double x_lo, double x_hi) {
+  std::vector<double> xs;
+  for (double x = -6.0 + 0.025; x < 6.0; x += 0.05) {
+    if (x >= x_lo && x <= x_hi) xs.push_back(x);
+  }
+  return xs;
+}
 
-bool explored_at(const ExploredMask& m, double x, double y) { return m.contains_world(x, y); }
+bool seen_at(const VisibleWedge& w, double x, double y) {
+  const auto c = w.grid().world_to_cell(x, y);
+  return w.seen(c.row, c.col);
+}
 
 }  // namespace
 
-TEST(VisibleWedge, OpenColumnsHaveInfiniteRangeAndWallColumnsItsDistance) {
-  const std::vector<float> open(kW * kH, kNaN);
-  const VisibleWedge wedge_open(view(open), camera(), kHfov);
-  for (int u = 0; u < kW; ++u) EXPECT_TRUE(std::isinf(wedge_open.column_range(u)));
+// Whether the 5 cm cell centred at x (on the axis) contains world x0.
+bool cell_holds(double x, double x0) { return x - 0.025 <= x0 && x0 < x + 0.025; }
 
-  const auto wall = wall_depth(2.0F);
-  const VisibleWedge wedge_wall(view(wall), camera(), kHfov);
-  // Column u's horizontal distance to the plane x = 2 is 2 / cos(angle of the column).
-  const double focal = 0.5 * kW / std::tan(0.5 * kHfov);
-  for (int u : {0, 20, 31, 32, 63}) {
-    const double angle = std::atan2(0.5 * kW - (u + 0.5), focal);
-    EXPECT_NEAR(wedge_wall.column_range(u), 2.0 / std::cos(angle), 1e-9) << "column " << u;
+TEST(VisibleWedge, LevelCameraSeesTheFloorFromItsLowestImageRowToTheRange) {
+  // The floor at distance d on the axis projects to image row 60 + f * 0.88 / d (pinhole.hpp), inside the
+  // 120-row image when d > 0.88 f / 60 = 1.42 m: nearer floor is below the field of view. The lowest row's
+  // centre ray meets the floor at 0.88 f / 59.5, so the cell holding that return is seen too.
+  const double nearest = kCameraX + kCameraZ * kFocal / (0.5 * kH);
+  const double first_return = kCameraX + kCameraZ * kFocal / (0.5 * kH - 0.5);
+  const auto depth = render(camera(), {});
+  const VisibleWedge wedge(test_grid(), view(depth), camera(), kHfov, 3.0);
+  for (double x : axis_cells(0.0, kCameraX + 3.0)) {
+    EXPECT_EQ(seen_at(wedge, x, 0.025), x > nearest || cell_holds(x, first_return)) << "x = " << x;
+  }
+  EXPECT_FALSE(seen_at(wedge, 3.125, 0.025));  // beyond the range limit
+  EXPECT_FALSE(seen_at(wedge, -1.0, 0.025));   // behind the camera
+  EXPECT_FALSE(seen_at(wedge, 2.0, 2.0));      // 45 deg off axis, outside the 79 deg FOV
+  EXPECT_TRUE(seen_at(wedge, 2.0, 1.4));       // 35 deg off axis, inside
+}
+
+TEST(VisibleWedge, PitchedDownCameraSeesTheFloorCloser) {
+  // Pitched down 0.3 rad, the lowest image row looks down by 0.3 + atan(60 / f): the floor is in view
+  // beyond 0.88 / tan(0.3 + atan(60 / f)) = 0.77 m.
+  const double pitch = -0.3;
+  const double nearest = kCameraX + kCameraZ / std::tan(-pitch + std::atan(0.5 * kH / kFocal));
+  const double first_return = kCameraX + kCameraZ / std::tan(-pitch + std::atan((0.5 * kH - 0.5) / kFocal));
+  const auto depth = render(camera(pitch), {});
+  const VisibleWedge wedge(test_grid(), view(depth), camera(pitch), kHfov, 3.0);
+  for (double x : axis_cells(0.0, kCameraX + 3.0)) {
+    EXPECT_EQ(seen_at(wedge, x, 0.025), x > nearest || cell_holds(x, first_return)) << "x = " << x;
   }
 }
 
-TEST(ExploredMask, OpenViewExploresUpToExploreRange) {
-  ExploredMask mask(test_grid());
-  const std::vector<float> open(kW * kH, kNaN);
-  const std::size_t added = mask.update(view(open), camera(), kHfov);
-  EXPECT_GT(added, 0u);
-  EXPECT_EQ(added, mask.explored_count());
-  EXPECT_TRUE(explored_at(mask, 1.0, 0.0));
-  EXPECT_TRUE(explored_at(mask, 2.9, 0.0));
-  EXPECT_FALSE(explored_at(mask, 3.2, 0.0));   // beyond explore_range = 3 m
-  EXPECT_FALSE(explored_at(mask, -1.0, 0.0));  // behind the camera
-  EXPECT_FALSE(explored_at(mask, 1.0, 1.5));   // 56 deg off axis, outside the 79 deg FOV
-  EXPECT_TRUE(explored_at(mask, 1.0, 0.7));    // 35 deg off axis, inside
-  // Same frame again: nothing new.
-  EXPECT_EQ(mask.update(view(open), camera(), kHfov), 0u);
+TEST(VisibleWedge, LowBoxHidesTheFloorOnlyUpToWhereTheRayOverItsTopMeetsTheFloor) {
+  // A 0.5 m box 1.8 m ahead, 2 cm deep. The ray from the camera (0.88 m) over the box's far top edge
+  // (1.82 m, 0.5 m) meets the floor at 1.82 * 0.88 / (0.88 - 0.5) = 4.21 m: the floor behind the box is
+  // hidden up to there and seen again beyond. The boundary is resolved to a pixel: the floor's distance
+  // per pixel row there is (d^2 + h^2) / h / f = 0.22 m.
+  const Box3 box{kCameraX + 1.8, -1.0, 0.0, kCameraX + 1.82, 1.0, 0.5};
+  const double shadow_end = kCameraX + 1.82 * kCameraZ / (kCameraZ - box.z1);
+  const double pixel = (shadow_end * shadow_end + kCameraZ * kCameraZ) / kCameraZ / kFocal;
+  const auto depth = render(camera(), {box});
+  const VisibleWedge wedge(test_grid(), view(depth), camera(), kHfov, 5.0);
+  EXPECT_NEAR(shadow_end - kCameraX, 4.21, 0.01);
+  EXPECT_TRUE(seen_at(wedge, 1.7, 0.025));   // in front of the box
+  EXPECT_TRUE(seen_at(wedge, 1.81, 0.025));  // the box's own cell: its face and top are returns there
+  for (double x : axis_cells(1.9, shadow_end - 1.2 * pixel)) EXPECT_FALSE(seen_at(wedge, x, 0.025)) << x;
+  for (double x : axis_cells(shadow_end + 1.2 * pixel, 4.95)) EXPECT_TRUE(seen_at(wedge, x, 0.025)) << x;
+  // Past the box's side (|y| > 1 m) the floor is seen all the way.
+  EXPECT_TRUE(seen_at(wedge, 3.0, 2.2));
+  // M_exp's 3 m: everything behind the box is hidden.
+  ExploredMask mask(test_grid(), 3.0);
+  mask.update(view(depth), camera(), kHfov);
+  for (double x : axis_cells(1.9, 3.0)) EXPECT_FALSE(mask.contains_world(x, 0.025)) << x;
+  EXPECT_TRUE(mask.contains_world(1.6, 0.025));
 }
 
-TEST(ExploredMask, WallOccludesCellsBehindIt) {
-  ExploredMask mask(test_grid());
-  mask.update(view(wall_depth(2.0F)), camera(), kHfov);
-  EXPECT_TRUE(explored_at(mask, 1.9, 0.0));
-  EXPECT_FALSE(explored_at(mask, 2.1, 0.0));
-  EXPECT_FALSE(explored_at(mask, 2.6, 0.3));
-}
-
-// Bottom half of the image sees the floor z = 0 (depth = height / ray's downward slope); top half no return.
-std::vector<float> floor_depth() {
-  const igv::mapping::PinholeCamera cam(kW, kH, kHfov);
-  std::vector<float> depth(kW * kH, kNaN);
-  for (int v = kH / 2; v < kH; ++v) {
-    for (int u = 0; u < kW; ++u) depth[v * kW + u] = static_cast<float>(0.88 / cam.camera_ray(v, u).y());
+TEST(VisibleWedge, WallHidesTheFloorBehindItAndIsSeenItself) {
+  // A wall 2 m ahead: the floor up to it, then the wall's own cell, nothing more than a cell behind it.
+  // (The rays towards the floor behind the wall meet its lowest centimetres, a floor-height return, but
+  // nearer than the floor point by more than a pixel's floor span, 5 cm here, plus a cell.)
+  const Box3 wall{kCameraX + 2.0, -3.0, 0.0, kCameraX + 2.1, 3.0, 2.5};  // its face in the cell [2.0, 2.05)
+  const double nearest = kCameraX + kCameraZ * kFocal / (0.5 * kH);
+  const double first_return = kCameraX + kCameraZ * kFocal / (0.5 * kH - 0.5);
+  const auto depth = render(camera(), {wall});
+  const VisibleWedge wedge(test_grid(), view(depth), camera(), kHfov, 5.0);
+  for (double x : axis_cells(0.0, 2.0)) {
+    EXPECT_EQ(seen_at(wedge, x, 0.025), x > nearest || cell_holds(x, first_return)) << "x = " << x;
   }
-  return depth;
+  EXPECT_TRUE(seen_at(wedge, 2.025, 0.025));  // the wall's face
+  for (double x : axis_cells(wall.x0 + 0.1, kCameraX + 5.0)) EXPECT_FALSE(seen_at(wedge, x, 0.025)) << x;
 }
 
-TEST(ExploredMask, FloorReturnsDoNotOcclude) {
+TEST(VisibleWedge, PixelsWithoutReturnReachNothingAndTheCeilingRevealsNothing) {
+  const std::vector<float> no_return(kW * kH, kNaN);
   ExploredMask mask(test_grid());
-  mask.update(view(floor_depth()), camera(), kHfov);
-  EXPECT_TRUE(explored_at(mask, 2.5, 0.0));  // beyond the nearest floor return (about 1.4 m)
-  // With a band that includes the floor, floor returns do occlude: the configurable band is honoured.
-  ExploredMask floor_occludes(test_grid(), 3.0, WedgeOptions{-0.5, 2.0});
-  floor_occludes.update(view(floor_depth()), camera(), kHfov);
-  EXPECT_TRUE(explored_at(floor_occludes, 1.0, 0.0));
-  EXPECT_FALSE(explored_at(floor_occludes, 2.5, 0.0));
+  EXPECT_EQ(mask.update(view(no_return), camera(), kHfov), 0u);
+  // Looking up at a 2.5 m ceiling with no floor in view: the returns are above obstacle_z_max.
+  FrameSpec ceiling_only;
+  ceiling_only.floor = false;
+  ceiling_only.ceiling = 2.5;
+  const auto up = render(camera(0.7), {}, ceiling_only);
+  EXPECT_EQ(mask.update(view(up), camera(0.7), kHfov), 0u);
+  // With a band that reaches the ceiling, its returns do mark their cells: the band is honoured.
+  ExploredMask tall_band(test_grid(), 3.0, WedgeOptions{0.1, 3.0});
+  EXPECT_GT(tall_band.update(view(up), camera(0.7), kHfov), 0u);
 }
 
-TEST(ExploredMask, AllNaNColumnsUseEmptyColumnRange) {
-  // Facing a wall inside the 0.5 m blind zone the simulator reports NaN everywhere, like an open view.
-  const std::vector<float> blind(kW * kH, kNaN);
-  WedgeOptions options;
-  options.empty_column_range = 0.5;
-  ExploredMask mask(test_grid(), 3.0, options);
-  mask.update(view(blind), camera(), kHfov);
-  EXPECT_TRUE(explored_at(mask, 0.3, 0.0));
-  EXPECT_FALSE(explored_at(mask, 0.7, 0.0));
-  // A column with a floor return is not "empty": the floor frame still explores to 3 m.
-  mask.update(view(floor_depth()), camera(), kHfov);
-  EXPECT_TRUE(explored_at(mask, 2.5, 0.0));
-  options.empty_column_range = -1.0;
-  EXPECT_THROW(ExploredMask(test_grid(), 3.0, options), std::invalid_argument);
+TEST(VisibleWedge, FloorReturnsAreThoseBelowTheBand) {
+  const auto depth = render(camera(), {});
+  ExploredMask floor_band(test_grid(), 3.0);
+  const std::size_t with_floor = floor_band.update(view(depth), camera(), kHfov);
+  // With z_min below the floor no return counts as floor: only the cells returns land in are seen.
+  ExploredMask no_floor(test_grid(), 3.0, WedgeOptions{-0.5, 2.0});
+  const std::size_t landed = no_floor.update(view(depth), camera(), kHfov);
+  EXPECT_GT(landed, 0u);
+  EXPECT_LT(landed, with_floor);
+}
+
+TEST(VisibleWedge, OneSharedWedgeGivesEachLayerItsOwnCells) {
+  const std::vector<Box3> boxes{
+      {1.0, -0.4, 0.0, 1.6, 0.3, 0.8}, {-2.0, 1.5, 0.0, -1.2, 2.2, 1.9}, {2.5, 0.8, 0.0, 2.9, 1.6, 0.4}};
+  for (const CameraPose pose :
+       {CameraPose{0.1, -0.2, 0.88, 0.3, -0.1}, CameraPose{-1.0, 0.5, 0.6, -0.8, 0.15},
+        CameraPose{0.5, 0.5, 1.1, 2.5, -0.3}}) {
+    const auto depth = render(pose, boxes);
+    ExploredMask own(test_grid(), 3.0), shared(test_grid(), 3.0);
+    own.update(view(depth), pose, kHfov);
+    const VisibleWedge wedge(test_grid(), view(depth), pose, kHfov, 5.0);
+    shared.update(wedge);
+    ASSERT_GT(own.explored_count(), 100u);
+    for (int r = 0; r < 240; ++r) {
+      for (int c = 0; c < 240; ++c) ASSERT_EQ(own.explored(r, c), shared.explored(r, c)) << r << ", " << c;
+    }
+  }
 }
 
 TEST(ExploredMask, ContainsIsFalseOutsideTheGridAndForNaN) {
-  ExploredMask mask(test_grid());
-  const std::vector<float> open(kW * kH, kNaN);
-  mask.update(view(open), CameraPose{4.0, 0.0, 0.88, 0.0, 0.0}, kHfov);  // looks out of the grid's +x edge
-  EXPECT_TRUE(explored_at(mask, 4.9, 0.0));
-  EXPECT_FALSE(explored_at(mask, 5.1, 0.0));
-  EXPECT_FALSE(explored_at(mask, std::nan(""), 0.0));
-  EXPECT_FALSE(explored_at(mask, 1e300, -1e300));
+  ExploredMask mask(test_grid(), 3.0);
+  const CameraPose near_edge{4.0, 0.025, kCameraZ, 0.0, 0.0};  // looks out of the grid's +x edge
+  mask.update(view(render(near_edge, {})), near_edge, kHfov);
+  EXPECT_TRUE(mask.contains_world(5.9, 0.0));
+  EXPECT_FALSE(mask.contains_world(6.1, 0.0));
+  EXPECT_FALSE(mask.contains_world(std::nan(""), 0.0));
+  EXPECT_FALSE(mask.contains_world(1e300, -1e300));
 }
 
 TEST(ExploredMask, CameraFarOutsideTheGridChangesNothing) {
   ExploredMask mask(test_grid());
-  const std::vector<float> open(kW * kH, kNaN);
-  EXPECT_EQ(mask.update(view(open), CameraPose{1e12, -1e12, 0.88, 2.0, 0.0}, kHfov), 0u);
+  const CameraPose far{1e12, -1e12, kCameraZ, 2.0, 0.0};
+  EXPECT_EQ(mask.update(view(render(far, {})), far, kHfov), 0u);
   EXPECT_EQ(mask.explored_count(), 0u);
 }
 
 TEST(ExploredMask, BoundingBoxCoversOnlyTheWedge) {
-  const std::vector<float> open(kW * kH, kNaN);
-  const VisibleWedge wedge(view(open), camera(), kHfov);
-  const auto box = wedge.bounding_box(test_grid(), 3.0);
-  // Camera at the grid centre (row/col 100) looking +x: columns 100..160, rows about 100 +- 3 sin(39.5
-  // deg)/0.05.
-  EXPECT_GE(box.col_min, 98);
-  EXPECT_LE(box.col_max, 162);
+  const auto depth = render(camera(), {});
+  const VisibleWedge wedge(test_grid(), view(depth), camera(), kHfov, 3.0);
+  const auto box = wedge.bounding_box();
+  // Camera at the grid centre (col 120) looking +x: columns 120..180, rows about 120 +- 3 sin(39.5°)/0.05.
+  EXPECT_GE(box.col_min, 118);
+  EXPECT_LE(box.col_max, 182);
   EXPECT_NEAR(box.row_max - box.row_min, 2 * 3.0 * std::sin(0.5 * kHfov) / 0.05, 4.0);
 }
 
@@ -150,4 +208,31 @@ TEST(ExploredMask, RejectsBadInput) {
   EXPECT_THROW(mask.update(view(open), CameraPose{0, 0, std::nan(""), 0, 0}, kHfov), std::invalid_argument);
   EXPECT_THROW(mask.update(DepthView{nullptr, kH, kW}, camera(), kHfov), std::invalid_argument);
   EXPECT_THROW(mask.update(DepthView{open.data(), 0, kW}, camera(), kHfov), std::invalid_argument);
+  // A shared wedge must be on this grid and reach at least explore_range.
+  EXPECT_THROW(mask.update(VisibleWedge(test_grid(), view(open), camera(), kHfov, 2.0)),
+               std::invalid_argument);
+  EXPECT_THROW(mask.update(VisibleWedge(Grid2D(-6.0, -6.0, 0.1, 120, 120), view(open), camera(), kHfov, 5.0)),
+               std::invalid_argument);
+  EXPECT_THROW(VisibleWedge(test_grid(), view(open), camera(), kHfov, 0.0), std::invalid_argument);
+}
+
+TEST(VisibleWedge, SectorModelStopsAtEachColumnsNearestReturnAndOpensEmptyColumns) {
+  // The previous model: the FOV sector from the camera's foot up to the nearest in-band return per image
+  // column; a column without any return is open up to empty_column_range.
+  WedgeOptions options;
+  options.visibility = igv::mapping::Visibility::Sector;
+  options.empty_column_range = 0.5;
+  ExploredMask blind(test_grid(), 3.0, options);
+  const std::vector<float> no_return(kW * kH, kNaN);
+  blind.update(view(no_return), camera(), kHfov);
+  EXPECT_TRUE(blind.contains_world(kCameraX + 0.3, 0.025));
+  EXPECT_FALSE(blind.contains_world(kCameraX + 0.7, 0.025));
+  const Box3 box{kCameraX + 1.8, -1.0, 0.0, kCameraX + 1.82, 1.0, 0.5};
+  ExploredMask sector(test_grid(), 3.0, WedgeOptions{0.1, 2.0, igv::mapping::Visibility::Sector});
+  sector.update(view(render(camera(), {box})), camera(), kHfov);
+  EXPECT_TRUE(sector.contains_world(0.5, 0.025));  // from the camera's foot
+  EXPECT_TRUE(sector.contains_world(1.7, 0.025));
+  EXPECT_FALSE(sector.contains_world(2.5, 0.025));  // behind the box to the range: the example
+  EXPECT_THROW(ExploredMask(test_grid(), 3.0, WedgeOptions{0.1, 2.0, igv::mapping::Visibility::Rays, 0.5}),
+               std::invalid_argument);  // empty_column_range has no meaning for rays
 }

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "floor_frames.hpp"
 #include "igv/mapping/explored_mask.hpp"
 #include "igv/mapping/info_gain_map.hpp"
 #include "igv/mapping/vlm_score_map.hpp"
@@ -85,12 +86,18 @@ TEST(InfoGainMap, ExploredCellsContributeNothingAndMoveTheMode) {
   ASSERT_TRUE(igm.best_unexplored_mode().has_value());
   EXPECT_NEAR((*igm.best_unexplored_mode() - Eigen::Vector2d(1.0, 0.0)).norm(), 0.0, 0.05);
 
-  // Look at the component from the origin with an open view: the explored cone covers it out to 3 m.
+  // Look at the component from 2 m away over an empty floor: the explored cone covers it (the floor is in
+  // view from 1.4 m to the 3 m explore range).
   ExploredMask explored(g);
   VlmScoreMap vlm(g);
-  const std::vector<float> open(64 * 48, std::numeric_limits<float>::quiet_NaN());
-  const DepthView depth{open.data(), 48, 64};
-  const CameraPose pose{0.0, 0.0, 0.88, 0.0, 0.0};
+  igv::test::FrameSpec spec;
+  spec.width = 64;
+  spec.height = 48;
+  spec.hfov = 1.4;
+  auto floor = [&](const CameraPose& p) { return igv::test::render(p, {}, spec); };
+  const CameraPose pose{-1.0, 0.0, 0.88, 0.0, 0.0};
+  const std::vector<float> frame = floor(pose);
+  const DepthView depth{frame.data(), 48, 64};
   explored.update(depth, pose, 1.4);
   vlm.update(pose, depth, 0.9, 1.4, 3.0);
   igm.refresh(explored, vlm);
@@ -103,7 +110,11 @@ TEST(InfoGainMap, ExploredCellsContributeNothingAndMoveTheMode) {
   // Everything explored: no mode, no gain.
   for (double yaw = 0.0; yaw < 2 * M_PI; yaw += 0.3) {
     for (double x = -5.0; x <= 5.0; x += 1.0) {
-      for (double y = -5.0; y <= 5.0; y += 1.0) explored.update(depth, CameraPose{x, y, 0.88, yaw, 0.0}, 1.4);
+      for (double y = -5.0; y <= 5.0; y += 1.0) {
+        const CameraPose p{x, y, 0.88, yaw, 0.0};
+        const std::vector<float> f = floor(p);
+        explored.update(DepthView{f.data(), 48, 64}, p, 1.4);
+      }
     }
   }
   igm.refresh(explored, vlm);
@@ -117,8 +128,13 @@ TEST(InfoGainMap, SemanticSupportSumsUnexploredScores) {
   InfoGainMap igm(g);
   igm.set_anchors({isotropic(0.0, 0.0, 1.0)});
   VlmScoreMap vlm(g);
-  const std::vector<float> open(64 * 48, std::numeric_limits<float>::quiet_NaN());
-  vlm.update(CameraPose{0.0, 0.0, 0.88, 0.0, 0.0}, DepthView{open.data(), 48, 64}, 0.5, 1.4, 4.0);
+  igv::test::FrameSpec spec;
+  spec.width = 64;
+  spec.height = 48;
+  spec.hfov = 1.4;
+  const CameraPose pose{0.0, 0.0, 0.88, 0.0, 0.0};
+  const std::vector<float> floor = igv::test::render(pose, {}, spec);
+  vlm.update(pose, DepthView{floor.data(), 48, 64}, 0.5, 1.4, 4.0);
   ExploredMask nothing(g);
   igm.refresh(nothing, vlm);
   std::vector<double> value(g.size());

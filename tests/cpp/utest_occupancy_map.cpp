@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <octomap/OcTree.h>
 
 #include <cmath>
 #include <cstdint>
@@ -421,4 +422,155 @@ TEST(OccupancyMap, AReturnOutsideTheKeyRangeIsATruncatedRayNotAGarbageKey) {
   std::size_t differ = 0;
   for (std::size_t i = 0; i < p_far.size(); ++i) differ += p_far[i] != p_near[i];
   EXPECT_LT(differ, free_cells / 10) << differ << " of " << free_cells;
+}
+
+// ---- The batched insertion is OctoMap's own update -------------------------------------------------
+
+namespace {
+
+// Every leaf of a tree as (key, depth, log-odds), in the iterator's (deterministic, structure-defined) order.
+struct Leaf {
+  octomap::OcTreeKey key;
+  unsigned depth;
+  float log_odds;
+  bool operator==(const Leaf& o) const { return key == o.key && depth == o.depth && log_odds == o.log_odds; }
+};
+std::vector<Leaf> leaves(const octomap::OcTree& tree) {
+  std::vector<Leaf> out;
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    out.push_back({it.getKey(), it.getDepth(), it->getLogOdds()});
+  }
+  return out;
+}
+
+// Random frames like a robot's: poses inside a 6 x 6 m area, depths 0.3..4.5 m with NaN holes, a few far
+// returns beyond max_range (truncated rays).
+struct RandomFrames {
+  std::mt19937 rng;
+  std::vector<float> depth = std::vector<float>(48 * 36);
+  explicit RandomFrames(unsigned seed) : rng(seed) {}
+  CameraPose next() {
+    std::uniform_real_distribution<double> xy(-3.0, 3.0), yaw(-M_PI, M_PI), pitch(-0.4, 0.3), unit(0.0, 1.0);
+    for (auto& d : depth) {
+      const double r = unit(rng);
+      d = r < 0.1 ? kNaN : static_cast<float>(r < 0.15 ? 4.0 + 6.0 * unit(rng) : 0.3 + 4.2 * unit(rng));
+    }
+    return CameraPose{xy(rng), xy(rng), 0.3 + 1.2 * unit(rng), yaw(rng), pitch(rng)};
+  }
+  DepthView view() const { return DepthView{depth.data(), 36, 48}; }
+};
+
+}  // namespace
+
+TEST(OccupancyMap, RayKeysAreTheLibrarysKeysRayByRay) {
+  std::mt19937 rng(3);
+  for (double resolution : {0.05, 0.1, 0.2, 0.37}) {
+    octomap::OcTree tree(resolution);
+    std::uniform_real_distribution<double> coord(-8.0, 8.0);
+    octomap::KeyRay library;
+    for (int i = 0; i < 20000; ++i) {
+      octomap::point3d origin(static_cast<float>(coord(rng)), static_cast<float>(coord(rng)),
+                              static_cast<float>(coord(rng) * 0.2));
+      octomap::point3d end(static_cast<float>(coord(rng)), static_cast<float>(coord(rng)),
+                           static_cast<float>(coord(rng) * 0.2));
+      if (i % 5 == 1) end = octomap::point3d(origin.x() + 2.0F, origin.y(), origin.z());  // axis-aligned
+      if (i % 5 == 2) origin = tree.keyToCoord(tree.coordToKey(origin));                  // a voxel centre
+      if (i % 5 == 3) end = origin;                                                       // zero length
+      ASSERT_TRUE(tree.computeRayKeys(origin, end, library));
+      const std::vector<octomap::OcTreeKey> expected(library.begin(), library.end());
+      ASSERT_EQ(igv::mapping::ray_keys(tree, origin, end), expected)
+          << "resolution " << resolution << " ray " << i;
+    }
+  }
+}
+
+TEST(OccupancyMap, BatchedInsertGivesTheLibrarysOctreeAndProjection) {
+  for (double resolution : {0.1, 0.05}) {
+    const Grid2D grid(-4.0, -4.0, 0.05, 160, 160);
+    OccupancyMap batched(grid, resolution), reference(grid, resolution);
+    batched.project(0.1, 1.5);
+    reference.project(0.1, 1.5);
+    RandomFrames frames(11);
+    for (int frame = 0; frame < 12; ++frame) {
+      const CameraPose pose = frames.next();
+      DepthInsertOptions options{1.4, 4.0, 0.2};
+      options.clear_no_return = frame % 3 == 0;
+      batched.insert_depth(frames.view(), pose, options);
+      options.method = igv::mapping::InsertMethod::OctomapReference;
+      reference.insert_depth(frames.view(), pose, options);
+      ASSERT_EQ(batched.project(0.1, 1.5), reference.project(0.1, 1.5)) << "frame " << frame;
+    }
+    EXPECT_EQ(batched.octree().size(), reference.octree().size());
+    EXPECT_EQ(leaves(batched.octree()), leaves(reference.octree()));
+    EXPECT_EQ(batched.project(0.4, 0.8), reference.project(0.4, 0.8));
+  }
+}
+
+TEST(OccupancyMap, BatchedInsertIntoAPrunedTreeExpandsAndStopsLikeTheLibrary) {
+  // A loaded .bt holds pruned leaves (one node for 8^k voxels): clamped ones that an update in their
+  // direction cannot change, others that must be expanded.
+  octomap::OcTree source(0.1);
+  for (double x = -2.0; x < 2.0; x += 0.1) {
+    for (double y = -2.0; y < 2.0; y += 0.1) {
+      for (double z = 0.0; z < 1.6; z += 0.1) {
+        const bool wall = x > 1.2;
+        for (int k = 0; k < (wall ? 1 : 6); ++k)
+          source.updateNode(x + 0.05, y + 0.05, z + 0.05, wall);  // free: clamped
+      }
+    }
+  }
+  source.updateInnerOccupancy();
+  source.prune();
+  const std::string path = ::testing::TempDir() + "occupancy_pruned.bt";
+  ASSERT_TRUE(source.writeBinary(path));
+  const Grid2D grid(-4.0, -4.0, 0.05, 160, 160);
+  OccupancyMap batched(grid), reference(grid);
+  batched.load(path);
+  reference.load(path);
+  ASSERT_LT(leaves(batched.octree()).size(), 64000u);  // pruned: fewer leaves than voxels
+  RandomFrames frames(5);
+  for (int frame = 0; frame < 15; ++frame) {
+    const CameraPose pose = frames.next();
+    DepthInsertOptions options{1.4, 4.0, 0.2};
+    batched.insert_depth(frames.view(), pose, options);
+    options.method = igv::mapping::InsertMethod::OctomapReference;
+    reference.insert_depth(frames.view(), pose, options);
+  }
+  EXPECT_EQ(leaves(batched.octree()), leaves(reference.octree()));
+  EXPECT_EQ(batched.project(0.1, 1.5), reference.project(0.1, 1.5));
+  EXPECT_EQ(batched.project(0.1, 1.5), batched.project_full(0.1, 1.5));
+  std::remove(path.c_str());
+}
+
+TEST(OccupancyMap, PinnedBandsStayInPlaceAndTakeChangesListsEveryChangedCell) {
+  const Grid2D grid(-4.0, -4.0, 0.05, 160, 160);
+  OccupancyMap map(grid);
+  const std::vector<std::int8_t>& pinned = map.pin_band(0.1, 1.5);
+  const std::int8_t* address = pinned.data();
+  auto first = map.take_changes(0.1, 1.5);
+  EXPECT_TRUE(first.all);
+  std::vector<std::int8_t> previous = pinned;
+  RandomFrames frames(9);
+  for (int frame = 0; frame < 10; ++frame) {
+    map.insert_depth(frames.view(), frames.next(), {1.4, 4.0, 0.2});
+    map.project(0.3, 0.9);  // another band in between: the pinned one keeps its cache
+    const auto changes = map.take_changes(0.1, 1.5);
+    ASSERT_FALSE(changes.all);
+    ASSERT_EQ(changes.projection->data(), address);
+    ASSERT_EQ(*changes.projection, map.project_full(0.1, 1.5));
+    std::vector<std::uint8_t> listed(grid.size(), 0);
+    for (const int i : changes.cells) {
+      ASSERT_EQ(listed[i], 0) << "cell " << i << " listed twice";
+      listed[i] = 1;
+    }
+    for (std::size_t i = 0; i < grid.size(); ++i) {
+      if (pinned[i] != previous[i]) ASSERT_TRUE(listed[i]) << "changed cell " << i << " not listed";
+    }
+    ASSERT_EQ(map.frontier_mask(0.1, 1.5), igv::mapping::frontier_mask(pinned, grid.height(), grid.width()));
+    previous = pinned;
+  }
+  map.pin_band(0.0, 0.5);
+  map.pin_band(0.5, 1.0);
+  map.pin_band(1.0, 1.5);
+  EXPECT_THROW(map.pin_band(1.5, 2.0), std::invalid_argument);  // kMaxPinnedBands
 }

@@ -369,15 +369,30 @@ TEST(Tree, RewiringConvergesToTheGridGeodesic) {
 namespace {
 
 // A real IGM with one anchor, an explored wedge from a camera, and VLM evidence on part of the map.
+// The depth frame (z-depth) of a level pinhole camera at height z over an open floor: each pixel below
+// the horizon returns the floor where its ray meets it, NaN (no return) beyond max_depth and above the
+// horizon. Pixel centres as in pinhole.hpp (fx = fy = (W / 2) / tan(hfov / 2)).
+std::vector<float> open_floor_depth(int height, int width, double hfov, double z, double max_depth) {
+  const double f = 0.5 * width / std::tan(0.5 * hfov);
+  std::vector<float> depth(static_cast<std::size_t>(height) * width, std::numeric_limits<float>::quiet_NaN());
+  for (int v = 0; v < height; ++v) {
+    const double down = (v + 0.5 - 0.5 * height) / f;  // camera y / z of the row
+    if (down <= 0 || z / down > max_depth) continue;
+    std::fill(depth.begin() + v * width, depth.begin() + (v + 1) * width, static_cast<float>(z / down));
+  }
+  return depth;
+}
+
 struct GainMaps {
   im::ExploredMask explored;
   im::VlmScoreMap vlm;
   im::InfoGainMap igm;
-  std::vector<float> open_depth = std::vector<float>(8 * 32, std::numeric_limits<float>::quiet_NaN());
+  // 60 x 80 at 1.38 rad: the lowest row meets the floor 1.45 m ahead of a camera at 0.88 m.
+  std::vector<float> open_depth = open_floor_depth(60, 80, 1.38, 0.88, 5.6);
 
   explicit GainMaps(const im::Grid2D& grid) : explored(grid, 3.0), vlm(grid), igm(grid) {}
   void look(double x, double y, double yaw, double v_obs) {
-    const im::DepthView depth{open_depth.data(), 8, 32};
+    const im::DepthView depth{open_depth.data(), 60, 80};
     explored.update(depth, im::CameraPose{x, y, 0.88, yaw, 0.0}, 1.38);
     vlm.update(im::CameraPose{x, y, 0.88, yaw, 0.0}, depth, v_obs, 1.38, 5.0);
   }
@@ -408,7 +423,7 @@ TEST(Utility, ExploredNodesScoreOnlyTheDistanceTerm) {
   GainMaps maps(w.grid);
   maps.igm.set_anchors({{Vector2d(7.0, 5.0), Eigen::Matrix2d::Identity() * 0.5, 1.0},
                         {Vector2d(2.0, 5.0), Eigen::Matrix2d::Identity() * 0.5, 0.5}});
-  maps.look(1.0, 5.0, 0.0, 0.8);  // explores x in [1, 4] around y = 5; V = 0.8 up to 5 m
+  maps.look(1.0, 5.0, 0.0, 0.8);  // explores x in [2.45, 4] around y = 5; V = 0.8 up to 5 m
   maps.refresh();
   ip::PlannerInputs in = w.inputs({1.0, 5.0, 0.0});
   in.explored = {maps.explored.data(), w.grid.height(), w.grid.width()};
@@ -695,4 +710,254 @@ TEST(Sampler, SameSeedSameSamplesAndMassOnlyOnUnexploredCells) {
     EXPECT_GT(maps.igm.mass_data()[w.grid.index(c.row, c.col)], 0.0);
     EXPECT_LT((p - Vector2d(5.0, 5.0)).norm(), 2.0);
   }
+}
+
+TEST(ChildList, BehavesLikeAVectorAcrossTheInlineAndHeapStorage) {
+  // Random appends, swap-removes (the tree's unlink), clears, copies and moves against std::vector.
+  std::mt19937_64 rng(5);
+  std::vector<ip::ChildList> lists(6);
+  std::vector<std::vector<int>> ref(6);
+  auto expect_same = [&](std::size_t k) {
+    ASSERT_EQ(lists[k].size(), static_cast<int>(ref[k].size()));
+    EXPECT_EQ(lists[k].empty(), ref[k].empty());
+    EXPECT_TRUE(std::equal(ref[k].begin(), ref[k].end(), lists[k].begin(), lists[k].end()));
+  };
+  int largest = 0;
+  for (int step = 0; step < 20000; ++step) {
+    const std::size_t k = rng() % lists.size();
+    const int op = static_cast<int>(rng() % 100);
+    if (op < 55) {
+      const int id = static_cast<int>(rng() % 1000);
+      lists[k].push_back(id);
+      ref[k].push_back(id);
+    } else if (op < 90 && !ref[k].empty()) {
+      const std::size_t at = rng() % ref[k].size();
+      lists[k].begin()[at] = lists[k].back();
+      lists[k].pop_back();
+      ref[k][at] = ref[k].back();
+      ref[k].pop_back();
+    } else if (op < 93) {
+      lists[k].clear();
+      ref[k].clear();
+    } else if (op < 97) {
+      const std::size_t j = rng() % lists.size();
+      lists[j] = lists[k];  // copy (self-assignment included)
+      ref[j] = ref[k];
+      expect_same(j);
+    } else {
+      const std::size_t j = rng() % lists.size();
+      if (j != k) {
+        lists[j] = std::move(lists[k]);
+        ref[j] = std::move(ref[k]);
+        ref[k].clear();
+        expect_same(j);
+      }
+    }
+    largest = std::max(largest, static_cast<int>(ref[k].size()));
+    expect_same(k);
+  }
+  EXPECT_GT(largest, 3 * ip::ChildList::kInline);  // the heap storage was exercised
+  ip::ChildList moved(std::move(lists[0]));
+  EXPECT_TRUE(std::equal(ref[0].begin(), ref[0].end(), moved.begin(), moved.end()));
+  EXPECT_TRUE(lists[0].empty());
+}
+
+namespace {
+
+// A house-like episode for the incremental-scoring tests: a camera on the robot updates M_exp and the
+// VLM-SM every cycle (a floor-only depth frame), the IGM is refreshed, obstacles appear, and half-way the
+// prior changes (set_anchors: every entropy value changes).
+struct Episode {
+  World w = random_world(41);
+  GainMaps maps{w.grid};
+  std::mt19937_64 rng{41};
+  ip::Pose robot{1.5, 1.5, 0.0};
+
+  Episode() {
+    maps.igm.set_anchors({{Vector2d(7.0, 7.0), Eigen::Matrix2d::Identity() * 0.6, 1.0},
+                          {Vector2d(2.5, 8.0), Eigen::Matrix2d::Identity() * 0.4, 0.6}});
+  }
+  ip::PlannerInputs step(int cycle) {
+    std::uniform_real_distribution<double> u(0.5, 9.5), v(0.1, 0.9);
+    maps.look(robot.x, robot.y, robot.yaw, v(rng));
+    if (cycle == 20) {
+      maps.igm.set_anchors({{Vector2d(3.0, 7.0), Eigen::Matrix2d::Identity() * 0.5, 1.0},
+                            {Vector2d(8.0, 3.0), Eigen::Matrix2d::Identity() * 0.8, 0.7}});
+    }
+    maps.refresh();
+    if (cycle % 4 == 3) {
+      const double x = u(rng), y = u(rng);
+      if (std::hypot(x - robot.x, y - robot.y) > 1.0) w.block(x, y, x + 0.4, y + 0.4);
+    }
+    ip::PlannerInputs in = w.inputs(robot);
+    in.explored = {maps.explored.data(), w.grid.height(), w.grid.width()};
+    in.vlm_value = {maps.vlm.value_data(), w.grid.height(), w.grid.width()};
+    in.igm = &maps.igm;
+    return in;
+  }
+  void move(const ip::PlanResult& r) {
+    if (r.prefix.size() >= 2) {
+      const Vector2d a = r.prefix.front(), b = r.prefix.back();
+      robot = {b.x(), b.y(), std::atan2(b.y() - a.y(), b.x() - a.x())};
+    } else {
+      robot.yaw += 0.7;  // idle or blocked: look around
+    }
+  }
+};
+
+}  // namespace
+
+TEST(IncrementalGains, SameDecisionsTreeAndUtilitiesAsAFullRescoring) {
+  for (const bool whole_map : {false, true}) {
+    Episode ep;
+    ip::PlannerConfig cfg = small_config(0.0);
+    cfg.max_nodes = 900;
+    cfg.local_radius = whole_map ? 0.0 : 3.0;
+    ip::IgvPlanner incremental(cfg), full(cfg);
+    full.set_incremental_gains(false);
+    long queried_incremental = 0, queried_full = 0;
+    int local_cycles = 0;
+    for (int cycle = 0; cycle < 60; ++cycle) {
+      const ip::PlannerInputs in = ep.step(cycle);
+      const ip::PlanResult a = incremental.plan(in), b = full.plan(in);
+      // Bit-for-bit: the decision, the chosen node's terms and every node of the tree.
+      ASSERT_EQ(a.mode, b.mode) << "cycle " << cycle;
+      EXPECT_EQ(a.sub_goal.x, b.sub_goal.x);
+      EXPECT_EQ(a.sub_goal.y, b.sub_goal.y);
+      EXPECT_EQ(a.path, b.path);
+      EXPECT_EQ(a.valid_subgoals, b.valid_subgoals);
+      EXPECT_EQ(a.terms.utility, b.terms.utility);
+      EXPECT_EQ(a.terms.raw_entropy, b.terms.raw_entropy);
+      EXPECT_EQ(a.terms.raw_semantic, b.terms.raw_semantic);
+      const ip::RrtTree &ta = incremental.tree(), &tb = full.tree();
+      ASSERT_EQ(ta.capacity(), tb.capacity());
+      for (int id = 0; id < ta.capacity(); ++id) {
+        ASSERT_EQ(ta.alive(id), tb.alive(id));
+        if (!ta.alive(id)) continue;
+        EXPECT_EQ(ta.node(id).pose.x, tb.node(id).pose.x);
+        EXPECT_EQ(ta.node(id).parent, tb.node(id).parent);
+        EXPECT_EQ(ta.node(id).utility, tb.node(id).utility) << "cycle " << cycle << " node " << id;
+      }
+      // Independently of the second planner: the stored utilities are what score_candidates gives the
+      // same candidates now (eq. 10 from fresh IGM queries), and the chosen E, S are fresh queries.
+      if (a.mode == ip::PlanMode::kLocal) {
+        ++local_cycles;
+        std::vector<int> ids;
+        std::vector<Vector2d> pts;
+        for (int id : ta.alive_ids()) {
+          const Vector2d p = ta.node(id).pose.xy();
+          if (id == ta.root() || (p - in.robot.xy()).norm() < cfg.min_subgoal_distance) continue;
+          if (cfg.local_radius > 0 && (p - in.robot.xy()).cwiseAbs().maxCoeff() > cfg.local_radius) continue;
+          ids.push_back(id);
+          pts.push_back(p);
+        }
+        std::vector<ip::UtilityTerms> fresh;
+        ip::score_candidates(cfg, in, pts, fresh);
+        for (std::size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(ta.node(ids[i]).utility, fresh[i].utility);
+        if (!a.terms.gated) {
+          const auto g = ep.maps.igm.query(a.sub_goal.x, a.sub_goal.y, cfg.gain_radius);
+          EXPECT_EQ(a.terms.raw_entropy, g.entropy);
+          EXPECT_EQ(a.terms.raw_semantic, g.semantic);
+        }
+      }
+      queried_incremental += a.gain_queries;
+      queried_full += b.gain_queries;
+      ep.move(a);
+    }
+    EXPECT_GT(local_cycles, 30);
+    // The kept values are used: fewer IGM queries than the full rescoring (on this small map each frame
+    // changes V_t in most of the tree's rows, so most values are re-queried anyway).
+    EXPECT_LT(queried_incremental, 0.8 * queried_full) << "whole_map " << whole_map;
+    EXPECT_GT(queried_full, 0);
+  }
+}
+
+TEST(IncrementalGains, KeptValuesAreThoseAFreshQueryReturns) {
+  // Nodes on a 0.5 m lattice, frames from random poses between cycles. After each update(), every value
+  // the cache still gives is bit for bit the IGM's fresh answer; a node whose rows (of its disc) saw no
+  // summand change keeps its value, one whose value changed is dropped.
+  World w(10.0, 0.05);
+  GainMaps maps(w.grid);
+  maps.igm.set_anchors({{Vector2d(5.0, 5.0), Eigen::Matrix2d::Identity() * 2.0, 1.0}});
+  maps.refresh();
+  ip::PlannerConfig cfg;
+  cfg.local_radius = 0;  // every node is a candidate wherever the robot is
+  std::vector<ip::NodeKey> keys;
+  std::vector<Vector2d> pts;
+  for (int i = 0; i < 19; ++i) {
+    for (int j = 0; j < 19; ++j) {
+      keys.push_back({static_cast<int>(keys.size()), 1});
+      pts.emplace_back(0.5 + 0.5 * i, 0.5 + 0.5 * j);
+    }
+  }
+  const int reach = static_cast<int>(std::ceil(cfg.gain_radius / w.grid.resolution()));
+  ip::GainCache cache;
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0.5, 9.5), yaw(-M_PI, M_PI), v(0.1, 0.9);
+  std::vector<double> kept_e(pts.size());
+  int kept = 0, dropped = 0, untouched_kept = 0;
+  for (int cycle = 0; cycle < 25; ++cycle) {
+    const std::vector<std::uint8_t> old_m(maps.explored.data(), maps.explored.data() + w.grid.size());
+    const std::vector<float> old_v(maps.vlm.value_data(), maps.vlm.value_data() + w.grid.size());
+    if (cycle > 0) maps.look(u(rng), u(rng), yaw(rng), v(rng));
+    maps.refresh();
+    // Rows with a changed summand (1 - M) V (the entropy field is fixed here).
+    std::vector<char> row_changed(w.grid.height(), 0);
+    for (std::size_t i = 0; i < w.grid.size(); ++i) {
+      const bool open = maps.explored.data()[i] == 0, was_open = old_m[i] == 0;
+      if (open != was_open || (open && maps.vlm.value_data()[i] != old_v[i]))
+        row_changed[i / w.grid.width()] = 1;
+    }
+    ip::PlannerInputs in = w.inputs({5.0, 5.0, 0.0});
+    in.explored = {maps.explored.data(), w.grid.height(), w.grid.width()};
+    in.vlm_value = {maps.vlm.value_data(), w.grid.height(), w.grid.width()};
+    in.igm = &maps.igm;
+    cache.update(cfg, in);
+    ASSERT_TRUE(cache.enabled());
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+      const auto fresh = maps.igm.query(pts[k].x(), pts[k].y(), cfg.gain_radius);
+      double e = 0, s = 0;
+      const bool found = cache.find(keys[k], e, s);
+      if (cycle > 1) {  // from the third cycle on, every node has had a value stored and compared
+        const im::Cell c = w.grid.world_to_cell(pts[k].x(), pts[k].y());
+        bool rows_quiet = true;
+        for (int r = std::max(0, c.row - reach - 1); r <= std::min(w.grid.height() - 1, c.row + reach + 1);
+             ++r)
+          rows_quiet &= !row_changed[r];
+        if (rows_quiet) {
+          EXPECT_TRUE(found) << "node " << k << " cycle " << cycle;
+          untouched_kept += found;
+        }
+        if (fresh.entropy != kept_e[k]) {
+          EXPECT_FALSE(found) << "node " << k << " cycle " << cycle;
+        }
+        kept += found;
+        dropped += !found;
+      }
+      if (found) {
+        EXPECT_EQ(e, fresh.entropy) << "node " << k << " cycle " << cycle;
+        EXPECT_EQ(s, fresh.semantic) << "node " << k << " cycle " << cycle;
+      } else {
+        cache.store(keys[k], pts[k], fresh.entropy, fresh.semantic);
+      }
+      kept_e[k] = fresh.entropy;
+    }
+  }
+  EXPECT_GT(kept, 1000);
+  EXPECT_GT(dropped, 500);
+  EXPECT_GT(untouched_kept, 100);
+  // A new IGM object drops everything.
+  im::InfoGainMap other(w.grid);
+  other.set_anchors({{Vector2d(5.0, 5.0), Eigen::Matrix2d::Identity() * 2.0, 1.0}});
+  ip::PlannerInputs in = w.inputs({5.0, 5.0, 0.0});
+  in.explored = {maps.explored.data(), w.grid.height(), w.grid.width()};
+  in.vlm_value = {maps.vlm.value_data(), w.grid.height(), w.grid.width()};
+  in.igm = &other;
+  cache.update(cfg, in);
+  double e = 0, s = 0;
+  EXPECT_FALSE(cache.find(keys[0], e, s));
+  // Without an explored or vlm_value layer the cache is off (the planner then queries every candidate).
+  in.vlm_value = {};
+  cache.update(cfg, in);
+  EXPECT_FALSE(cache.enabled());
 }

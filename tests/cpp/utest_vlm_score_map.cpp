@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "floor_frames.hpp"
 #include "igv/mapping/vlm_score_map.hpp"
 
 using igv::mapping::CameraPose;
@@ -24,6 +25,19 @@ const std::vector<float> kOpen(kW* kH, kNaN);
 
 Grid2D test_grid() { return Grid2D(-5.0, -5.0, 0.05, 200, 200); }
 DepthView open_view() { return DepthView{kOpen.data(), kH, kW}; }
+
+// The empty floor seen from `pose` (the floor is in view beyond 1.42 m of a level camera at 0.88 m).
+struct FloorFrame {
+  std::vector<float> depth;
+  explicit FloorFrame(const CameraPose& pose) {
+    igv::test::FrameSpec spec;
+    spec.width = kW;
+    spec.height = kH;
+    spec.hfov = kHfov;
+    depth = igv::test::render(pose, {}, spec);
+  }
+  DepthView view() const { return DepthView{depth.data(), kH, kW}; }
+};
 
 // The cell whose centre is nearest (x, y).
 std::pair<int, int> cell(const Grid2D& g, double x, double y) {
@@ -46,13 +60,15 @@ TEST(VlmScoreMap, OneObservationOnTheAxisGivesCEqualsCinstAndVEqualsVobs) {
   // Camera at a cell centre looking +x: the cells ahead on its row lie exactly on the optical axis.
   const auto centre = g.cell_center(100, 100);
   const CameraPose pose{centre.x(), centre.y(), 0.88, 0.0, 0.0};
-  EXPECT_GT(map.update(pose, open_view(), 0.7, kHfov, 4.0), 0u);
-  EXPECT_FLOAT_EQ(map.confidence(100, 120), 1.0F);
-  EXPECT_FLOAT_EQ(map.value(100, 120), 0.7F);
+  const FloorFrame floor(pose);
+  EXPECT_GT(map.update(pose, floor.view(), 0.7, kHfov, 4.0), 0u);
+  EXPECT_FLOAT_EQ(map.confidence(100, 140), 1.0F);  // 2 m ahead
+  EXPECT_FLOAT_EQ(map.value(100, 140), 0.7F);
   // A second identical observation: V unchanged, C = (1 + 1) / (1 + 1) = 1 (eq. 8).
-  map.update(pose, open_view(), 0.7, kHfov, 4.0);
-  EXPECT_FLOAT_EQ(map.confidence(100, 120), 1.0F);
-  EXPECT_FLOAT_EQ(map.value(100, 120), 0.7F);
+  map.update(pose, floor.view(), 0.7, kHfov, 4.0);
+  EXPECT_FLOAT_EQ(map.confidence(100, 140), 1.0F);
+  EXPECT_FLOAT_EQ(map.value(100, 140), 0.7F);
+  EXPECT_EQ(map.confidence(100, 120), 0.0F);  // 1 m ahead: below the image, not seen
 }
 
 TEST(VlmScoreMap, OffAxisFusionFollowsEqs8And9) {
@@ -65,10 +81,10 @@ TEST(VlmScoreMap, OffAxisFusionFollowsEqs8And9) {
   const double theta1 = std::atan2(c_xy.y(), c_xy.x());
   const double theta2 = theta1 - 0.4;
   const double c1 = instantaneous_confidence(theta1, kHfov), c2 = instantaneous_confidence(theta2, kHfov);
-  map.update(first, open_view(), 0.2, kHfov, 4.0);
+  map.update(first, FloorFrame(first).view(), 0.2, kHfov, 4.0);
   EXPECT_NEAR(map.confidence(row, col), c1, 1e-6);
   EXPECT_NEAR(map.value(row, col), 0.2, 1e-6);
-  map.update(second, open_view(), 0.9, kHfov, 4.0);
+  map.update(second, FloorFrame(second).view(), 0.9, kHfov, 4.0);
   EXPECT_NEAR(map.confidence(row, col), (c1 * c1 + c2 * c2) / (c1 + c2), 1e-6);
   EXPECT_NEAR(map.value(row, col), (c1 * 0.2 + c2 * 0.9) / (c1 + c2), 1e-6);
 }
@@ -86,10 +102,15 @@ TEST(VlmScoreMap, CellsOutsideTheFovBehindAReturnOrBeyondRangeAreUnchanged) {
   EXPECT_EQ(at(2.5, 0.0), std::make_pair(0.0F, 0.0F));   // behind the wall
   EXPECT_EQ(at(1.0, 1.5), std::make_pair(0.0F, 0.0F));   // outside the FOV
   EXPECT_EQ(at(-1.0, 0.0), std::make_pair(0.0F, 0.0F));  // behind the camera
-  VlmScoreMap open_map(g);
-  open_map.update(CameraPose{0, 0, 0.88, 0.0, 0.0}, open_view(), 0.8, kHfov, 1.0);
-  const auto [r, c] = cell(g, 1.5, 0.0);
-  EXPECT_EQ(open_map.confidence(r, c), 0.0F);  // beyond max_range
+  VlmScoreMap short_map(g);
+  const CameraPose level{0, 0, 0.88, 0.0, 0.0};
+  short_map.update(level, FloorFrame(level).view(), 0.8, kHfov, 2.0);
+  const auto [r, c] = cell(g, 2.5, 0.0);
+  EXPECT_EQ(short_map.confidence(r, c), 0.0F);  // beyond max_range
+  const auto [r1, c1] = cell(g, 1.8, 0.0);
+  EXPECT_GT(short_map.confidence(r1, c1), 0.0F);
+  VlmScoreMap no_return(g);
+  EXPECT_EQ(no_return.update(level, open_view(), 0.8, kHfov, 4.0), 0u);  // NaN pixels reach nothing
 }
 
 TEST(VlmScoreMap, RejectsBadInput) {
@@ -121,7 +142,7 @@ TEST(VlmScoreMap, VObsBeyondTheDocumentedBoundIsRejectedAndTheMapUnchanged) {
     ASSERT_EQ(map.confidence_data()[i], 0.0F);
   }
   // The bound itself is accepted and stays finite in float32.
-  EXPECT_GT(map.update(pose, open_view(), -igv::mapping::kMaxAbsVlmScore, kHfov, 4.0), 0u);
-  const auto [r, c] = cell(g, 1.0, 0.0);
+  EXPECT_GT(map.update(pose, FloorFrame(pose).view(), -igv::mapping::kMaxAbsVlmScore, kHfov, 4.0), 0u);
+  const auto [r, c] = cell(g, 2.0, 0.0);
   EXPECT_FLOAT_EQ(map.value(r, c), static_cast<float>(-igv::mapping::kMaxAbsVlmScore));
 }

@@ -117,13 +117,14 @@ def test_prior_location_seen_without_target_is_recorded_absent():
     grid = agent_grid(world, maps.map_resolution, maps.map_margin)
     igm = native_core().mapping.InfoGainMap(grid)
     igm.set_anchors(np.array([start]), np.array([np.eye(2)]), np.array([1.0]))
-    # Find a heading with at least 1.5 m of free view, then put one prior location 1 m ahead and one behind.
+    # Find a heading with 2 m of free view, put one prior location 1.8 m ahead (the floor is in view beyond
+    # 1.4 m) and one behind.
     for yaw in np.linspace(-math.pi, math.pi, 12, endpoint=False):
         obs = _observation(world, (start[0], start[1], yaw))
         centre = obs.depth[55:65, 75:85]
         if np.isfinite(centre).all() and centre.min() > 2.0:
             break
-    ahead = start + 1.2 * np.array([math.cos(yaw), math.sin(yaw)])
+    ahead = start + 1.8 * np.array([math.cos(yaw), math.sin(yaw)])
     behind = start - 1.2 * np.array([math.cos(yaw), math.sin(yaw)])
     agent = IGVAgent("Vase", igm, None, None, None, config=config, prior_locations=np.array([ahead, behind]))
     agent.maps.update(obs, 0.5)

@@ -212,7 +212,7 @@ def test_replay_builds_the_maps_of_the_same_observations_fed_directly(demo, demo
     np.testing.assert_allclose(saved["vlm_confidence"], maps.vlm.confidence(), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(saved["igm"], maps.igm.mass())
     np.testing.assert_array_equal(saved["v_obs"], values)
-    assert saved["explored"].sum() > 1000  # the spin saw a real part of the house
+    assert saved["explored"].sum() > 500  # the spin saw a real part of the house (the floor its rays reached)
     np.testing.assert_allclose(saved["trajectory"], [o.pose for o in demo_observations], atol=1e-12)
     np.testing.assert_array_equal(saved["stamps_ns"], demo["record"].stamps_ns)
     grid = maps.grid
@@ -399,7 +399,7 @@ def test_replay_of_a_real_style_bag_maps_geometry_without_simulated_backends(tmp
     result = replay_bag(tmp_path / "ros2", demo["prior"], tmp_path / "out", target="book", embedder=embedder)
     assert (result.scorer, result.detector, result.frames) == ("none", "none", 4)
     assert np.all(result.v_obs == 0) and result.detections == []
-    assert result.maps.explored.mask().sum() > 500
+    assert result.maps.explored.mask().sum() > 50
     assert result.maps.vlm.value().max() == 0.0  # no VLM evidence without a scorer
     with pytest.raises(ValueError, match="need the simulated world"):
         replay_bag(

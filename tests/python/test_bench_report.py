@@ -193,3 +193,31 @@ def test_partial_last_line_is_ignored_and_repaired(tmp_path, records):
     load_results(tmp_path, repair=True)
     append_result(tmp_path, records[3])
     assert len(load_results(tmp_path)) == 4
+
+
+def test_survey_stage_is_totalled_only_where_records_time_it(tmp_path, records):
+    # Without a survey stage in any record: the four stages only, no survey column.
+    plain = summarise(records, resamples=200)["levels"]["1"]["methods"]["igv-rrt"]["stage_seconds"]
+    assert set(plain) == {"perception", "mapping", "planning", "control", "env", "setup"}
+    assert plain["mapping"] == 4.0  # 4 ok records x 1.0 s
+    # Sequence records carry stages_s.survey (0 for a method that does not survey, pairs.run_pair).
+    timing = {"total_s": 4.0, "ms_per_step": 20.0, "env_s": 0.5, "setup_s": 0.25}
+    for e, survey in enumerate((1.5, 2.0, 0.25)):
+        stages = {"perception": 1.0, "mapping": 1.0, "planning": 0.5, "control": 0.125, "survey": survey}
+        append_result(
+            tmp_path, _record("igv-rrt-updated", e, True, 0.5, timing=timing | {"stages_s": stages})
+        )
+        stages = stages | {"survey": 0.0}
+        append_result(tmp_path, _record("igv-rrt", e, True, 0.5, timing=timing | {"stages_s": stages}))
+    write_report(tmp_path, resamples=200)
+    methods = json.loads((tmp_path / "summary.json").read_text())["levels"]["1"]["methods"]
+    assert methods["igv-rrt-updated"]["stage_seconds"]["survey"] == pytest.approx(3.75)  # 1.5 + 2 + 0.25
+    assert methods["igv-rrt"]["stage_seconds"]["survey"] == 0.0
+    assert methods["igv-rrt-updated"]["stage_seconds"]["planning"] == pytest.approx(1.5)
+    text = (tmp_path / "report.md").read_text()
+    header = "| Method | pairs | total s | setup | perception | mapping | planning | control | survey | env |"
+    assert header in text
+    # 3 pairs: total 12, setup 0.75, perception 3, mapping 3, planning 1.5, control 0.375, survey 3.75,
+    # env 1.5 (rounded to whole seconds, half to even).
+    assert "| igv-rrt-updated | 3 | 12 | 1 | 3 | 3 | 2 | 0 | 4 | 2 |" in text
+    assert "| igv-rrt | 3 | 12 | 1 | 3 | 3 | 2 | 0 | 0 | 2 |" in text

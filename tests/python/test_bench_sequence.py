@@ -4,6 +4,7 @@ search, resume, the updated prior reaching the next search, and the report's num
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 from pathlib import Path
@@ -125,6 +126,31 @@ def test_updated_method_searches_with_the_graph_of_its_earlier_searches(run):
         assert any(c["kind"] in ("confirm", "move", "add") for c in changes), changes
         assert graphs[1].to_dict()["anchors"] != graphs[0].to_dict()["anchors"]
     assert not (run / "graphs" / sequence_id / "igv-rrt").exists()  # only the updating method's
+
+
+def test_the_updating_method_surveys_without_changing_its_first_search(run):
+    """igv-rrt-updated surveys the prior's vocabulary (perception.survey, auto); at index 1 both methods
+    search with the prior of T, and the survey changes nothing of the search: the same path."""
+    records = {(r["method"], r["sequence_index"]): r for r in load_results(run)}
+    first_static, first_updated = records["igv-rrt", 1], records["igv-rrt-updated", 1]
+    assert first_static["trajectory_digest"] == first_updated["trajectory_digest"]
+    assert (first_static["steps"], first_static["success"]) == (
+        first_updated["steps"],
+        first_updated["success"],
+    )
+    assert first_static["end_pose"] == first_updated["end_pose"]
+    for i in range(1, K + 1):
+        static, updated = records["igv-rrt", i], records["igv-rrt-updated", i]
+        assert "survey" not in static["metrics"] and static["timing"]["stages_s"]["survey"] == 0.0
+        survey = updated["metrics"]["survey"]
+        assert survey["categories"] > 1 and survey["steps"] == math.ceil(updated["steps"] / survey["every"])
+        assert updated["timing"]["stages_s"]["survey"] > 0.0
+    # The survey's evidence reaches categories other than the targets searched so far.
+    sequence_id = records["igv-rrt", 1]["sequence_id"]
+    graph_1 = SceneGraph.load(run / "graphs" / sequence_id / "1.json")
+    touched = {c.anchor for c in graph_1.history.changes}
+    categories = {a.category for a in graph_1.anchors if a.id in touched}
+    assert categories - {records["igv-rrt-updated", 1]["category"]}
 
 
 def test_resume_skips_finished_sequences_and_reruns_a_partial_one_without_duplicates(run, tmp_path):

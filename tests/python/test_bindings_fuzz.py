@@ -253,7 +253,7 @@ HFOV = 1.4
 
 
 def open_depth() -> np.ndarray:
-    return np.full((24, 32), np.nan, np.float32)
+    return np.full((24, 32), 0.4, np.float32)  # a surface 0.4 m ahead: its returns land in the grid
 
 
 def test_vlm_score_beyond_the_documented_bound_is_rejected_and_the_map_stays_finite() -> None:

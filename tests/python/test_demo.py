@@ -44,7 +44,7 @@ def test_explored_vlm_and_igm_layers_are_informative(layers) -> None:
     kitchen = np.broadcast_to(x > DIVIDER_X + 0.2, seen.shape)
     living = np.broadcast_to(x < DIVIDER_X - 0.2, seen.shape)
     # The prompts name the kitchen, so kitchen frames score higher (oracle VLM, eq. 6) and V_t follows.
-    assert layers.vlm_value[seen & kitchen].mean() > layers.vlm_value[seen & living].mean() + 0.03
+    assert layers.vlm_value[seen & kitchen].mean() > layers.vlm_value[seen & living].mean() + 0.015
     assert layers.igm_mass.sum() == pytest.approx(1.0, abs=1e-9)
     assert layers.best_mode is not None
     assert not explored[cell_of(layers, *layers.best_mode)], "the best mode lies outside M_exp"

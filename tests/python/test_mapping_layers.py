@@ -1,5 +1,6 @@
-"""Native ExploredMask / VlmScoreMap / InfoGainMap against the numpy reference and hand-computed cases, and
-the agent's MapState, which updates them together, against the same natives fed by hand."""
+"""Native VisibleWedge / ExploredMask / VlmScoreMap / InfoGainMap against the numpy reference and
+hand-computed geometry, windowed updates against whole-map passes, and the agent's MapState, which updates
+the layers together, against the same natives fed by hand and the whole-map navigable rule."""
 
 from __future__ import annotations
 
@@ -62,41 +63,53 @@ def random_anchors(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.nda
 # ---- numpy reference comparisons -------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("visibility", ["rays", "sector"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_explored_mask_matches_reference(seed: int) -> None:
+def test_explored_mask_matches_reference(seed: int, visibility: str) -> None:
     rng = np.random.default_rng(seed)
     grid = make_grid()
-    native = mapping.ExploredMask(grid, explore_range=3.0)
+    native = mapping.ExploredMask(grid, explore_range=3.0, visibility=visibility)
     expected = np.zeros(grid.shape, np.uint8)
     for _ in range(5):
         depth, pose = random_frame(rng)
         native.update(depth, pose, HFOV)
-        expected = ref.explored_update(expected, grid, depth, pose, HFOV, 3.0)
+        expected = ref.explored_update(expected, grid, depth, pose, HFOV, 3.0, visibility=visibility)
     assert expected.sum() > 500  # the frames saw something
     np.testing.assert_array_equal(native.mask(), expected)
 
 
+@pytest.mark.parametrize("visibility", ["rays", "sector"])
 @pytest.mark.parametrize("seed", [3, 4, 5])
-def test_vlm_score_map_matches_reference(seed: int) -> None:
+def test_vlm_score_map_matches_reference(seed: int, visibility: str) -> None:
     rng = np.random.default_rng(seed)
     grid = make_grid()
-    native = mapping.VlmScoreMap(grid)
+    native = mapping.VlmScoreMap(grid, visibility=visibility)
     conf = np.zeros(grid.shape, np.float32)
     value = np.zeros(grid.shape, np.float32)
     for _ in range(6):
         depth, pose = random_frame(rng)
         v_obs, max_range = rng.uniform(0, 1), rng.uniform(2.0, 5.0)
         native.update(pose, depth, v_obs, HFOV, max_range)
-        conf, value = ref.vlm_update(conf, value, grid, pose, depth, v_obs, HFOV, max_range)
+        conf, value = ref.vlm_update(
+            conf, value, grid, pose, depth, v_obs, HFOV, max_range, visibility=visibility
+        )
     assert (conf > 0).sum() > 500
     np.testing.assert_allclose(native.confidence(), conf, rtol=0, atol=1e-6)
     np.testing.assert_allclose(native.value(), value, rtol=0, atol=1e-6)
 
 
-def test_obstacle_band_and_empty_columns_match_reference() -> None:
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"obstacle_z_min": -0.2, "obstacle_z_max": 1.0},
+        {"obstacle_z_max": 2.6},
+        {"visibility": "sector", "obstacle_z_min": -0.2, "obstacle_z_max": 1.0, "empty_column_range": 0.8},
+    ],
+)
+def test_obstacle_band_matches_reference(options: dict) -> None:
+    """A band below the floor (no floor returns: only the cells returns land in) or up to the ceiling."""
     rng = np.random.default_rng(11)
     grid = make_grid()
-    options = {"obstacle_z_min": -0.2, "obstacle_z_max": 1.0, "empty_column_range": 0.8}
     native = mapping.VlmScoreMap(grid, **options)
     conf = np.zeros(grid.shape, np.float32)
     value = np.zeros(grid.shape, np.float32)
@@ -105,7 +118,23 @@ def test_obstacle_band_and_empty_columns_match_reference() -> None:
         depth[:, :10] = np.nan  # whole columns without a return
         native.update(pose, depth, 0.6, HFOV, 4.0)
         conf, value = ref.vlm_update(conf, value, grid, pose, depth, 0.6, HFOV, 4.0, **options)
+    assert (conf > 0).sum() > 50
     np.testing.assert_allclose(native.confidence(), conf, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [12, 13, 14])
+def test_visible_wedge_matches_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    grid = make_grid()
+    for _ in range(4):
+        depth, pose = random_frame(rng, 96, 72)
+        wedge = mapping.VisibleWedge(grid, depth, pose, HFOV, 4.0)
+        expected, _ = ref.visible_wedge(grid, depth, pose, HFOV, 4.0)
+        np.testing.assert_array_equal(wedge.mask(), expected.astype(np.uint8))
+        r0, r1, c0, c1 = wedge.bounding_box
+        outside = np.ones(grid.shape, bool)
+        outside[r0 : r1 + 1, c0 : c1 + 1] = False
+        assert not expected[outside].any()  # the box holds every cell the frame can change
 
 
 @pytest.mark.parametrize("seed", [6, 7])
@@ -183,9 +212,67 @@ def test_best_unexplored_mode_matches_reference(smoothing: int) -> None:
 
 # ---- hand-computed cases ---------------------------------------------------------------------------
 
+OPEN_ROOM = (-60.0, -60.0, 60.0, 60.0, 2.6)  # walls beyond the 5 m range: the floor and the ceiling
+
 
 def open_depth(width: int = 64, height: int = 48) -> np.ndarray:
+    """No return in any pixel (NaN): such a frame reaches nothing."""
     return np.full((height, width), np.nan, np.float32)
+
+
+def floor_depth(
+    pose, width: int = 64, height: int = 48, boxes=np.zeros((0, 6)), hfov: float = HFOV
+) -> np.ndarray:
+    """The floor (and a 2.6 m ceiling, and boxes) seen from pose, NaN beyond 5 m or nearer than 0.5 m."""
+    return ref.ray_cast_boxes(pose, width, height, hfov, OPEN_ROOM, boxes)
+
+
+def test_low_box_hides_the_floor_only_as_far_as_the_ray_over_its_top() -> None:
+    """A 0.5 m box 1.8 m ahead of the benchmark camera (160 x 120, 79 deg, 0.88 m): the ray over its far top
+    edge meets the floor at x1 * 0.88 / (0.88 - 0.5), 4.2 m; the floor behind it is hidden up to there and
+    seen again beyond. Resolved to one pixel row, whose floor span there is (d^2 + h^2) / (h f)."""
+    camera = CameraConfig()
+    grid = mapping.Grid2D(-1.0, -3.0, 0.05, 140, 120)
+    x0 = 0.012  # off the 5 cm cell borders
+    pose = np.array([x0, 0.025, camera.mount_height, 0.0, 0.0])
+    box = np.array([[x0 + 1.8, -1.0, 0.0, x0 + 1.82, 1.0, 0.5]])
+    depth = floor_depth(pose, camera.width, camera.height, box, camera.hfov)
+    h, f = camera.mount_height, ref.focal_length(camera.width, camera.hfov)
+    shadow_end = x0 + 1.82 * h / (h - 0.5)
+    pixel = (shadow_end**2 + h**2) / h / f
+    assert shadow_end - x0 == pytest.approx(4.21, abs=0.01)
+    wedge = mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0)
+    seen = wedge.mask()
+    row = grid.world_to_cell(np.array([[0.0, 0.025]]))[0, 0]
+    centres_x = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    hidden = (centres_x > 1.9) & (centres_x < shadow_end - 1.2 * pixel)
+    again = (centres_x > shadow_end + 1.2 * pixel) & (centres_x < 4.95)
+    assert hidden.sum() > 30 and again.sum() > 5
+    assert not seen[row, hidden].any()
+    assert seen[row, again].all()
+    # Without the box the same cells are all seen; and the reference agrees cell for cell.
+    assert (
+        mapping.VisibleWedge(grid, floor_depth(pose, 160, 120, hfov=camera.hfov), pose, camera.hfov, 5.0)
+        .mask()[row, hidden]
+        .all()
+    )
+    np.testing.assert_array_equal(seen, ref.visible_wedge(grid, depth, pose, camera.hfov, 5.0)[0])
+
+
+def test_the_floor_below_the_image_is_not_seen() -> None:
+    """A level camera at 0.88 m sees the floor from where its lowest image row meets it, 0.88 f / (H / 2)."""
+    camera = CameraConfig()
+    grid = mapping.Grid2D(-1.0, -3.0, 0.05, 140, 120)
+    pose = np.array([0.012, 0.025, camera.mount_height, 0.0, 0.0])
+    seen = mapping.VisibleWedge(
+        grid, floor_depth(pose, 160, 120, hfov=camera.hfov), pose, camera.hfov, 3.0
+    ).mask()
+    nearest = 0.012 + camera.mount_height * ref.focal_length(160, camera.hfov) / 60.0
+    row = grid.world_to_cell(np.array([[0.0, 0.025]]))[0, 0]
+    centres_x = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    assert not seen[row, (centres_x > 0.0) & (centres_x < nearest - 0.05)].any()
+    assert seen[row, (centres_x > nearest) & (centres_x < 2.95)].all()
+    assert not mapping.VisibleWedge(grid, open_depth(160, 120), pose, camera.hfov, 3.0).mask().any()
 
 
 def test_one_observation_on_the_optical_axis_then_a_second_identical_one() -> None:
@@ -193,32 +280,57 @@ def test_one_observation_on_the_optical_axis_then_a_second_identical_one() -> No
     vlm = mapping.VlmScoreMap(grid)
     cx, cy = grid.cell_to_world(np.array([[75, 80]]))[0]
     pose = np.array([cx, cy, 0.88, 0.0])  # looks along +x through the centres of row 75
-    vlm.update(pose, open_depth(), 0.7, HFOV, 3.0)
-    assert vlm.confidence()[75, 100] == pytest.approx(1.0)  # c_inst = cos^2(0) = 1
-    assert vlm.value()[75, 100] == pytest.approx(0.7)
+    floor = floor_depth(pose)
+    vlm.update(pose, floor, 0.7, HFOV, 3.0)
+    assert vlm.confidence()[75, 120] == pytest.approx(1.0)  # 2 m ahead: c_inst = cos^2(0) = 1
+    assert vlm.value()[75, 120] == pytest.approx(0.7)
+    assert vlm.confidence()[75, 100] == 0.0  # 1 m ahead: below the image
     # Off-axis cell: C = c_inst(theta).
-    (x, y), theta = grid.cell_to_world(np.array([[85, 100]]))[0], None
+    x, y = grid.cell_to_world(np.array([[85, 120]]))[0]
     theta = math.atan2(y - cy, x - cx)
     c_inst = math.cos(theta / (HFOV / 2) * math.pi / 2) ** 2
-    assert vlm.confidence()[85, 100] == pytest.approx(c_inst, abs=1e-6)
-    vlm.update(pose, open_depth(), 0.7, HFOV, 3.0)
-    assert vlm.value()[85, 100] == pytest.approx(0.7, abs=1e-6)  # V unchanged
-    assert vlm.confidence()[85, 100] == pytest.approx((2 * c_inst**2) / (2 * c_inst), abs=1e-6)  # eq. (8)
-    vlm.update(pose, open_depth(), 0.1, HFOV, 3.0)  # a different score fuses with weights C and c
-    assert vlm.value()[85, 100] == pytest.approx((c_inst * 0.7 + c_inst * 0.1) / (2 * c_inst), abs=1e-6)
+    assert vlm.confidence()[85, 120] == pytest.approx(c_inst, abs=1e-6)
+    vlm.update(pose, floor, 0.7, HFOV, 3.0)
+    assert vlm.value()[85, 120] == pytest.approx(0.7, abs=1e-6)  # V unchanged
+    assert vlm.confidence()[85, 120] == pytest.approx((2 * c_inst**2) / (2 * c_inst), abs=1e-6)  # eq. (8)
+    vlm.update(pose, floor, 0.1, HFOV, 3.0)  # a different score fuses with weights C and c
+    assert vlm.value()[85, 120] == pytest.approx((c_inst * 0.7 + c_inst * 0.1) / (2 * c_inst), abs=1e-6)
 
 
 def test_cells_outside_the_fov_or_behind_a_return_are_unchanged() -> None:
     grid = make_grid()
     vlm = mapping.VlmScoreMap(grid)
-    wall = np.full((48, 64), 2.0, np.float32)  # a wall 2 m ahead of a level camera
-    vlm.update(np.array([0.0, 0.0, 0.88, 0.0, 0.0]), wall, 0.9, HFOV, 4.0)
+    pose = np.array([0.0, 0.0, 0.88, 0.0, 0.0])
+    wall = floor_depth(pose, boxes=np.array([[2.0, -3.0, 0.0, 2.2, 3.0, 2.5]]))  # a wall 2 m ahead
+    vlm.update(pose, wall, 0.9, HFOV, 4.0)
     (r_front, c_front), (r_behind, c_behind), (r_side, c_side) = grid.world_to_cell(
-        np.array([[1.5, 0.0], [2.4, 0.0], [1.0, 1.5]])
+        np.array([[1.7, 0.0], [2.6, 0.0], [1.0, 1.5]])
     )
     assert vlm.confidence()[r_front, c_front] > 0
     assert vlm.confidence()[r_behind, c_behind] == 0 and vlm.value()[r_behind, c_behind] == 0
     assert vlm.confidence()[r_side, c_side] == 0 and vlm.value()[r_side, c_side] == 0
+
+
+def test_one_shared_wedge_gives_each_layer_its_own_cells() -> None:
+    rng = np.random.default_rng(41)
+    grid = make_grid()
+    own_e, own_v = mapping.ExploredMask(grid, 2.5), mapping.VlmScoreMap(grid)
+    shared_e, shared_v = mapping.ExploredMask(grid, 2.5), mapping.VlmScoreMap(grid)
+    for _ in range(5):
+        depth, pose = random_frame(rng)
+        own_e.update(depth, pose, HFOV)
+        own_v.update(pose, depth, 0.4, HFOV, 4.0)
+        wedge = mapping.VisibleWedge(grid, depth, pose, HFOV, 4.0)
+        shared_e.update_from(wedge)
+        shared_v.update_from(wedge, 0.4, 4.0)
+    assert own_e.explored_count() > 100
+    np.testing.assert_array_equal(own_e.mask(), shared_e.mask())
+    np.testing.assert_array_equal(own_v.confidence(), shared_v.confidence())
+    np.testing.assert_array_equal(own_v.value(), shared_v.value())
+    with pytest.raises(ValueError, match="range"):
+        mapping.ExploredMask(grid, 4.5).update_from(wedge)  # the wedge reaches 4 m only
+    with pytest.raises(ValueError, match="grid"):
+        mapping.VlmScoreMap(mapping.Grid2D(0.0, 0.0, 0.05, 10, 10)).update_from(wedge, 0.4, 4.0)
 
 
 def test_gmm_mass_sums_to_one_and_one_sigma_disc_holds_39_percent() -> None:
@@ -236,12 +348,12 @@ def test_gain_is_zero_on_explored_cells() -> None:
     explored = mapping.ExploredMask(grid)
     vlm = mapping.VlmScoreMap(grid)
     pose = np.array([0.0, 0.0, 0.88, 0.0])
-    explored.update(open_depth(), pose, HFOV)
-    vlm.update(pose, open_depth(), 0.8, HFOV, 5.0)
+    explored.update(floor_depth(pose), pose, HFOV)
+    vlm.update(pose, floor_depth(pose), 0.8, HFOV, 5.0)
     igm = mapping.InfoGainMap(grid)
-    igm.set_anchors(np.array([[1.5, 0.0]]), np.array([np.eye(2)]), np.array([1.0]))
+    igm.set_anchors(np.array([[2.2, 0.0]]), np.array([np.eye(2)]), np.array([1.0]))
     igm.refresh(explored, vlm)
-    gain_e, gain_s = igm.query(np.array([[1.5, 0.0], [4.0, 0.0], [-2.0, 0.0]]), 0.4)
+    gain_e, gain_s = igm.query(np.array([[2.2, 0.0], [3.8, 0.0], [-2.0, 0.0]]), 0.4)
     assert gain_e[0] == 0.0 and gain_s[0] == 0.0  # inside the explored cone
     assert gain_s[1] > 0.0  # VLM-scored (up to 5 m) but not explored (3 m)
     assert gain_e[2] > 0.0 and gain_s[2] == 0.0  # behind the camera: unseen
@@ -252,7 +364,8 @@ def test_gain_is_zero_on_explored_cells() -> None:
 def test_points_outside_the_grid() -> None:
     grid = make_grid()
     explored = mapping.ExploredMask(grid)
-    explored.update(open_depth(), np.array([3.5, 0.0, 0.88, 0.0]), HFOV)
+    pose = np.array([2.0, 0.0, 0.88, 0.0])
+    explored.update(floor_depth(pose), pose, HFOV)
     inside_explored = np.array([[3.9, 0.0]])
     outside = np.array([[4.1, 0.0], [1e300, 0.0], [np.nan, 0.0], [-np.inf, 1.0]])
     assert explored.contains(inside_explored).tolist() == [True]
@@ -272,7 +385,8 @@ def test_everything_explored_gives_no_mode() -> None:
     for x in np.arange(-1.0, 3.0, 0.5):
         for y in np.arange(-1.0, 3.0, 0.5):
             for yaw in np.arange(0.0, 2 * np.pi, 0.5):
-                explored.update(open_depth(16, 12), np.array([x, y, 0.88, yaw]), HFOV)
+                pose = np.array([x, y, 0.88, yaw])
+                explored.update(floor_depth(pose, 32, 24), pose, HFOV)
     assert explored.explored_count() == 400
     igm = mapping.InfoGainMap(grid)
     igm.set_anchors(np.array([[1.0, 1.0]]), np.array([np.eye(2)]), np.array([1.0]))
@@ -290,14 +404,15 @@ def test_views_are_zero_copy_read_only_and_keep_their_owner_alive() -> None:
     vlm = mapping.VlmScoreMap(grid)
     conf = vlm.confidence()
     assert conf.dtype == np.float32 and conf.shape == grid.shape and not conf.flags.writeable
-    vlm.update(np.array([0.0, 0.0, 0.88, 0.0]), open_depth(), 0.5, HFOV, 3.0)
+    pose = np.array([0.0, 0.0, 0.88, 0.0])
+    vlm.update(pose, floor_depth(pose), 0.5, HFOV, 3.0)
     assert conf.max() == pytest.approx(1.0, abs=1e-3)  # the old view sees the update: same memory
     with pytest.raises(ValueError):
         conf[0, 0] = 1.0
     explored = mapping.ExploredMask(grid)
     mask = explored.mask()
     assert mask.dtype == np.uint8
-    explored.update(open_depth(), np.array([0.0, 0.0, 0.88, 0.0]), HFOV)
+    explored.update(floor_depth(pose), pose, HFOV)
     assert mask.sum() == explored.explored_count() > 0
     igm = mapping.InfoGainMap(grid)
     mass = igm.mass()
@@ -349,6 +464,12 @@ GOOD_POSE = np.array([0.0, 0.0, 0.88, 0.0])
         (lambda g: mapping.ExploredMask(g).update(open_depth(), GOOD_POSE, math.pi), "hfov"),
         (lambda g: mapping.ExploredMask(g, explore_range=0.0), "explore_range"),
         (lambda g: mapping.ExploredMask(g, obstacle_z_min=2.0, obstacle_z_max=1.0), "obstacle"),
+        (lambda g: mapping.ExploredMask(g, visibility="cone"), "visibility must be 'rays' or 'sector'"),
+        (lambda g: mapping.ExploredMask(g, empty_column_range=0.5), "applies to visibility 'sector' only"),
+        (
+            lambda g: mapping.VlmScoreMap(g, visibility="sector", empty_column_range=-1.0),
+            "empty_column_range",
+        ),
         (lambda g: mapping.ExploredMask(g).contains(np.zeros((3, 3))), r"points must be \(N, 2\)"),
         (lambda g: mapping.VlmScoreMap(g).update(GOOD_POSE, open_depth(), np.nan, HFOV, 3.0), "v_obs"),
         (lambda g: mapping.VlmScoreMap(g).update(GOOD_POSE, open_depth(), 0.5, HFOV, -1.0), "max_range"),
@@ -409,22 +530,26 @@ def test_refresh_rejects_layers_on_another_grid() -> None:
 # ---- the map state ---------------------------------------------------------------------------------
 
 
-def test_map_state_updates_the_semantic_layers_like_the_natives() -> None:
+@pytest.mark.parametrize("visibility", ["rays", "sector"])
+def test_map_state_updates_the_semantic_layers_like_the_natives(visibility: str) -> None:
     """MapState on a prior IGM fuses each frame into M_exp, the VLM-SM and the IGM exactly as the native
-    layers do when fed the same frames with its settings (occlusion band, ranges, the camera's blind zone)."""
+    layers do when fed the same frames with its settings (occlusion band, ranges, visibility model; for
+    the previous model, image columns without returns open to the camera's blind zone only)."""
     rng = np.random.default_rng(40)
     grid = make_grid()
     camera = CameraConfig(width=48, height=36, hfov_deg=79.0)
-    config = MapConfig(explore_range=2.5, vlm_range=4.0)
+    config = MapConfig(explore_range=2.5, vlm_range=4.0, visibility=visibility)
     igm = mapping.InfoGainMap(grid)
     igm.set_anchors(*random_anchors(rng, 5))
     maps = MapState(igm, camera, config)
-    wedge = {"obstacle_z_min": 0.1, "obstacle_z_max": 2.0, "empty_column_range": camera.min_depth}
+    wedge = {"obstacle_z_min": 0.1, "obstacle_z_max": 2.0, "visibility": visibility}
+    if visibility == "sector":
+        wedge["empty_column_range"] = camera.min_depth
     explored = mapping.ExploredMask(grid, explore_range=2.5, **wedge)
     vlm = mapping.VlmScoreMap(grid, **wedge)
     for step in range(3):
         depth, pose = random_frame(rng)
-        depth[:, :4] = np.nan  # whole columns without a return: open only up to the blind zone
+        depth[:, :4] = np.nan  # whole columns without a return: they reach nothing
         rgb = np.zeros((*depth.shape, 3), np.uint8)
         maps.update(Observation(rgb, depth, pose[[0, 1, 3]], pose, step=step), 0.3)
         explored.update(depth, pose, HFOV)
@@ -444,6 +569,103 @@ def test_map_state_updates_the_semantic_layers_like_the_natives() -> None:
     assert mode is not None and not explored.contains(np.array([mode]))[0]
     with pytest.raises(ValueError):
         MapConfig(explore_range=0.0)
+
+
+@pytest.mark.parametrize("smoothing", [1, 3])
+def test_igm_refreshed_over_each_frames_box_equals_a_whole_map_refresh(smoothing: int) -> None:
+    """The windowed refresh (the VisibleWedge's box) leaves the IGM exactly as a whole-map refresh: the same
+    E/S sums bit for bit and the same best unexplored mode, frame after frame."""
+    rng = np.random.default_rng(50 + smoothing)
+    grid = make_grid()
+    anchors = random_anchors(rng, 8)
+    windowed, full = mapping.InfoGainMap(grid, 4.0, smoothing), mapping.InfoGainMap(grid, 4.0, smoothing)
+    windowed.set_anchors(*anchors)
+    full.set_anchors(*anchors)
+    explored, vlm = mapping.ExploredMask(grid, 3.0), mapping.VlmScoreMap(grid)
+    points = np.column_stack([rng.uniform(-4.5, 4.5, 400), rng.uniform(-4.0, 4.0, 400)])
+    for _ in range(8):
+        depth, pose = random_frame(rng)
+        wedge = mapping.VisibleWedge(grid, depth, pose, HFOV, 5.0)
+        explored.update_from(wedge)
+        vlm.update_from(wedge, rng.uniform(), 5.0)
+        windowed.refresh(explored, vlm, wedge.bounding_box)
+        full.refresh(explored, vlm)
+        for radius in (0.3, 1.0, 2.5):  # chords within one running-sum block and across several
+            for got, expected in zip(windowed.query(points, radius), full.query(points, radius), strict=True):
+                np.testing.assert_array_equal(got, expected)
+        assert windowed.best_unexplored_mode() == full.best_unexplored_mode()
+    assert explored.explored_count() > 1000
+    with pytest.raises(ValueError, match="window"):
+        windowed.refresh(explored, vlm, (0, 1, 2))
+
+
+def _disc_offsets(radius: float, resolution: float) -> np.ndarray:
+    """(N, 2) (row, col) offsets of the cells within radius of a cell's centre (the former MapState's)."""
+    r = int(math.ceil(radius / resolution))
+    rows, cols = np.mgrid[-r : r + 1, -r : r + 1]
+    keep = np.hypot(rows, cols) * resolution <= radius
+    return np.column_stack([rows[keep], cols[keep]])
+
+
+class WholeMapNavigable:
+    """The navigable mask as whole-map passes give it (the former MapState's numpy code): the occupancy
+    map's exact-EDT mask, bumped cells removed, the robot's footprint forced navigable."""
+
+    def __init__(self, grid, config: MapConfig) -> None:
+        self.grid, self.config = grid, config
+        self.bumped = np.zeros(grid.shape, bool)
+        self.navigable = np.zeros(grid.shape, np.uint8)
+        self._robot = _disc_offsets(config.robot_radius, grid.resolution)
+        self._bump = _disc_offsets(config.robot_radius + config.bump_radius, grid.resolution)
+
+    def _cells(self, xy, offsets):
+        cells = offsets + self.grid.world_to_cell(np.asarray(xy, np.float64).reshape(1, 2))[0]
+        inside = (cells >= 0).all(axis=1) & (cells[:, 0] < self.grid.height) & (cells[:, 1] < self.grid.width)
+        return cells[inside]
+
+    def update(self, occupancy, pose) -> None:
+        self.navigable = occupancy.navigable(self.config.robot_radius, *self.config.obstacle_band)
+        self.navigable[self.bumped] = 0
+        cells = self._cells(pose[:2], self._robot)
+        self.navigable[cells[:, 0], cells[:, 1]] = 1
+
+    def record_bump(self, pose) -> None:
+        cfg = self.config
+        ahead = pose[:2] + (cfg.robot_radius + 0.5 * cfg.bump_radius) * np.array(
+            [math.cos(pose[2]), math.sin(pose[2])]
+        )
+        cells = self._cells(ahead, self._bump)
+        self.bumped[cells[:, 0], cells[:, 1]] = True
+        mine = self._cells(pose[:2], self._robot)
+        self.bumped[mine[:, 0], mine[:, 1]] = False
+        self.navigable[self.bumped] = 0
+
+
+def test_map_state_navigable_is_the_whole_map_rule_after_every_frame_and_bump() -> None:
+    """The incrementally kept projection and navigable mask (cells a frame changed, discs around them,
+    bumps, footprint) equal the whole-map passes exactly (uint8 layers: bit for bit on any CPU)."""
+    rng = np.random.default_rng(60)
+    grid = make_grid()
+    camera = CameraConfig(width=64, height=48, hfov_deg=79.0)
+    config = MapConfig()
+    igm = mapping.InfoGainMap(grid)
+    igm.set_uniform()
+    maps = MapState(igm, camera, config)
+    reference = WholeMapNavigable(grid, config)
+    for step in range(14):
+        depth, pose = random_frame(rng, 64, 48)
+        robot = pose[[0, 1, 3]]
+        maps.update(Observation(np.zeros((*depth.shape, 3), np.uint8), depth, robot, pose, step=step), 0.5)
+        reference.update(maps.occupancy, robot)
+        np.testing.assert_array_equal(maps.projection, maps.occupancy.project_full(*config.obstacle_band))
+        np.testing.assert_array_equal(maps.navigable, reference.navigable)
+        if step % 3 == 1:  # a blocked forward move
+            maps.record_bump(robot)
+            reference.record_bump(robot)
+            np.testing.assert_array_equal(maps.bumped, reference.bumped)
+            np.testing.assert_array_equal(maps.navigable, reference.navigable)
+    assert reference.bumped.any() and reference.navigable.sum() > 500
+    assert (maps.projection == 1).sum() > 100  # the frames saw obstacles
 
 
 @pytest.mark.parametrize("radius_cells", [1.0, 2.0, 5.0, 10.0])

@@ -1,6 +1,6 @@
 """OccupancyMap through the Python API: geometry of a known wall, NaN rules, .bt round trip, the
-navigable mask against scipy's exact EDT, frontier invariants, incremental == full projection, and
-input validation."""
+navigable mask against scipy's exact EDT, frontier invariants, incremental == full projection, the batched
+insertion against the library's on a simulated episode, and input validation."""
 
 from __future__ import annotations
 
@@ -222,3 +222,55 @@ def test_other_bad_input_raises_value_error() -> None:
         occ.project(np.nan, 0.5)
     with pytest.raises(ValueError, match="robot_radius"):
         occ.navigable(-0.1)
+
+
+# ---- the batched insertion against OctoMap's own, on a simulated episode -------------------------------
+
+AGREEMENT = 0.99  # the issue's threshold for the cells of the projected grid (the batched update is exact)
+
+
+def simulated_episode_frames(steps: int = 70):
+    """The frames of a scripted episode in the bundled house 0 (a 360 look, then drives and turns; the
+    simulator stops moves into walls): the camera's own observations, as the agent would receive them."""
+    from igv.core.motion import Action
+    from igv.runs.episode import make_setup
+    from igv.sim.env import make_env
+
+    setup = make_setup(None, 0, "Book", 1.0, 0)
+    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=steps + 1)
+    obs = env.reset()
+    script = [Action(turn=math.radians(30))] * 12 + ([Action(forward=0.25)] * 8 + [Action(turn=0.6)] * 3) * 6
+    frames = [obs]
+    for action in script[: steps - 1]:
+        obs, done, _ = env.step(action)
+        frames.append(obs)
+        if done:
+            break
+    return setup, frames
+
+
+def test_batched_insertion_agrees_with_octomaps_on_a_simulated_episode() -> None:
+    setup, frames = simulated_episode_frames()
+    camera = setup.camera
+    grid = setup.world_T.grid  # the house's 5 cm grid
+    batched, reference = OccupancyMap(grid, 0.1), OccupancyMap(grid, 0.1)
+    bands = [(0.1, 1.5), (0.3, 0.9)]
+    for k, obs in enumerate(frames):
+        a = batched.insert_depth(obs.depth, obs.camera, camera.hfov, camera.max_depth)
+        b = reference.insert_depth(obs.depth, obs.camera, camera.hfov, camera.max_depth, method="octomap")
+        assert (a.hits, a.truncated, a.no_return, a.invalid) == (b.hits, b.truncated, b.no_return, b.invalid)
+        if k % 10 == 9 or k == len(frames) - 1:
+            for band in bands:
+                ours, theirs = batched.project(*band), reference.project(*band)
+                known = (ours != UNKNOWN) | (theirs != UNKNOWN)
+                assert known.sum() > 2000
+                assert (ours == theirs)[known].mean() >= AGREEMENT, f"frame {k}, band {band}"
+                np.testing.assert_array_equal(ours, batched.native.project_full(*band))
+            assert (batched.frontier_mask() == reference.frontier_mask()).mean() >= AGREEMENT
+    assert len(frames) >= 60 and batched.native.num_nodes > 10_000
+
+
+def test_insert_method_is_checked() -> None:
+    occ = make_map()
+    with pytest.raises(ValueError, match="method must be 'batched' or 'octomap', got 'fast'"):
+        occ.insert_depth(wall_depth(), CAMERA, HFOV, 6.0, method="fast")

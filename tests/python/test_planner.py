@@ -161,3 +161,84 @@ def test_bad_input_raises_value_error_naming_the_argument() -> None:
     # Non-contiguous and bool layers are converted, not rejected.
     res = bare.plan(grid, np.asfortranarray(nav).astype(bool), (1.5, 1.5, 0.0))
     assert res.tree_size >= 1
+
+
+def open_floor_depth(height: int, width: int, hfov: float, z: float, max_depth: float) -> np.ndarray:
+    """(H, W) float32 z-depth of a level pinhole camera at height z over an open floor (NaN = no return)."""
+    f = 0.5 * width / math.tan(0.5 * hfov)
+    down = (np.arange(height) + 0.5 - 0.5 * height) / f
+    with np.errstate(divide="ignore"):
+        rows = np.where(down > 0, z / down, np.nan)
+    rows[rows > max_depth] = np.nan
+    return np.repeat(rows[:, None], width, axis=1).astype(np.float32)
+
+
+def test_incremental_gains_give_the_full_rescoring_and_eq10() -> None:
+    """Over an episode with changing maps (frames update M_exp and the VLM-SM, the IGM is refreshed,
+    obstacles appear, the prior changes), the planner that keeps E/S across cycles makes the same decisions
+    and stores the same utilities as one that re-queries every node, and both match eq. (10) computed in
+    numpy from fresh IGM queries."""
+    grid, nav = random_map(8)
+    m = _core.mapping
+    explored, vlm, igm = m.ExploredMask(grid, 3.0), m.VlmScoreMap(grid), m.InfoGainMap(grid)
+    igm.set_anchors(np.array([[7.0, 7.0], [2.0, 8.0]]), np.array([np.eye(2) * 0.5] * 2), np.array([1.0, 0.5]))
+    hfov = math.radians(79.0)
+    depth = open_floor_depth(60, 80, hfov, 0.88, 5.0)
+    settings = dict(max_nodes=600, samples_per_cycle=60, local_radius=3.0, seed=4)
+    incremental, full = make_planner(**settings), make_planner(**settings)
+    full.incremental_gains = False
+    assert incremental.incremental_gains and not full.incremental_gains
+    cfg = PlannerConfig(**settings)
+    rng = np.random.default_rng(8)
+    robot = np.array([1.5, 1.5, 0.0])
+    queries = {"incremental": 0, "full": 0}
+    checked = 0
+    for cycle in range(40):
+        pose = np.array([robot[0], robot[1], 0.88, robot[2], 0.0])
+        explored.update(depth, pose, hfov)
+        vlm.update(pose, depth, float(rng.uniform(0.1, 0.9)), hfov, 5.0)
+        if cycle == 15:
+            igm.set_anchors(np.array([[3.0, 7.0]]), np.array([np.eye(2) * 0.8]), np.array([1.0]))
+        igm.refresh(explored, vlm)
+        if cycle % 5 == 4:
+            r, c = rng.integers(20, nav.shape[0] - 20, size=2)
+            if math.hypot(c * RES - robot[0], r * RES - robot[1]) > 1.0:
+                nav[r : r + 8, c : c + 8] = 0
+        layers = dict(explored=explored.mask(), vlm_value=vlm.value(), igm=igm)
+        a = incremental.plan(grid, nav, tuple(robot), **layers)
+        b = full.plan(grid, nav, tuple(robot), **layers)
+        assert a.mode == b.mode
+        np.testing.assert_array_equal(a.path, b.path)
+        assert a.terms.utility == b.terms.utility and a.valid_subgoals == b.valid_subgoals
+        ta, tb = incremental.tree(), full.tree()
+        for key in ("pose", "parent", "cost", "utility"):
+            np.testing.assert_array_equal(ta[key], tb[key])
+        queries["incremental"] += a.gain_queries
+        queries["full"] += b.gain_queries
+        if a.mode == PlanMode.LOCAL:
+            # eq. (10) in numpy over the local candidates, from fresh IGM queries (eqs. 11-12).
+            pts = ta["pose"][:, :2]
+            rel = np.abs(pts - robot[:2]).max(axis=1)
+            cand = (np.arange(len(pts)) != ta["root"]) & (np.linalg.norm(pts - robot[:2], axis=1) >= 0.3)
+            cand &= rel <= cfg.local_radius
+            p = pts[cand]
+            cells = np.floor(p / RES).astype(int)
+            gated = explored.mask()[cells[:, 1], cells[:, 0]] == 1
+            e, s = igm.query(p, cfg.gain_radius)
+            e, s = np.where(gated, 0.0, e), np.where(gated, 0.0, s)
+            mode = np.asarray(igm.best_unexplored_mode())
+            dist = np.linalg.norm(p - mode, axis=1)
+            u = cfg.lambda_d * (1.0 - dist / dist.max())
+            u += np.where(
+                gated, 0.0, cfg.lambda_e * e / max(e.max(), 1e-300) + cfg.lambda_s * s / max(s.max(), 1e-300)
+            )
+            np.testing.assert_allclose(ta["utility"][cand], u, rtol=1e-12, atol=1e-12)
+            assert np.all(ta["utility"][~cand] == 0.0)
+            checked += 1
+        robot = (
+            np.array([*a.prefix[-1], math.atan2(*(a.prefix[-1] - a.prefix[0])[::-1])])
+            if len(a.prefix) > 1
+            else robot + [0, 0, 0.7]
+        )
+    assert checked > 20
+    assert 0 < queries["incremental"] < 0.8 * queries["full"]

@@ -231,3 +231,29 @@ def test_plot_handles_an_empty_graph(tmp_path):
 
     out = plot_scene_graph(SceneGraph(), tmp_path / "empty.png")
     assert out.stat().st_size > 0
+
+
+def test_points_in_polygon_of_an_l_shaped_room():
+    from igv.scene_graph.graph import points_in_polygon
+
+    # An L: the 4 x 4 square without its top-right 2 x 2 quarter (a concave corner at (2, 2)).
+    polygon = np.array([[0, 0], [4, 0], [4, 2], [2, 2], [2, 4], [0, 4]], dtype=float)
+    inside = [[1, 1], [3, 1], [1, 3], [0.1, 3.9], [3.9, 1.9]]
+    outside = [[3, 3], [5, 1], [-1, 1], [1, 5], [2.5, 2.5], [4.1, 0.5]]
+    got = points_in_polygon(np.array(inside + outside, dtype=float), polygon)
+    assert got.tolist() == [True] * len(inside) + [False] * len(outside)
+
+
+def test_points_in_polygon_agrees_with_matplotlib_away_from_edges():
+    from matplotlib.path import Path as MplPath
+
+    from igv.scene_graph.graph import points_in_polygon
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        angles = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 12)))
+        radii = rng.uniform(0.5, 3.0, angles.size)
+        polygon = np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+        points = rng.uniform(-3, 3, (400, 2))
+        reference = MplPath(polygon).contains_points(points)
+        assert np.array_equal(points_in_polygon(points, polygon), reference)

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from igv.knowledge.sizes import CATEGORY_MIN_SIZES, CATEGORY_SIZES, size_prior_from_assets
 from igv.scene_graph.graph import Anchor, SplitMergeParams, merge_split_anchors
-from igv.scene_graph.sizes import CATEGORY_MIN_SIZES, CATEGORY_SIZES, size_prior_from_assets
 
 
 def box_anchor(i: int, category: str, lo, hi, n: int = 100, n_obs: int = 3, conf: float = 0.8) -> Anchor:

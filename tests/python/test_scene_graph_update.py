@@ -193,6 +193,97 @@ def test_a_detection_near_an_anchor_explains_it_away():
     assert out.anchor(3).belief == 1.0  # not a miss: a detection of its category is 0.2 m away
 
 
+# --- matching by the footprint box (large furniture) ----------------------------------------------------
+def bed_at(x, y, z=0.5, score=0.8, trusted=True, step=5):
+    return Detection3D(np.array([x, y, z]), "Bed", score, trusted, step)
+
+
+# The confirmation of an anchor never questioned: b~ = min(1, 0.9), b' = 0.9 r / (0.9 r + 0.1 f).
+CONFIRMED = 0.9 * 0.95 / (0.9 * 0.95 + 0.1 * 0.05)  # 0.994186
+
+
+def test_a_detection_on_the_far_end_of_a_bed_confirms_it_in_place():
+    # The 2 x 1.6 m bed: centroid (6, 2), footprint x [5, 7], y [1.2, 2.8]. A view from its foot sees the
+    # visible-surface centre near one end, 0.8 m from the centroid (> match_radius 0.6) but inside the box.
+    g = home()
+    ends = [bed_at(6.8, 2.0, score=0.8), bed_at(5.2, 2.0, score=0.7, step=9)]
+    assert np.linalg.norm(ends[0].position[:2] - g.anchor(2).centroid[:2]) == pytest.approx(0.8)
+    out = update_graph(g, evidence(ends, searched=("Bed",)))
+    # 1.6 m apart (> cluster_radius 0.5): two clusters; both lie in the footprint (distance 0), one confirms
+    # the bed, the other is a second view of the same anchor: nothing added, nothing loses belief.
+    assert len(out.anchors) == 3
+    assert [c.kind for c in out.history.changes] == ["confirm"]
+    bed = out.anchor(2)
+    assert bed.belief == pytest.approx(CONFIRMED)
+    # A 2 m anchor is not small (> small_anchor_size 0.5 m) and the detection is inside it: no shift.
+    np.testing.assert_array_equal(bed.centroid, g.anchor(2).centroid)
+    np.testing.assert_array_equal(bed.box_min, g.anchor(2).box_min)
+    assert bed.n_obs == 2 and bed.last_seen == 1.0
+
+
+def test_a_detection_outside_a_large_anchor_moves_its_box_towards_containing_it():
+    # 0.3 m beyond the bed's foot (x = 7): the box moves gain * (x - q) = 0.5 * (7.3 - 7.0) = 0.15 m,
+    # q = (7.0, 2.0) the footprint point closest to the detection (not 0.5 * (7.3 - 6.0) = 0.65 m).
+    out = update_graph(home(), evidence([bed_at(7.3, 2.0)], searched=("Bed",)))
+    bed = out.anchor(2)
+    np.testing.assert_allclose(bed.centroid, [6.15, 2.0, 0.25])
+    np.testing.assert_allclose(bed.box_max[:2], [7.15, 2.8])
+    (change,) = out.history.changes
+    assert change.kind == "move" and bed.belief == pytest.approx(CONFIRMED)  # 0.15 m >= move_threshold
+
+
+def test_a_detection_just_outside_a_small_anchors_box_moves_it():
+    # The 0.2 m book: footprint x, y in [0.9, 1.1]. A detection at (1.0, 1.4) is 0.3 m outside the box
+    # (0.4 m from the centroid): matched, and a small anchor's centroid goes half-way to it, y 1 + 0.5 * 0.4.
+    out = update_graph(home(), evidence([book_at(1.0, 1.4)]))
+    book = out.anchor(1)
+    np.testing.assert_allclose(book.centroid, [1.0, 1.2, 0.725])
+    np.testing.assert_allclose(book.box_min[:2], [0.9, 1.1])
+    assert len(out.anchors) == 3 and [c.kind for c in out.history.changes] == ["move"]
+    assert book.belief == pytest.approx(CONFIRMED)
+
+
+def test_matching_radius_is_measured_from_the_footprint_not_the_centroid():
+    # (1.65, 1): 0.65 m from the book's centroid, 0.55 m from its box (x <= 1.1): matched, moved 0.325 m.
+    near = update_graph(home(), evidence([book_at(1.65, 1.0)]))
+    assert len(near.anchors) == 3 and near.anchor(1).centroid[0] == pytest.approx(1.325)
+    # (1.75, 1): 0.65 m from its box (> 0.6): a new anchor, and the book (observed, unseen) loses belief.
+    far = update_graph(home(), evidence([book_at(1.75, 1.0)]))
+    assert sorted(c.kind for c in far.history.changes) == ["add", "lose_belief"]
+
+
+def test_a_detection_two_metres_from_every_anchor_adds_one():
+    # (3.1, 1): 2.0 m from the book's box (x <= 1.1), 1.5 m from the table's, 1.9 m from the bed's.
+    g = home()
+    ev = evidence([book_at(3.1, 1.0, z=0.4)], searched=("Book",))
+    out = update_graph(g, ev)
+    new = out.anchors[-1]
+    assert len(out.anchors) == 4 and new.id == 3 and new.room_id == 0  # the living room (x 0-4)
+    np.testing.assert_allclose(new.centroid, [3.1, 1.0, 0.4])
+    np.testing.assert_allclose(new.box_max - new.box_min, [0.2, 0.2, 0.2])  # new_anchor_size cube
+    assert new.belief == pytest.approx(0.5 * 0.95 / (0.5 * 0.95 + 0.5 * 0.05))  # 0.95
+    np.testing.assert_array_equal(out.anchor(1).centroid, g.anchor(1).centroid)  # the book did not move
+
+
+def test_a_detection_near_a_large_anchors_footprint_explains_its_miss():
+    # A second bed along the first (x [5, 7], y [0, 1]: centroid (6, 0.5)). One detection inside the first
+    # bed at (6, 1.5) confirms it; it is 0.5 m from the second bed's box (1.0 m from its centroid), which
+    # two beds seen as one cluster explain: no miss for it.
+    g = home()
+    lo, hi = _box(6.0, 0.5, 0.0, 2.0, 1.0, 0.5)
+    g.anchors.append(Anchor(3, "Bed", 0.8, 0.5 * (lo + hi), lo, hi, room_id=1))
+    out = update_graph(g, evidence([bed_at(6.0, 1.5)], searched=("Bed",)))
+    assert [(c.anchor, c.kind) for c in out.history.changes] == [(2, "confirm")]
+    assert out.anchor(3).belief == 1.0
+    # Without the detection it is a clear miss from d = 2 m: its pixel fraction (0.5 (2 + 1 + 0.5) m^2 over
+    # (2 * 2 tan(39.5 deg))^2 * 0.75 = 8.15 m^2: 0.21) is far above area50, so P_d = 0.95 sigmoid(2 / 0.4).
+    missed = update_graph(g, evidence([], searched=("Bed",)))
+    p_d = 0.95 * _sig((1.75 / 8.153 - 0.0015) / 0.0005) * _sig((4.0 - 2.0) / 0.4)  # 0.9436
+    assert missed.anchor(3).belief == pytest.approx(
+        0.9 * (1 - p_d) / (0.9 * (1 - p_d) + 0.1 * 0.95), rel=1e-6
+    )
+
+
 def test_change_log_is_bounded_and_counts_what_it_dropped():
     g = home()
     p = UpdateParams(max_changes=2, max_evidence=2)
@@ -552,9 +643,16 @@ def test_igv_search_saves_its_evidence_and_the_updated_prior(tmp_path):
     )
     assert result.exit_code == 0, text
     ev = SearchEvidence.load(out / "evidence.npz")
-    assert ev.time == 4.0 and ev.searched_categories == ("Vase",) and ev.source == str(out)
+    assert ev.time == 4.0 and ev.source == str(out)
     assert ev.observed.max() > 0.5 and ev.house is not None
     (prior,) = out.glob("prior_*.json")
+    # --update-prior surveys the prior's vocabulary (perception.survey, auto): the target, then the rest.
+    vocabulary = SceneGraph.load(prior).provenance.vocabulary
+    assert ev.searched_categories == ("Vase", *[c for c in vocabulary if c != "Vase"])
+    assert {d.category for d in ev.detections} - {"Vase"}, "the survey saw other anchors' categories"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["survey"]["every"] == 2  # the default: steps 0, 2, 4, ...
+    assert metrics["survey"]["steps"] == math.ceil(metrics["steps"] / 2) > 0
     expected = update_graph(SceneGraph.load(prior), ev)
     assert SceneGraph.load(updated).to_dict() == expected.to_dict()
     assert json.loads((out / "config.json").read_text())["evidence"]["id"] == ev.evidence_id

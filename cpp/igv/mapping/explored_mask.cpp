@@ -26,17 +26,18 @@ ExploredMask::ExploredMask(const Grid2D& grid, double explore_range, const Wedge
 }
 
 std::size_t ExploredMask::update(const DepthView& depth, const CameraPose& pose, double hfov) {
-  return update(VisibleWedge(depth, pose, hfov, options_));
+  return update(VisibleWedge(grid_, depth, pose, hfov, explore_range_, options_));
 }
 
 std::size_t ExploredMask::update(const VisibleWedge& wedge) {
+  if (!(wedge.grid() == grid_))
+    throw std::invalid_argument("wedge grid differs from the explored mask's grid");
   std::size_t newly_explored = 0;
-  wedge.for_each_visible_cell(grid_, explore_range_,
-                              [&](int row, int col, double /*forward*/, double /*left*/) {
-                                std::uint8_t& cell = cells_[grid_.index(row, col)];
-                                newly_explored += (cell == 0);
-                                cell = 1;
-                              });
+  wedge.for_each_visible_cell(explore_range_, [&](int row, int col, double /*forward*/, double /*left*/) {
+    std::uint8_t& cell = cells_[grid_.index(row, col)];
+    newly_explored += (cell == 0);
+    cell = 1;
+  });
   return newly_explored;
 }
 

@@ -1,8 +1,7 @@
 #pragma once
-// The explored-region mask M_exp of eq. (10): cells that have been inside the
-// camera's horizontal FOV, unoccluded, and within explore_range (default 3 m:
-// close enough that a target there would have been detected). Accumulates
-// over frames; the visibility test is the shared VisibleWedge.
+// The explored-region mask M_exp of eq. (10): cells the camera's rays have reached (the shared
+// VisibleWedge: inside the horizontal FOV, within explore_range, default 3 m: close enough that a target
+// there would have been detected). Accumulates over frames.
 #include <cstdint>
 #include <vector>
 
@@ -21,9 +20,10 @@ class ExploredMask {
   double explore_range() const { return explore_range_; }
   const WedgeOptions& wedge_options() const { return options_; }
 
-  // Marks the cells visible in this frame up to min(depth return, explore_range); returns how many were new.
+  // Marks the cells this frame has seen within explore_range; returns how many were new.
   std::size_t update(const DepthView& depth, const CameraPose& pose, double hfov);
-  // Marks every cell of a precomputed wedge (lets callers share one wedge between layers).
+  // The same from a wedge shared with other layers (its grid must be this one and its range_limit at
+  // least explore_range; std::invalid_argument otherwise): the same cells as the call above.
   std::size_t update(const VisibleWedge& wedge);
 
   bool explored(int row, int col) const { return cells_[grid_.index(row, col)] != 0; }

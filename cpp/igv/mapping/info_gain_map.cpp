@@ -34,9 +34,16 @@ InfoGainMap::InfoGainMap(const Grid2D& grid, double truncation_sigmas, int mode_
       entropy_(grid.size(), 0.0),
       unexplored_(grid.size(), 1),
       value_(grid.size(), 0.0F),
-      prefix_(static_cast<std::size_t>(grid.height()) * (grid.width() + 1)),
+      prefix_(grid.size()),
+      blocks_((grid.width() + kPrefixBlock - 1) / kPrefixBlock),
+      block_prefix_(static_cast<std::size_t>(grid.height()) * (blocks_ + 1)),
       density_(grid.size(), 0.0),
-      sat_((static_cast<std::size_t>(grid.height()) + 1) * (grid.width() + 1), 0.0) {
+      row_window_(grid.size(), 0.0),
+      window_(grid.size(), 0.0),
+      tiles_x_((grid.width() + kModeTile - 1) / kModeTile),
+      tiles_y_((grid.height() + kModeTile - 1) / kModeTile) {
+  tile_value_.assign(static_cast<std::size_t>(tiles_x_) * tiles_y_, 0.0);
+  tile_index_.assign(tile_value_.size(), 0);
   if (!(truncation_sigmas > 0.0) || !std::isfinite(truncation_sigmas)) {
     throw std::invalid_argument("truncation_sigmas must be finite and > 0, got " +
                                 std::to_string(truncation_sigmas));
@@ -148,8 +155,8 @@ void InfoGainMap::set_anchors(const std::vector<GaussianAnchor>& anchors) {
     entropy_[i] = p > 0.0 ? -p * std::log2(p) : 0.0;
   }
   has_anchors_ = true;
-  rebuild_query_sums();
-  rebuild_best_mode();
+  rebuild_query_sums(whole_grid());
+  rebuild_best_mode(whole_grid());
 }
 
 void InfoGainMap::set_uniform() {
@@ -157,76 +164,126 @@ void InfoGainMap::set_uniform() {
   std::fill(mass_.begin(), mass_.end(), p);
   std::fill(entropy_.begin(), entropy_.end(), -p * std::log2(p));
   has_anchors_ = false;
-  rebuild_query_sums();
-  rebuild_best_mode();  // clears the mode: rebuild_best_mode() keeps none without anchors
+  rebuild_query_sums(whole_grid());
+  rebuild_best_mode(whole_grid());  // clears the mode: rebuild_best_mode() keeps none without anchors
 }
 
 void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm) {
+  refresh(explored, vlm, whole_grid());
+}
+
+void InfoGainMap::refresh(const ExploredMask& explored, const VlmScoreMap& vlm, const CellBox& window) {
   if (!(explored.grid() == grid_))
     throw std::invalid_argument("explored_mask grid differs from the IGM grid");
   if (!(vlm.grid() == grid_)) throw std::invalid_argument("vlm_map grid differs from the IGM grid");
+  const CellBox box{std::max(window.row_min, 0), std::min(window.row_max, grid_.height() - 1),
+                    std::max(window.col_min, 0), std::min(window.col_max, grid_.width() - 1)};
+  if (box.empty()) return;
   const std::uint8_t* m = explored.data();
-  for (std::size_t i = 0; i < unexplored_.size(); ++i) unexplored_[i] = m[i] ? 0 : 1;
-  std::copy(vlm.value_data(), vlm.value_data() + grid_.size(), value_.begin());
-  rebuild_query_sums();
-  rebuild_best_mode();
+  const float* v = vlm.value_data();
+  for (int row = box.row_min; row <= box.row_max; ++row) {
+    for (std::size_t i = grid_.index(row, box.col_min); i <= grid_.index(row, box.col_max); ++i) {
+      unexplored_[i] = m[i] ? 0 : 1;
+      value_[i] = v[i];
+    }
+  }
+  rebuild_query_sums(box);
+  rebuild_best_mode(box);
 }
 
-void InfoGainMap::rebuild_query_sums() {
+void InfoGainMap::rebuild_query_sums(const CellBox& box) {
   const int w = grid_.width();
-  for (int row = 0; row < grid_.height(); ++row) {
+  const int first_block = box.col_min / kPrefixBlock, last_block = box.col_max / kPrefixBlock;
+  for (int row = box.row_min; row <= box.row_max; ++row) {
     const std::size_t cell0 = grid_.index(row, 0);
-    PrefixPair* prefix = prefix_.data() + static_cast<std::size_t>(row) * (w + 1);
-    prefix[0] = PrefixPair{};
-    for (int col = 0; col < w; ++col) {
-      prefix[col + 1] = prefix[col];
-      if (unexplored_[cell0 + col]) {  // the indicator 1[x not in M_exp] of eqs. (11)-(12)
-        prefix[col + 1].entropy += entropy_[cell0 + col];
-        prefix[col + 1].semantic += value_[cell0 + col];
+    PrefixPair* prefix = prefix_.data() + cell0;
+    for (int block = first_block; block <= last_block; ++block) {
+      PrefixPair sum;
+      for (int col = block * kPrefixBlock; col < std::min((block + 1) * kPrefixBlock, w); ++col) {
+        if (unexplored_[cell0 + col]) {  // the indicator 1[x not in M_exp] of eqs. (11)-(12)
+          sum.entropy += entropy_[cell0 + col];
+          sum.semantic += value_[cell0 + col];
+        }
+        prefix[col] = sum;
       }
+    }
+    // The whole blocks before each block (blocks_ entries per row: the only part outside the window).
+    PrefixPair* blocks = block_prefix_.data() + static_cast<std::size_t>(row) * (blocks_ + 1);
+    blocks[0] = PrefixPair{};
+    for (int block = 0; block < blocks_; ++block) {
+      const PrefixPair& total = prefix[std::min((block + 1) * kPrefixBlock, w) - 1];
+      blocks[block + 1] =
+          PrefixPair{blocks[block].entropy + total.entropy, blocks[block].semantic + total.semantic};
     }
   }
 }
 
-void InfoGainMap::rebuild_best_mode() {
+InfoGainMap::PrefixPair InfoGainMap::prefix_at(int row, int col) const {
+  if (col < 0) return PrefixPair{};
+  const PrefixPair& blocks =
+      block_prefix_[static_cast<std::size_t>(row) * (blocks_ + 1) + col / kPrefixBlock];
+  const PrefixPair& within = prefix_[grid_.index(row, col)];
+  return PrefixPair{blocks.entropy + within.entropy, blocks.semantic + within.semantic};
+}
+
+void InfoGainMap::rebuild_best_mode(const CellBox& box) {
   best_mode_.reset();
   if (!has_anchors_) return;
   const int h = grid_.height(), w = grid_.width(), s = mode_smoothing_cells_;
-  // Summed-area table of the unexplored mass: sat(r, c) = sum over rows < r and cols < c.
-  const std::size_t stride = static_cast<std::size_t>(w) + 1;
-  for (int col = 0; col <= w; ++col) sat_[col] = 0.0;
-  for (int row = 0; row < h; ++row) {
-    double row_sum = 0.0;
-    const double* above = sat_.data() + row * stride;
-    double* here = sat_.data() + (row + 1) * stride;
-    here[0] = 0.0;
-    for (int col = 0; col < w; ++col) {
-      const std::size_t i = grid_.index(row, col);
-      row_sum += unexplored_[i] ? mass_[i] : 0.0;
-      here[col + 1] = above[col + 1] + row_sum;
+  // The (2s+1)^2 window sums change within s cells of a changed cell: a row pass over the changed rows,
+  // then a column pass over the rows around them, each summing its terms in a fixed order.
+  const int c0 = std::max(box.col_min - s, 0), c1 = std::min(box.col_max + s, w - 1);
+  for (int row = box.row_min; row <= box.row_max; ++row) {
+    for (int col = c0; col <= c1; ++col) {
+      double sum = 0.0;
+      for (int c = std::max(col - s, 0); c <= std::min(col + s, w - 1); ++c) {
+        const std::size_t i = grid_.index(row, c);
+        sum += unexplored_[i] ? mass_[i] : 0.0;
+      }
+      row_window_[grid_.index(row, col)] = sum;
     }
   }
-  // The (2s+1)^2 window sum, clipped at the border, of every unexplored cell; row-major scan with a strict
-  // comparison, so the first cell wins ties.
+  const int r0 = std::max(box.row_min - s, 0), r1 = std::min(box.row_max + s, h - 1);
+  for (int row = r0; row <= r1; ++row) {
+    for (int col = c0; col <= c1; ++col) {
+      double sum = 0.0;
+      for (int r = std::max(row - s, 0); r <= std::min(row + s, h - 1); ++r)
+        sum += row_window_[grid_.index(r, col)];
+      window_[grid_.index(row, col)] = sum;
+    }
+  }
+  for (int ty = r0 / kModeTile; ty <= r1 / kModeTile; ++ty) {
+    for (int tx = c0 / kModeTile; tx <= c1 / kModeTile; ++tx) rebuild_tile(ty, tx);
+  }
+  // The best tile: the largest value, the first cell in row-major order on ties (as a row-major scan).
   double best = 0.0;
   std::size_t best_index = 0;
-  for (int row = 0; row < h; ++row) {
-    const double* top = sat_.data() + std::max(row - s, 0) * stride;
-    const double* bottom = sat_.data() + std::min(row + s + 1, h) * stride;
-    for (int col = 0; col < w; ++col) {
-      const std::size_t i = grid_.index(row, col);
-      if (!unexplored_[i]) continue;
-      const int c0 = std::max(col - s, 0), c1 = std::min(col + s + 1, w);
-      const double window = bottom[c1] - bottom[c0] - top[c1] + top[c0];
-      if (window > best) {
-        best = window;
-        best_index = i;
-      }
+  for (std::size_t t = 0; t < tile_value_.size(); ++t) {
+    if (tile_value_[t] > best || (tile_value_[t] == best && best > 0.0 && tile_index_[t] < best_index)) {
+      best = tile_value_[t];
+      best_index = tile_index_[t];
     }
   }
   if (best > 0.0) {
     best_mode_ = grid_.cell_center(static_cast<int>(best_index / w), static_cast<int>(best_index % w));
   }
+}
+
+void InfoGainMap::rebuild_tile(int tile_row, int tile_col) {
+  double best = 0.0;
+  std::size_t best_index = 0;
+  for (int row = tile_row * kModeTile; row < std::min((tile_row + 1) * kModeTile, grid_.height()); ++row) {
+    for (int col = tile_col * kModeTile; col < std::min((tile_col + 1) * kModeTile, grid_.width()); ++col) {
+      const std::size_t i = grid_.index(row, col);
+      if (unexplored_[i] && window_[i] > best) {  // strict: the first cell wins ties
+        best = window_[i];
+        best_index = i;
+      }
+    }
+  }
+  const std::size_t t = static_cast<std::size_t>(tile_row) * tiles_x_ + tile_col;
+  tile_value_[t] = best;
+  tile_index_[t] = best_index;
 }
 
 double InfoGainMap::unexplored_mass() const {
@@ -282,9 +339,9 @@ DiscGain InfoGainMap::disc_gain(double x, double y, double radius) const {
     col_lo = std::max(col_lo, 0);
     col_hi = std::min(col_hi, w - 1);
     if (col_lo > col_hi) continue;
-    const PrefixPair* prefix = prefix_.data() + static_cast<std::size_t>(row) * (w + 1);
-    gain.entropy += prefix[col_hi + 1].entropy - prefix[col_lo].entropy;
-    gain.semantic += prefix[col_hi + 1].semantic - prefix[col_lo].semantic;
+    const PrefixPair upto_hi = prefix_at(row, col_hi), before_lo = prefix_at(row, col_lo - 1);
+    gain.entropy += upto_hi.entropy - before_lo.entropy;
+    gain.semantic += upto_hi.semantic - before_lo.semantic;
   }
   return gain;
 }

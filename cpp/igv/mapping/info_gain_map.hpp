@@ -14,10 +14,15 @@
 //    disc(v, r) = grid cells whose centre lies within r of v (the disc is
 //    clipped at the grid border; a centre outside the grid sums whatever
 //    part of its disc overlaps the grid, 0 when none). Queries cost O(r/res)
-//    per point using per-row prefix sums of both summands.
-//  * M_exp and V_t enter through refresh(explored, vlm), which copies them and
-//    rebuilds the prefix sums (O(map)); until the first refresh nothing is
-//    explored and V = 0.
+//    per point using running sums of both summands along each row, restarted
+//    every kPrefixBlock cells, plus the running sum of the block totals (one
+//    entry per block), so that a change rewrites only its own blocks.
+//  * M_exp and V_t enter through refresh(explored, vlm[, window]), which copies
+//    them and updates the sums and the mode; until the first refresh nothing is
+//    explored and V = 0. With a window (the cells a frame can have changed, e.g.
+//    the VisibleWedge's bounding box) the cost is O(window), whatever the map's
+//    size, and the result is the same as a whole-map refresh, bit for bit, as
+//    long as the layers changed only inside the windows given since.
 //  * best_unexplored_mode(): the target point of the planner's distance term
 //    D(v) (eq. 10): the centre of the unexplored cell that maximises the
 //    unexplored mass summed over its (2s+1)x(2s+1) neighbourhood (s =
@@ -25,7 +30,8 @@
 //    a lone unexplored sliver beside explored cells does not win over an
 //    unexplored peak. First cell in row-major order on ties. Empty when no
 //    unexplored cell has positive windowed unexplored mass (all explored, or
-//    no anchors set).
+//    no anchors set). The window sums are kept per cell (a row pass, then a
+//    column pass, in a fixed order) with the best cell of each 16 x 16 tile.
 #include <Eigen/Core>
 #include <cstdint>
 #include <optional>
@@ -33,6 +39,7 @@
 
 #include "igv/mapping/explored_mask.hpp"
 #include "igv/mapping/grid2d.hpp"
+#include "igv/mapping/visible_wedge.hpp"
 #include "igv/mapping/vlm_score_map.hpp"
 
 namespace igv::mapping {
@@ -69,6 +76,9 @@ class InfoGainMap {
   void set_uniform();
   // Takes the current M_exp and V_t (same grid, else std::invalid_argument) and rebuilds the query sums.
   void refresh(const ExploredMask& explored, const VlmScoreMap& vlm);
+  // The same, reading only the cells in `window` (clipped to the grid): correct when the layers changed
+  // nowhere else since the previous refresh. Costs O(window area).
+  void refresh(const ExploredMask& explored, const VlmScoreMap& vlm, const CellBox& window);
 
   // eqs. (11)-(12) over disc(v, radius). Throws std::invalid_argument for non-finite v or radius not in (0,
   // inf).
@@ -88,16 +98,22 @@ class InfoGainMap {
  private:
   void validate_anchor(const GaussianAnchor& a, std::size_t k) const;
   void add_component(const GaussianAnchor& a, std::vector<double>& density) const;
-  void rebuild_query_sums();
-  void rebuild_best_mode();
+  CellBox whole_grid() const { return CellBox{0, grid_.height() - 1, 0, grid_.width() - 1}; }
+  void rebuild_query_sums(const CellBox& box);
+  void rebuild_best_mode(const CellBox& box);
+  void rebuild_tile(int tile_row, int tile_col);
   DiscGain disc_gain(double x, double y, double radius) const;  // query() without the argument checks
 
-  // Running sums along a row of (1 - M) * entropy and (1 - M) * V, interleaved so one disc row reads two
-  // cache lines, not four.
+  // Running sums along a row of (1 - M) * entropy and (1 - M) * V, restarted at every block of
+  // kPrefixBlock columns, interleaved so one disc row reads two cache lines, not four.
   struct PrefixPair {
     double entropy = 0.0;
     double semantic = 0.0;
   };
+  static constexpr int kPrefixBlock = 64;
+  static constexpr int kModeTile = 16;
+  // Sum over columns [0, col] of one row (col >= -1), from its block sums and the blocks before it.
+  PrefixPair prefix_at(int row, int col) const;
 
   Grid2D grid_;
   double truncation_sigmas_;
@@ -107,9 +123,15 @@ class InfoGainMap {
   std::vector<double> entropy_;
   std::vector<std::uint8_t> unexplored_;  // 1 - M_exp, copied at refresh
   std::vector<float> value_;              // V_t, copied at refresh
-  std::vector<PrefixPair> prefix_;        // per row, width + 1 entries
+  std::vector<PrefixPair> prefix_;        // (height, width): block-restarted running sums
+  int blocks_ = 0;                        // blocks per row
+  std::vector<PrefixPair> block_prefix_;  // (height, blocks_ + 1): sums of the whole blocks before each
   std::vector<double> density_;           // set_anchors work buffer, kept to avoid page faults per call
-  std::vector<double> sat_;               // (height + 1) x (width + 1) summed-area table for the mode
+  std::vector<double> row_window_;        // unexplored mass summed over cols [c - s, c + s] (clipped)
+  std::vector<double> window_;            // row_window_ summed over rows [r - s, r + s]: the mode's score
+  std::vector<double> tile_value_;        // per tile: its best unexplored cell's window_ (0 = none)
+  std::vector<std::size_t> tile_index_;   // and that cell (first in row-major order on ties)
+  int tiles_x_ = 0, tiles_y_ = 0;
   std::optional<Eigen::Vector2d> best_mode_;
 };
 

@@ -23,6 +23,37 @@
 // unknown otherwise. With the ordering unknown < free < occupied this is the
 // maximum of the voxel states, which makes the update separable per column.
 //
+// Insertion (insert_depth). The default, InsertMethod::Batched, gives exactly the occupancy of
+// OctoMap's insertPointCloud(discretize = true): the same endpoint voxels (one per distinct voxel of
+// the back-projected pixels), the same free voxels (the same Amanatides-Woo traversal, replicated
+// operation for operation from OcTreeBaseImpl::computeRayKeys so the float rounding is identical; a
+// test compares the keys ray by ray), occupied winning over free, one log-odds update per voxel and
+// frame. It is only organised differently, which is where the library spends its time (3-12 ms per
+// 160x120 frame at 0.1 m, 3-5x the batched update: benchmarks/bench_occupancy.py):
+//  * the free and endpoint voxels are marked in a dense scratch box around the frame (one byte per
+//    voxel) instead of hash sets (~100k inserts per frame);
+//  * the voxels are then applied in raster order with a cached root-to-leaf path, so consecutive
+//    voxels share all but the last levels of the descent, instead of two full 16-level descents
+//    (search + update) per voxel in hash order;
+//  * a byte per voxel of the grid's columns (between -0.5 and 3 m) records whether its leaf is clamped
+//    free or clamped occupied: an update in that direction changes nothing (the library's updateNode()
+//    stops there too), so it skips the octree; in a revisited room most free voxels are clamped;
+//  * the projection's bookkeeping is fed by the changed voxels directly (per column, counts of band
+//    voxels that are occupied and known), so no OctoMap change-detection map and no per-column
+//    re-search of the octree.
+// We chose this over the two approximations the issue allows (rays from a subsampled depth image, a
+// direct 2D column update): both change the 3D map (fewer free voxels, or no octree at all), so every
+// band projection, the .bt export and the scene-graph builder would see a different map, whereas the
+// batched update is the same map, measured cell for cell against the library (test_occupancy.py
+// replays a simulated episode through both). InsertMethod::OctomapReference calls the library itself
+// (the reference; also the fallback when a frame's scratch box would exceed kMaxScratchVoxels, e.g.
+// 1 cm voxels at 5 m range).
+//
+// Projection caches: each band that is projected is kept up to date incrementally from the changed
+// voxels. Bands asked for through pin_band() / take_changes() stay tracked for the map's lifetime (at
+// most kMaxPinnedBands; their projection arrays keep their address, for zero-copy views); any other
+// band shares one "recent" cache, recomputed from scratch when a different band is asked for.
+//
 // Not thread-safe: one writer at a time (like any container).
 #include <octomap/OcTree.h>
 
@@ -41,11 +72,15 @@ namespace igv::mapping {
 // Values of the projected grid (int8); the order matters (see the projection rule).
 enum class CellState : std::int8_t { Unknown = -1, Free = 0, Occupied = 1 };
 
+// How insert_depth() applies a frame (see the header comment); both give the same octree values.
+enum class InsertMethod { Batched, OctomapReference };
+
 struct DepthInsertOptions {
   double hfov;                   // horizontal field of view, radians in (0, pi)
   double max_range;              // Euclidean sensor range in metres, > 0
   double min_range = 0.0;        // depths below this are invalid pixels, in [0, max_range)
   bool clear_no_return = false;  // NaN clears free space up to max_range (see the header comment)
+  InsertMethod method = InsertMethod::Batched;
 };
 
 // What one insert_depth() call did with the pixels (for diagnostics and tests).
@@ -72,6 +107,19 @@ inline constexpr double kMaxOctreeResolution = 1.0;
 // leaves that range, rather than let OctoMap drop (and print a line for) every ray.
 inline constexpr double kOctreeKeyHalfRange = 32768.0;  // in voxels
 
+// Largest scratch box (voxels, one byte each) of a batched insert; a frame whose endpoints span more
+// is inserted by the library instead (same result, slower).
+inline constexpr std::size_t kMaxScratchVoxels = std::size_t{1} << 25;
+// Bands tracked for the map's lifetime (pin_band, take_changes).
+inline constexpr int kMaxPinnedBands = 4;
+
+// The cells of a tracked band whose projection changed since the previous take_changes() (see there).
+struct ProjectionChanges {
+  const std::vector<std::int8_t>* projection = nullptr;  // the band's (height, width) projection
+  bool all = false;                                      // every cell may have changed (first call, load())
+  std::vector<int> cells;                                // row-major cell indices, each once, unordered
+};
+
 class OccupancyMap {
  public:
   // `grid` is the geometry of all 2D products; the octree has its own voxel size.
@@ -93,10 +141,17 @@ class OccupancyMap {
   InsertStats insert_depth(const DepthView& depth, const CameraPose& pose, const DepthInsertOptions& options);
 
   // The (height, width) row-major projection of [z_min, z_max] (values CellState).
-  // Incremental: only octree columns whose voxels changed since the last call with
-  // the same band are re-evaluated; a new band (or a load()) recomputes everything.
-  // The reference stays valid until the next non-const call.
+  // Incremental for tracked bands and the most recent one: only columns whose band voxels changed
+  // since the last call are re-evaluated; another band (or a load()) recomputes everything.
+  // The reference stays valid until the next non-const call (for a pinned band: for the map's life).
   const std::vector<std::int8_t>& project(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
+  // Tracks the band for the map's lifetime and returns its projection, whose address stays the same
+  // (updated in place by later project() calls). Throws std::invalid_argument beyond kMaxPinnedBands.
+  const std::vector<std::int8_t>& pin_band(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
+  // Brings the (pinned) band up to date and hands over the cells whose value changed since the previous
+  // call, for a consumer that keeps layers derived from the projection (NavigableMap). One consumer per
+  // band: a second one would miss the changes the first took.
+  ProjectionChanges take_changes(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax);
   // The same projection computed from scratch by walking the octree's leaves in the
   // band (the reference that project() is tested against; costs O(leaves in band)).
   std::vector<std::int8_t> project_full(double z_min = kDefaultBandMin, double z_max = kDefaultBandMax) const;
@@ -135,15 +190,25 @@ class OccupancyMap {
     int lo;
     int hi;  // inclusive
   };
+  struct BandCache;  // one band's incremental projection (occupancy_map.cpp)
+  class TreeWriter;  // the batched octree update (occupancy_map.cpp)
 
   void reset_column_geometry();
   BandKeys band_keys(double z_min, double z_max) const;
-  void record_changes();
-  std::int8_t column_state(int column_x, int column_y, const BandKeys& band) const;
-  void full_column_states(const BandKeys& band, std::vector<std::int8_t>& states) const;
-  void cells_from_columns(const std::vector<std::int8_t>& states, IndexRange rows, IndexRange cols,
-                          std::vector<std::int8_t>& out) const;
-  void update_dirty_columns(const BandKeys& band);
+  BandCache& band_cache(const BandKeys& band, bool pin);
+  void refresh(BandCache& cache);
+  void rebuild(BandCache& cache) const;
+  void full_column_counts(BandCache& cache) const;
+  std::int8_t cell_state(const BandCache& cache, int row, int col) const;
+  void update_cell(BandCache& cache, int row, int col) const;
+  void set_frontier(BandCache& cache, int row, int col) const;
+  // A voxel's state went from `before` to `after` (CellState values): feeds every band's counts.
+  void note_voxel_change(const octomap::OcTreeKey& key, std::int8_t before, std::int8_t after);
+  void insert_batched(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
+  void insert_reference(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
+  void rebuild_clamp_flags();
+  void forget_clamp_flags(const octomap::Pointcloud& cloud, const octomap::point3d& sensor);
+  std::uint8_t* clamp_flag(const octomap::OcTreeKey& key);  // nullptr outside the mirrored voxels
 
   Grid2D grid_;
   std::unique_ptr<octomap::OcTree> tree_;
@@ -155,15 +220,26 @@ class OccupancyMap {
   std::vector<IndexRange> columns_of_grid_col_, columns_of_grid_row_;
   std::vector<IndexRange> grid_cols_of_column_, grid_rows_of_column_;
 
-  // Incremental projection cache for cached_band_.
-  bool cache_valid_ = false;
-  BandKeys cached_band_{0, 0};
-  std::vector<std::int8_t> column_states_;  // columns_y_ x columns_x_
-  std::vector<std::int8_t> projection_;     // grid height x width
-  // Columns touched by inserts since the last projection, with their changed z-key span.
-  std::vector<int> dirty_columns_;
-  std::vector<int> dirty_z_lo_, dirty_z_hi_;  // z_lo > z_hi marks a clean column
+  std::vector<std::unique_ptr<BandCache>> bands_;  // pinned bands, plus at most one recent band
+
+  // For the voxels of the grid's columns between kClampMirrorZMin and kClampMirrorZMax (occupancy_map.cpp):
+  // 1 when the leaf is clamped free, 2 when clamped occupied, else 0. An update in the clamped direction
+  // changes nothing (updateNode() stops there too), so the batched insert skips the octree for it; in a
+  // revisited room most free voxels are clamped.
+  std::vector<std::uint8_t> clamp_flags_;  // [column][z]
+  int clamp_z0_ = 0, clamp_levels_ = 0;
+
+  // Batched-insert work buffers, kept between frames (the scratch box is all zero between calls).
+  octomap::Pointcloud cloud_;
+  std::vector<std::uint8_t> scratch_, free_scratch_;
+  std::vector<octomap::OcTreeKey> keys_, endpoints_;
 };
+
+// The voxels insert_depth() clears along a ray from origin towards end (end's own voxel excluded): the
+// keys of OcTreeBaseImpl::computeRayKeys, computed by the batched insert's traversal. Empty when either
+// end is outside the key range. Exposed so that a test can compare the two ray by ray.
+std::vector<octomap::OcTreeKey> ray_keys(const octomap::OcTree& tree, const octomap::point3d& origin,
+                                         const octomap::point3d& end);
 
 // Exact squared Euclidean distance transform (Felzenszwalb & Huttenlocher, 2012) of a
 // (height, width) grid: for every cell, the squared distance in cells to the nearest

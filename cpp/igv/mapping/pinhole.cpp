@@ -32,7 +32,10 @@ Eigen::Vector3d PinholeCamera::camera_ray(int v, int u) const {
 }
 
 Eigen::Vector3d PinholeCamera::world_ray(const CameraPose& pose, int v, int u) const {
-  const CameraAxes a = camera_axes(pose);
+  return world_ray(camera_axes(pose), v, u);
+}
+
+Eigen::Vector3d PinholeCamera::world_ray(const CameraAxes& a, int v, int u) const {
   const Eigen::Vector3d r = camera_ray(v, u);
   return r.x() * a.right + r.y() * a.down + r.z() * a.forward;
 }

@@ -24,6 +24,8 @@ struct CameraPose {
   Eigen::Vector3d origin() const { return {x, y, z}; }
 };
 
+struct CameraAxes;
+
 class PinholeCamera {
  public:
   // Throws std::invalid_argument for width/height <= 0 or hfov outside (0, pi).
@@ -38,6 +40,8 @@ class PinholeCamera {
   Eigen::Vector3d camera_ray(int v, int u) const;
   // The same ray in the world frame for a pose; its component along the optical axis is 1.
   Eigen::Vector3d world_ray(const CameraPose& pose, int v, int u) const;
+  // The same for precomputed camera_axes(pose) (per-pixel loops compute the axes once; same values).
+  Eigen::Vector3d world_ray(const CameraAxes& axes, int v, int u) const;
   // Horizontal angle of column u relative to the optical axis (left positive), in radians.
   double column_angle(int u) const;
 

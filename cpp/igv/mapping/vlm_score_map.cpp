@@ -35,7 +35,10 @@ VlmScoreMap::VlmScoreMap(const Grid2D& grid, const WedgeOptions& options)
 std::size_t VlmScoreMap::update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
                                 double max_range) {
   check_v_obs(v_obs);
-  return update(VisibleWedge(depth, pose, hfov, options_), v_obs, max_range);
+  if (!(max_range > 0.0) || !std::isfinite(max_range)) {
+    throw std::invalid_argument("max_range must be finite and > 0 m, got " + std::to_string(max_range));
+  }
+  return update(VisibleWedge(grid_, depth, pose, hfov, max_range, options_), v_obs, max_range);
 }
 
 std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double max_range) {
@@ -43,9 +46,11 @@ std::size_t VlmScoreMap::update(const VisibleWedge& wedge, double v_obs, double 
   if (!(max_range > 0.0) || !std::isfinite(max_range)) {
     throw std::invalid_argument("max_range must be finite and > 0 m, got " + std::to_string(max_range));
   }
+  if (!(wedge.grid() == grid_))
+    throw std::invalid_argument("wedge grid differs from the VLM score map's grid");
   const double hfov = wedge.hfov();
   std::size_t changed = 0;
-  wedge.for_each_visible_cell(grid_, max_range, [&](int row, int col, double forward, double left) {
+  wedge.for_each_visible_cell(max_range, [&](int row, int col, double forward, double left) {
     const double c = instantaneous_confidence(VisibleWedge::theta_rel(forward, left), hfov);
     const std::size_t i = grid_.index(row, col);
     const double C = confidence_[i], V = value_[i];

@@ -1,8 +1,9 @@
 #pragma once
 // The VLM score map (VLM-SM, eqs. 7-9): per cell the accumulated confidence
 // C_t(x) and the fused target-relevance V_t(x). Each frame's semantic score
-// v_obs is spread over the visible, unoccluded wedge (shared VisibleWedge)
-// with the field-of-view confidence c_inst of eq. (7).
+// v_obs is fused into the cells the frame has seen (the shared VisibleWedge:
+// reached by the camera's rays, in the FOV, within max_range) with the
+// field-of-view confidence c_inst of eq. (7) at the cell centre's angle.
 #include <vector>
 
 #include "igv/mapping/grid2d.hpp"
@@ -33,7 +34,8 @@ class VlmScoreMap {
   // and > 0, or bad depth/pose/hfov.
   std::size_t update(const CameraPose& pose, const DepthView& depth, double v_obs, double hfov,
                      double max_range);
-  // The same with a precomputed wedge (so M_exp and VLM-SM can share one).
+  // The same with a wedge shared with other layers (same grid, range_limit >= max_range; else
+  // std::invalid_argument): the same cells and values as the call above.
   std::size_t update(const VisibleWedge& wedge, double v_obs, double max_range);
   void clear();
 

@@ -68,6 +68,12 @@ void IgvPlanner::reset() {
   escape_left_ = 0;
   escape_sector_ = -1;
   cycles_ = 0;
+  gains_.clear();
+}
+
+void IgvPlanner::set_incremental_gains(bool on) {
+  incremental_gains_ = on;
+  gains_.clear();
 }
 
 void IgvPlanner::check_inputs(const PlannerInputs& in) const {
@@ -109,6 +115,7 @@ PlanResult IgvPlanner::plan(const PlannerInputs& in) {
   const EdgeChecker checker(g, in.navigable);
   if (!tree_.covers(g)) {
     tree_.reset(g, robot);
+    gains_.clear();  // node ids restart with the tree
     graph_.reset(g, config_.graph_spacing);
     previous_navigable_.clear();
     robot_vertex_ = fallback_gateway_ = -1;
@@ -250,19 +257,30 @@ std::vector<char> IgvPlanner::protected_nodes() const {
 
 bool IgvPlanner::choose_local(const PlannerInputs& in, PlanResult& out) {
   candidate_ids_.clear();
+  candidate_keys_.clear();
   candidate_points_.clear();
   const Eigen::Vector2d robot = in.robot.xy();
-  for (int id : tree_.alive_ids()) {
+  for (int id = 0; id < tree_.capacity(); ++id) {
+    if (!tree_.alive(id)) continue;
     tree_.set_utility(id, 0.0);
     if (id == tree_.root()) continue;
-    const Eigen::Vector2d p = tree_.node(id).pose.xy();
+    const TreeNode& n = tree_.node(id);
+    const Eigen::Vector2d p = n.pose.xy();
     if ((p - robot).norm() < config_.min_subgoal_distance) continue;  // already there
     // Local sub-goals live in the current region (the sampling window); beyond it the global graph guides.
     if (config_.local_radius > 0 && (p - robot).cwiseAbs().maxCoeff() > config_.local_radius) continue;
     candidate_ids_.push_back(id);
+    candidate_keys_.push_back({id, n.generation});
     candidate_points_.push_back(p);
   }
-  score_candidates(config_, in, candidate_points_, candidate_terms_);
+  // eq. (10) on every candidate; E and S (eqs. 11-12) are re-queried only where the map changed them.
+  if (incremental_gains_) {
+    gains_.update(config_, in);
+    out.gain_queries = static_cast<int>(
+        score_candidates(config_, in, candidate_points_, candidate_keys_, gains_, candidate_terms_));
+  } else {
+    out.gain_queries = static_cast<int>(score_candidates(config_, in, candidate_points_, candidate_terms_));
+  }
   if (config_.lambda_c > 0.0) {
     candidate_costs_.clear();
     for (int id : candidate_ids_) candidate_costs_.push_back(tree_.node(id).cost);

@@ -22,6 +22,7 @@
 #include "igv/planning/planner_types.hpp"
 #include "igv/planning/rrt_tree.hpp"
 #include "igv/planning/sampler.hpp"
+#include "igv/planning/utility.hpp"
 
 namespace igv::planning {
 
@@ -32,6 +33,11 @@ class IgvPlanner {
   PlanResult plan(const PlannerInputs& in);
   // Forget the tree, the graph, the sub-goal and the stuck history.
   void reset();
+  // Whether E(v), S(v) are kept across cycles (GainCache, default) or every candidate is re-queried each
+  // cycle. The results are the same either way; the switch exists for the tests and benchmarks that
+  // check and time the incremental scoring against the full one.
+  void set_incremental_gains(bool on);
+  bool incremental_gains() const { return incremental_gains_; }
 
   const PlannerConfig& config() const { return config_; }
   const RrtTree& tree() const { return tree_; }
@@ -75,7 +81,10 @@ class IgvPlanner {
   int escape_sector_ = -1;
   int cycles_ = 0;
   // Scratch reused across cycles.
+  GainCache gains_;  // E(v), S(v) of the tree nodes, kept while the map leaves them unchanged
+  bool incremental_gains_ = true;
   std::vector<int> candidate_ids_;
+  std::vector<NodeKey> candidate_keys_;
   std::vector<Eigen::Vector2d> candidate_points_;
   std::vector<UtilityTerms> candidate_terms_;
   std::vector<double> candidate_costs_;  // tree path length robot -> candidate (travel cost)

@@ -88,6 +88,7 @@ struct PlanResult {
   int tree_size = 0;
   int graph_vertices = 0;
   int valid_subgoals = 0;
+  int gain_queries = 0;  // IGM disc queries (eqs. 11-12) this cycle; the other candidates reused kept values
   int escape_sector = -1;              // eq. 13 ρ* index (0 = +x, CCW by 45°), -1 unless escaping
   std::array<int, 8> sector_counts{};  // N_obs(ρ_i) when escaping
   double cycle_ms = 0.0;

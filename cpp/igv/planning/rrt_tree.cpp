@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 
@@ -20,6 +21,80 @@ struct ByCost {
 } constexpr by_cost;
 
 }  // namespace
+
+ChildList& ChildList::operator=(const ChildList& other) {
+  if (this != &other) {
+    clear();
+    copy_from(other);
+  }
+  return *this;
+}
+
+ChildList& ChildList::operator=(ChildList&& other) noexcept {
+  if (this != &other) {
+    clear();
+    take_from(other);
+  }
+  return *this;
+}
+
+int* ChildList::heap() const {
+  int* data;
+  std::memcpy(&data, slots_, sizeof data);
+  return data;
+}
+
+void ChildList::set_heap(int* data, int capacity) {
+  static_assert(sizeof(int*) <= 2 * sizeof(int), "a heap address fits in two slots");
+  std::memcpy(slots_, &data, sizeof data);
+  slots_[2] = capacity;
+}
+
+void ChildList::push_back(int id) {
+  if (size_ < kInline) {
+    slots_[size_++] = id;
+    return;
+  }
+  if (size_ == kInline || size_ == capacity()) {  // to the heap, or a larger heap array
+    const int capacity = 2 * size_;
+    int* data = new int[capacity];
+    std::copy(begin(), end(), data);
+    if (on_heap()) delete[] heap();
+    set_heap(data, capacity);
+  }
+  heap()[size_++] = id;
+}
+
+void ChildList::pop_back() {
+  if (size_ == kInline + 1) {  // back in place
+    int* data = heap();
+    std::copy(data, data + kInline, slots_);
+    delete[] data;
+  }
+  --size_;
+}
+
+void ChildList::clear() {
+  if (on_heap()) delete[] heap();
+  size_ = 0;
+}
+
+void ChildList::copy_from(const ChildList& other) {
+  if (other.on_heap()) {
+    int* data = new int[other.capacity()];
+    std::copy(other.begin(), other.end(), data);
+    set_heap(data, other.capacity());
+  } else {
+    std::copy(other.begin(), other.end(), slots_);
+  }
+  size_ = other.size_;
+}
+
+void ChildList::take_from(ChildList& other) noexcept {
+  std::copy(other.slots_, other.slots_ + kInline, slots_);  // the inline ids, or the heap address
+  size_ = other.size_;
+  other.size_ = 0;
+}
 
 RrtTree::RrtTree(const PlannerConfig& config)
     : max_nodes_(config.max_nodes),
@@ -67,7 +142,7 @@ int RrtTree::allocate(const Pose& pose) {
   }
   TreeNode& n = nodes_[id];
   const std::uint32_t generation = n.generation + 1;
-  n.children.clear();  // keeps its capacity for the next use of the slot
+  n.children.clear();
   n.pose = pose;
   n.parent = -1;
   n.cost = n.edge_cost = n.utility = 0.0;
@@ -113,19 +188,24 @@ void RrtTree::unlink(int child) {
 }
 
 void RrtTree::propagate_cost(int id) {
-  // Iterative, so a long chain cannot overflow the stack.
-  std::vector<int> stack{id};
-  while (!stack.empty()) {
-    const int v = stack.back();
-    stack.pop_back();
-    TreeNode& n = nodes_[v];
+  // Breadth first (each cost is parent + edge, so any order that visits a parent before its children gives
+  // the same values), iterative so that a long chain cannot overflow the stack. A root move visits every
+  // node: each is prefetched when queued, so its cache line is on its way while the queue ahead is worked.
+  std::vector<int>& queue = stack_;
+  queue.assign(1, id);
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    TreeNode& n = nodes_[queue[head]];
     n.cost = n.parent < 0 ? 0.0 : nodes_[n.parent].cost + n.edge_cost;
-    for (int c : n.children) stack.push_back(c);
+    for (int c : n.children) {
+      __builtin_prefetch(&nodes_[c]);
+      queue.push_back(c);
+    }
   }
 }
 
 void RrtTree::set_detached(int id, bool detached) {
-  std::vector<int> stack{id};
+  std::vector<int>& stack = stack_;
+  stack.assign(1, id);
   while (!stack.empty()) {
     const int v = stack.back();
     stack.pop_back();
@@ -302,7 +382,7 @@ void RrtTree::repair(std::deque<int> cut, const EdgeChecker& checker) {
       continue;
     }
     // v cannot be reached: drop it, its children become cut branches of their own.
-    const std::vector<int> children = nodes_[v].children;
+    const std::vector<int> children(nodes_[v].children.begin(), nodes_[v].children.end());
     for (int c : children) {
       nodes_[c].parent = -1;
       cut.push_back(c);

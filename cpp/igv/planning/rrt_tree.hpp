@@ -10,6 +10,7 @@
 //    after a map update and cuts/repairs what became blocked);
 //  - every node reaches the root; size() <= max_nodes.
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
 #include <deque>
 #include <string>
@@ -24,18 +25,59 @@
 
 namespace igv::planning {
 
-struct TreeNode {
-  Pose pose;
-  int parent = -1;
+// The child ids of a tree node. Most nodes have at most a few children, so up to kInline ids are stored
+// in place and only larger lists go to the heap: walking a subtree (cost propagation after a rewire or a
+// root move, which visits every node) then reads one cache line per node. Element order is that of the
+// std::vector<int> it stands in for: push_back appends, pop_back drops the last.
+class ChildList {
+ public:
+  static constexpr int kInline = 5;
+  ChildList() = default;
+  ChildList(const ChildList& other) { copy_from(other); }
+  ChildList(ChildList&& other) noexcept { take_from(other); }
+  ChildList& operator=(const ChildList& other);
+  ChildList& operator=(ChildList&& other) noexcept;
+  ~ChildList() { clear(); }
+
+  int size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  const int* begin() const { return on_heap() ? heap() : slots_; }
+  const int* end() const { return begin() + size_; }
+  int* begin() { return on_heap() ? heap() : slots_; }
+  int* end() { return begin() + size_; }
+  int back() const { return begin()[size_ - 1]; }
+  void push_back(int id);
+  void pop_back();
+  void clear();
+
+ private:
+  // On the heap, slots_ holds the array's address (memcpy'd into the first two slots) and its capacity.
+  bool on_heap() const { return size_ > kInline; }
+  int* heap() const;
+  void set_heap(int* data, int capacity);
+  int capacity() const { return slots_[2]; }
+  void copy_from(const ChildList& other);
+  void take_from(ChildList& other) noexcept;
+
+  int slots_[kInline] = {};
+  int size_ = 0;
+};
+
+// The fields that cost propagation, pruning and the candidate scan read come first, in one cache line;
+// the geometry is in the second.
+struct alignas(64) TreeNode {
   double cost = 0.0;       // path length from the root
   double edge_cost = 0.0;  // length of the edge parent -> this
-  EdgeShape edge;          // parent -> this
-  std::vector<int> children;
-  bool alive = false;
-  bool detached = false;         // inside a cut branch that awaits repair
+  double utility = 0.0;    // U_final from the latest cycle (pruning keeps valuable leaves)
+  int parent = -1;
   std::uint32_t generation = 0;  // bumped when the slot is reused, so ids can be remembered safely
-  double utility = 0.0;          // U_final from the latest cycle (pruning keeps valuable leaves)
+  bool alive = false;
+  bool detached = false;  // inside a cut branch that awaits repair
+  ChildList children;
+  Pose pose;
+  EdgeShape edge;  // parent -> this
 };
+static_assert(offsetof(TreeNode, pose) <= 64, "the propagation fields of a TreeNode fill one cache line");
 
 class RrtTree {
  public:
@@ -123,6 +165,7 @@ class RrtTree {
     EdgeShape edge;
   };
   std::vector<int> near_;                        // scratch
+  std::vector<int> stack_;                       // scratch of the subtree walks
   std::vector<std::pair<double, int>> near_d2_;  // scratch
   std::vector<Candidate> candidates_;            // scratch
 };

@@ -68,12 +68,48 @@ void BoxCamera::render(const BoxWorld& world, const mapping::CameraPose& pose, c
     }
     return;
   }
+  auto ray = [&](int v, int u) {
+    const Eigen::Vector3d r = pinhole_.camera_ray(v, u);
+    return Eigen::Vector3d(r.x() * axes.right + r.y() * axes.down + r.z() * axes.forward);
+  };
+  // Pitched camera: the rays of a column fan out horizontally, but every ray still has a horizontal
+  // direction, and only boxes whose footprints cover that direction can be hit. The boxes within reach
+  // are binned by direction once per frame (BoxWorld::bin_directions), so a ray tests a handful of boxes
+  // in increasing distance. A ray's slope and horizontal length are linear-fractional and convex in the
+  // pixel coordinates, so the image corners bound both.
+  const Eigen::Vector2d heading(axes.forward.x(), axes.forward.y());
+  if (accelerated && heading.norm() > 1e-3) {
+    const Eigen::Vector2d fwd = heading.normalized(), right(fwd.y(), -fwd.x());
+    double s_lo = std::numeric_limits<double>::infinity(), s_hi = -s_lo, min_ahead = s_lo, max_h = 0.0;
+    for (int v : {0, h - 1}) {
+      for (int u : {0, w - 1}) {
+        const Eigen::Vector3d d = ray(v, u);
+        const Eigen::Vector2d dh(d.x(), d.y());
+        const double ahead = dh.dot(fwd), slope = dh.dot(right) / ahead;
+        min_ahead = std::min(min_ahead, ahead / dh.norm());
+        s_lo = std::min(s_lo, slope);
+        s_hi = std::max(s_hi, slope);
+        max_h = std::max(max_h, dh.norm());
+      }
+    }
+    if (min_ahead > 0.05) {  // every ray goes forward (else: the grid walk below)
+      const double pad = 1e-9 * (1.0 + s_hi - s_lo);
+      DirectionBins bins;
+      world.bin_directions(origin.head<2>(), fwd, s_lo - pad, s_hi + pad, 2 * w, range_.max_depth * max_h,
+                           bins);
+      for (int v = 0; v < h; ++v) {
+        for (int u = 0; u < w; ++u) {
+          write(static_cast<std::size_t>(v) * w + u,
+                world.raycast_bin(bins, origin, ray(v, u), range_.max_depth));
+        }
+      }
+      return;
+    }
+  }
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      const Eigen::Vector3d r = pinhole_.camera_ray(v, u);
-      const Eigen::Vector3d dir = r.x() * axes.right + r.y() * axes.down + r.z() * axes.forward;
-      write(k, world.raycast(origin, dir, range_.max_depth, accelerated));
+      write(static_cast<std::size_t>(v) * w + u,
+            world.raycast(origin, ray(v, u), range_.max_depth, accelerated));
     }
   }
 }

@@ -240,7 +240,8 @@ void BoxWorld::test_boxes(const std::int32_t* first, const std::int32_t* last, c
     double t_enter, t_exit;
     if (!ray_box_interval(boxes_[*it], origin, dir, t_enter, t_exit) || t_exit < 0.0) continue;
     const double t = std::max(t_enter, 0.0);  // inside the box: the surface is at the origin
-    if (t < best.t) best = {t, *it};
+    // The brute-force order: the smallest t, and among equal ones the lowest box index.
+    if (t < best.t || (t == best.t && best.box >= 0 && *it < best.box)) best = {t, *it};
   }
 }
 
@@ -257,7 +258,8 @@ RayHit BoxWorld::raycast(const Eigen::Vector3d& origin, const Eigen::Vector3d& d
     walk_cells(origin, dir, best.t, [&](std::size_t cell, double, double t_exit) {
       test_boxes(cell_boxes_.data() + cell_start_[cell], cell_boxes_.data() + cell_start_[cell + 1], origin,
                  dir, best);
-      return best.t > t_exit;  // a nearer hit than the cell exit cannot be beaten by later cells
+      // A hit before the cell exit cannot be beaten by later cells (one at the exit may be tied there).
+      return best.t >= t_exit;
     });
   }
   if (best.box < 0) best.t = kInf;
@@ -294,12 +296,140 @@ RayHit BoxWorld::raycast_spans(const std::vector<FootprintSpan>& spans, double o
                                double t_max) const {
   RayHit best{t_max, -1};
   for (const FootprintSpan& s : spans) {
-    if (s.t_enter >= best.t) break;  // sorted by footprint entry, which no hit can precede
+    if (s.t_enter > best.t) break;  // sorted by footprint entry, which no hit can precede
     const OrientedBox& b = boxes_[s.box];
     double t0 = s.t_enter, t1 = s.t_exit;
     if (!clip_slab(origin_z - b.cz, dir_z, b.hz, t0, t1) || t1 < 0.0) continue;
     const double t = std::max(t0, 0.0);
-    if (t < best.t) best = {t, s.box};
+    if (t < best.t || (t == best.t && best.box >= 0 && s.box < best.box)) best = {t, s.box};  // as above
+  }
+  if (best.box < 0) best.t = kInf;
+  return best;
+}
+
+int DirectionBins::bin_of(double slope) const {
+  const double x = (slope - s_lo) / (s_hi - s_lo) * count;
+  if (!(x >= 0.0)) return 0;  // NaN too
+  return x >= count ? count - 1 : static_cast<int>(x);
+}
+
+void BoxWorld::bin_directions(const Eigen::Vector2d& origin, const Eigen::Vector2d& forward, double s_lo,
+                              double s_hi, int count, double reach, DirectionBins& bins) const {
+  if (!(s_lo < s_hi) || count <= 0 || !(reach >= 0.0)) {
+    throw std::invalid_argument("bin_directions needs s_lo < s_hi, count > 0 and reach >= 0");
+  }
+  bins.origin = origin;
+  bins.forward = forward.normalized();
+  bins.right = {bins.forward.y(), -bins.forward.x()};
+  bins.s_lo = s_lo;
+  bins.s_hi = s_hi;
+  bins.count = count;
+  // Candidates: the global boxes and those listed in the grid cells within reach (a superset).
+  std::vector<char> seen(boxes_.size(), 0);
+  std::vector<std::int32_t> near(global_boxes_.begin(), global_boxes_.end());
+  for (std::int32_t i : global_boxes_) seen[i] = 1;
+  if (grid_w_ > 0) {
+    auto cell = [&](double v, double v0, int n) {
+      return std::clamp(static_cast<int>(std::floor((v - v0) / cell_size_)), 0, n - 1);
+    };
+    const int c0 = cell(origin.x() - reach, grid_x0_, grid_w_),
+              c1 = cell(origin.x() + reach, grid_x0_, grid_w_);
+    const int r0 = cell(origin.y() - reach, grid_y0_, grid_h_),
+              r1 = cell(origin.y() + reach, grid_y0_, grid_h_);
+    for (int r = r0; r <= r1; ++r) {
+      for (int c = c0; c <= c1; ++c) {
+        const std::size_t k = static_cast<std::size_t>(r) * grid_w_ + c;
+        for (std::int32_t j = cell_start_[k]; j < cell_start_[k + 1]; ++j) {
+          const std::int32_t i = cell_boxes_[j];
+          if (!seen[i]) {
+            seen[i] = 1;
+            near.push_back(i);
+          }
+        }
+      }
+    }
+  }
+  // Per candidate: the footprint's horizontal distance and the bins of its slope interval.
+  struct Item {
+    double distance;
+    std::int32_t box, bin0, bin1;
+  };
+  std::vector<Item> items;
+  items.reserve(near.size());
+  constexpr double kAhead = 1e-9;  // m: the half-plane of directions a forward-going ray can take
+  for (std::int32_t i : near) {
+    const OrientedBox& b = boxes_[i];
+    // Distance from the origin to the footprint rectangle, in the box frame.
+    const double px = origin.x() - b.cx, py = origin.y() - b.cy;
+    const double lx = b.cos_yaw * px + b.sin_yaw * py, ly = -b.sin_yaw * px + b.cos_yaw * py;
+    const double distance =
+        std::hypot(std::max(std::abs(lx) - b.hx, 0.0), std::max(std::abs(ly) - b.hy, 0.0));
+    if (distance > reach) continue;
+    if (distance < 1e-6) {  // at or inside the footprint: every direction may meet it at once
+      items.push_back({distance, i, 0, count - 1});
+      continue;
+    }
+    // The footprint's corners in (forward, right) coordinates, clipped to forward >= kAhead
+    // (Sutherland-Hodgman against one half-plane); the slopes of the clipped polygon's vertices bound the
+    // slopes of every ray that crosses it.
+    std::array<Eigen::Vector2d, 4> corner;
+    const double ex[4] = {b.hx, -b.hx, -b.hx, b.hx}, ey[4] = {b.hy, b.hy, -b.hy, -b.hy};
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector2d p(b.cx + b.cos_yaw * ex[k] - b.sin_yaw * ey[k] - origin.x(),
+                              b.cy + b.sin_yaw * ex[k] + b.cos_yaw * ey[k] - origin.y());
+      corner[k] = {p.dot(bins.forward), p.dot(bins.right)};
+    }
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    auto take = [&](const Eigen::Vector2d& q) {
+      const double slope = q.y() / q.x();
+      lo = std::min(lo, slope);
+      hi = std::max(hi, slope);
+    };
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector2d &a = corner[k], &c = corner[(k + 1) % 4];
+      if (a.x() >= kAhead) take(a);
+      if ((a.x() >= kAhead) != (c.x() >= kAhead)) take(a + (kAhead - a.x()) / (c.x() - a.x()) * (c - a));
+    }
+    if (!(lo <= hi)) continue;  // entirely behind the origin: no forward ray meets it
+    // One bin of padding each way absorbs rounding in the slopes.
+    const int bin0 = std::max(0, bins.bin_of(lo) - 1), bin1 = std::min(count - 1, bins.bin_of(hi) + 1);
+    items.push_back({distance, i, bin0, bin1});
+  }
+  // Filled in increasing distance (then box index), each bin's list comes out sorted.
+  std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+    return a.distance < b.distance || (a.distance == b.distance && a.box < b.box);
+  });
+  bins.start.assign(static_cast<std::size_t>(count) + 1, 0);
+  for (const Item& it : items)
+    for (int k = it.bin0; k <= it.bin1; ++k) ++bins.start[k + 1];
+  for (int k = 0; k < count; ++k) bins.start[k + 1] += bins.start[k];
+  bins.boxes.resize(bins.start.back());
+  bins.distance.resize(bins.start.back());
+  std::vector<std::int32_t> fill(bins.start.begin(), bins.start.end() - 1);
+  for (const Item& it : items) {
+    for (int k = it.bin0; k <= it.bin1; ++k) {
+      bins.boxes[fill[k]] = it.box;
+      bins.distance[fill[k]++] = it.distance;
+    }
+  }
+}
+
+RayHit BoxWorld::raycast_bin(const DirectionBins& bins, const Eigen::Vector3d& origin,
+                             const Eigen::Vector3d& dir, double t_max) const {
+  const Eigen::Vector2d h(dir.x(), dir.y());
+  const int bin = bins.bin_of(h.dot(bins.right) / h.dot(bins.forward));
+  // A hit at ray parameter t lies t |h| from the origin horizontally, so a box at footprint distance D
+  // needs t >= D / |h|; the bound is loosened by a relative 1e-12 for rounding.
+  const double inv_h = 1.0 / h.norm();
+  RayHit best{t_max, -1};
+  for (std::int32_t k = bins.start[bin]; k < bins.start[bin + 1]; ++k) {
+    if (bins.distance[k] * inv_h * (1.0 - 1e-12) > best.t) break;
+    const std::int32_t i = bins.boxes[k];
+    double t_enter, t_exit;
+    if (!ray_box_interval(boxes_[i], origin, dir, t_enter, t_exit) || t_exit < 0.0) continue;
+    const double t = std::max(t_enter, 0.0);
+    // The brute-force order: the smallest t, and among equal ones the lowest box index.
+    if (t < best.t || (t == best.t && best.box >= 0 && i < best.box)) best = {t, i};
   }
   if (best.box < 0) best.t = kInf;
   return best;

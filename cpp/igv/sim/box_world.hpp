@@ -46,6 +46,20 @@ struct FootprintSpan {
   std::int32_t box;
 };
 
+// The boxes a viewpoint's rays can meet, sorted into bins of horizontal direction (the pitched-camera
+// path, see BoxWorld::bin_directions). Caller-owned, so rendering stays const and thread-safe.
+struct DirectionBins {
+  Eigen::Vector2d origin{0.0, 0.0};   // the viewpoint's xy
+  Eigen::Vector2d forward{1.0, 0.0};  // unit horizontal heading; a direction's slope is s = right / forward
+  Eigen::Vector2d right{0.0, -1.0};
+  double s_lo = 0.0, s_hi = 0.0;  // slopes covered by the bins (clamped: outside maps to the end bins)
+  int count = 0;
+  std::vector<std::int32_t> start;  // CSR offsets per bin, count + 1 entries
+  std::vector<std::int32_t> boxes;  // per bin: box indices in increasing horizontal distance
+  std::vector<double> distance;     // per entry: the box footprint's horizontal distance from the origin
+  int bin_of(double slope) const;
+};
+
 // Largest accepted |centre coordinate| and full extent of a box (m): 100 km, far beyond any scene. The
 // acceleration grid spans all boxes with at most 2048 cells per axis, so one absurd box (x = -1e300)
 // made the cells so large, and the ray/grid arithmetic so imprecise, that the accelerated renderer
@@ -82,6 +96,18 @@ class BoxWorld {
                        std::vector<FootprintSpan>& spans, std::vector<char>& seen) const;
   RayHit raycast_spans(const std::vector<FootprintSpan>& spans, double origin_z, double dir_z,
                        double t_max) const;
+
+  // Pitched-camera fast path. A ray o + t d whose horizontal part has a positive forward component has the
+  // slope s = (d . right) / (d . forward); it can only meet boxes whose footprint's slope interval (as
+  // seen from o, clipped to the half-plane ahead) contains s, and only beyond the footprint's horizontal
+  // distance. bin_directions() sorts the boxes within `reach` (horizontal metres) into `count` slope bins
+  // over [s_lo, s_hi], each bin in increasing distance; raycast_bin() then tests one bin's boxes until
+  // their distance bound passes the best hit. Equal to raycast(..., accelerated = false) for any ray with
+  // d . forward > 0 and horizontal length <= reach / t_max, including ties (the lowest box index wins).
+  void bin_directions(const Eigen::Vector2d& origin, const Eigen::Vector2d& forward, double s_lo, double s_hi,
+                      int count, double reach, DirectionBins& bins) const;
+  RayHit raycast_bin(const DirectionBins& bins, const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
+                     double t_max) const;
 
   // True when no box (other than those with instance id ignore_instance, if >= 0) has interior
   // points on the segment a-b. Merely touching a box surface does not block, so endpoints lying on

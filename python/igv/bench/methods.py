@@ -13,7 +13,9 @@ igv-rrt         (d) the full method
 
 The multi-day protocol (``igv bench --sequence K``, ``igv.bench.sequence``) adds ``igv-rrt-updated``: the
 full method whose prior before search i of a sequence is the scene graph updated with the evidence of its
-own searches 1..i-1 (``igv.scene_graph.update``); ``igv-rrt`` there keeps the static prior of time T.
+own searches 1..i-1 (``igv.scene_graph.update``; each of its searches surveys the prior's anchor
+vocabulary, ``igv.planning.survey``, so that its evidence covers more than its target); ``igv-rrt`` there
+keeps the static prior of time T.
 Without a sequence it would be ``igv-rrt`` again, so ``all`` leaves it out of the pair protocol.
 
 Use :func:`available_methods` / ``igv bench --list-methods`` to list them; :func:`register_method` adds
@@ -185,7 +187,8 @@ def _register_defaults() -> None:
     register_method(
         Method(
             UPDATED_METHOD,
-            "the full IGV-RRT with the prior updated by its own earlier searches of the sequence",
+            "the full IGV-RRT with the prior updated by its own earlier searches of the sequence (each "
+            "also surveys the anchor vocabulary: perception.survey)",
             _igv_rrt({}),
             uses_prior=True,
             updates_prior=True,

@@ -107,11 +107,18 @@ def _run_pair_body(task: PairTask, start: float, keep_trajectory: bool = False) 
 
 
 def run_search_body(
-    task: PairTask, graph, start: float, keep_trajectory: bool = False, on_step=None
+    task: PairTask,
+    graph,
+    start: float,
+    keep_trajectory: bool = False,
+    on_step=None,
+    updates_prior: bool = False,
 ) -> tuple[dict[str, Any], Any]:
     """One search of ``task``'s episode with the prior ``graph``: the record's outcome fields and the
     agent after the search (a sequence reads its evidence; ``igv.bench.sequence``). ``on_step`` goes to
-    ``run_episode``. Raises on a failure inside the search (``run_pair`` records it)."""
+    ``run_episode``; ``updates_prior``: the search's evidence will update the graph (the agent surveys the
+    anchor vocabulary, ``perception.survey``). Raises on a failure inside the search (``run_pair``
+    records it)."""
     import numpy as np
 
     from igv.config import RunConfig
@@ -139,6 +146,7 @@ def run_search_body(
         config,
         embedder=get_embedder(task.embed_cache, config.perception.embedder),
         policy=method.build(ctx),
+        updates_prior=updates_prior,
     )
     if not method.uses_detector:
         agent.detector = NoDetections()
@@ -149,7 +157,7 @@ def run_search_body(
     timings = agent.trace.timings
     stages = {
         name: round(float(sum(getattr(t, f"{name}_ms") for t in timings)) / 1e3, 3)
-        for name in ("perception", "mapping", "planning", "control")
+        for name in ("perception", "mapping", "planning", "control", "survey")
     }
     episode_s = float(metrics.get("wall_s", 0.0))
     return {

@@ -278,6 +278,17 @@ def spl_sources(reference: list[dict[str, Any]], other: list[dict[str, Any]]) ->
     }
 
 
+STAGES = ("perception", "mapping", "planning", "control")  # every record's stages_s
+OPTIONAL_STAGES = ("survey",)  # only in some records (the sequence benchmark's: pairs.run_pair)
+
+
+def _stages(timing: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The stages to total: the four of every record, plus an optional one where any record carries it
+    (``env_s`` excludes every stage a record times, so a stage left out would be time in no column)."""
+    present = {k for t in timing for k in t.get("stages_s", {})}
+    return STAGES + tuple(s for s in OPTIONAL_STAGES if s in present)
+
+
 def _method_stats(records: list[dict[str, Any]], resamples: int, seed: int) -> dict[str, Any]:
     ok = [r for r in records if r.get("status") == "ok"]
     causes = Counter(r.get("failure_cause", "error") for r in records)
@@ -302,8 +313,7 @@ def _method_stats(records: list[dict[str, Any]], resamples: int, seed: int) -> d
         else math.nan,
         "pair_seconds": float(np.sum([t.get("total_s", 0.0) for t in timing])),
         "stage_seconds": {
-            s: float(np.sum([t.get("stages_s", {}).get(s, 0.0) for t in timing]))
-            for s in ("perception", "mapping", "planning", "control")
+            s: float(np.sum([t.get("stages_s", {}).get(s, 0.0) for t in timing])) for s in _stages(timing)
         }
         | {
             "env": float(np.sum([t.get("env_s", 0.0) for t in timing])),
@@ -490,8 +500,6 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
         met = "n/a" if t["met"] is None else ("yes" if t["met"] else "**no**")
         lines.append(f"| {t['target']} | {met} | {t['detail']} |")
     lines += ["", "## Where the time goes", ""]
-    lines += ["| Method | pairs | total s | setup | perception | mapping | planning | control | env |"]
-    lines += ["|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     totals: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
     counts: Counter = Counter()
     for entry in summary["levels"].values():
@@ -500,10 +508,16 @@ def render_markdown(summary: dict[str, Any], config: dict[str, Any] | None) -> s
             totals[name]["total"] += s["pair_seconds"]
             for k, v in s["stage_seconds"].items():
                 totals[name][k] += v
+    # The optional stages get a column when any method's records timed them ("-" for those that did not).
+    stages = STAGES + tuple(s for s in OPTIONAL_STAGES if any(s in t for t in totals.values()))
+    lines += ["| Method | pairs | total s | setup | " + " | ".join(stages) + " | env |"]
+    lines += ["|---|---:|---:|---:|" + "---:|" * len(stages) + "---:|"]
     for name, t in totals.items():
+        cells = [f"{t[k]:.0f}" if k in t else "-" for k in stages]
         lines.append(
-            f"| {name} | {counts[name]} | {t['total']:.0f} | {t['setup']:.0f} | {t['perception']:.0f} | "
-            f"{t['mapping']:.0f} | {t['planning']:.0f} | {t['control']:.0f} | {t['env']:.0f} |"
+            f"| {name} | {counts[name]} | {t['total']:.0f} | {t['setup']:.0f} | "
+            + " | ".join(cells)
+            + f" | {t['env']:.0f} |"
         )
     lines += [
         "",

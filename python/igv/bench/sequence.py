@@ -26,7 +26,10 @@ and are the same for every method. Where search i > 1 starts:
 
 Methods: any registered one; ``all`` = ``igv-rrt`` (static prior of T at every index),
 ``igv-rrt-updated`` (before search i its prior is the graph updated with the evidence of its own searches
-1..i-1: ``scene_graph.update.update_graph``), ``vlfm`` (no prior) and ``oracle``.
+1..i-1: ``scene_graph.update.update_graph``; during each search it surveys the prior's anchor vocabulary,
+``perception.survey``, so its evidence covers the categories of later targets too), ``vlfm`` (no prior)
+and ``oracle``. The survey never changes a search: at index 1, where both have the prior of T, igv-rrt and
+igv-rrt-updated walk the same path (records carry ``trajectory_digest``).
 
 Units of work. One sequence of one method is one task (its searches depend on each other: start pose,
 updated prior) and runs in the usual executors (``bench.executors``: in this process, a spawned pool, or
@@ -380,6 +383,13 @@ def graph_digest(graph) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
+def trajectory_digest(trajectory) -> str:
+    """A short hash of a search's trajectory (the env's positions, mm): equal digests at one index of two
+    methods = the same path (e.g. igv-rrt and igv-rrt-updated at index 1, where their priors are equal)."""
+    text = json.dumps(np.asarray(trajectory, dtype=np.float64).round(3).tolist(), separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
 class _EndPose:
     """``run_episode``'s per-step hook: the pose the robot ends the search in. The env's final position
     is the trajectory's last point; its yaw is the last frame's plus that action's (clipped) turn."""
@@ -417,7 +427,9 @@ def run_sequence(task: SequenceTask) -> dict[str, Any]:
     for index, episode in enumerate(task.episodes, start=1):
         search, start_info = _start_of(task, episode, end)
         used = graph if method.updates_prior else prior_T
-        record, agent, end = _run_search(task, search, index, used, start_info, prior_error)
+        record, agent, end = _run_search(
+            task, search, index, used, start_info, prior_error, method.updates_prior
+        )
         if method.updates_prior and agent is not None:
             graph = _update(graph, agent, index, search, record)
             graphs[index] = graph.to_dict()
@@ -467,8 +479,10 @@ def _episode_from(task: SequenceTask, episode: dict[str, Any], end) -> tuple[dic
     return moved, ""
 
 
-def _run_search(task, search: PairTask, index: int, graph, start_info, prior_error):
-    """One search's record (the pair protocol's fields and the sequence's), its agent, its end pose."""
+def _run_search(task, search: PairTask, index: int, graph, start_info, prior_error, updates_prior=False):
+    """One search's record (the pair protocol's fields and the sequence's), its agent, its end pose.
+    ``updates_prior``: its evidence updates the graph, so its agent surveys the anchor vocabulary
+    (``perception.survey``; the record's ``metrics.survey`` says what the survey did)."""
     from igv.bench.pairs import _now, _record_header, run_search_body
     from igv.bench.worker import flush_embedder
 
@@ -488,10 +502,13 @@ def _run_search(task, search: PairTask, index: int, graph, start_info, prior_err
             raise RuntimeError(f"the prior of this house failed to build:\n{prior_error}")
         record["prior"] = {"digest": graph_digest(graph), "anchors": len(graph.anchors)}
         pose = _EndPose()
-        body, agent = run_search_body(search, graph, start, keep_trajectory=True, on_step=pose)
+        body, agent = run_search_body(
+            search, graph, start, keep_trajectory=True, on_step=pose, updates_prior=updates_prior
+        )
         trajectory = body["metrics"].pop("trajectory")
         end = (float(trajectory[-1][0]), float(trajectory[-1][1]), pose.yaw)
         record.update(body, status="ok", error=None, end_pose=list(end))
+        record["trajectory_digest"] = trajectory_digest(trajectory)
     except Exception:  # noqa: BLE001 - a crash in one search must not stop the benchmark
         record.update(status="error", success=False, spl=0.0, soft_spl=0.0, failure_cause="error")
         record["error"] = traceback.format_exc()

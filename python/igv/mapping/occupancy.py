@@ -5,6 +5,9 @@ projects a height band onto the shared ``Grid2D``: -1 unknown, 0 free, 1 occupie
 typed signatures, the benchmark camera's conventions (``insert_observation``) and the robot radius
 default from DESIGN.md; all work happens in C++ with the GIL released.
 
+Insertion is OctoMap's discretised update (one ray per distinct endpoint voxel), applied in a batch
+(``occupancy_map.hpp``); ``method="octomap"`` calls the library instead, for the same octree.
+
 Depth rules (see the C++ header): a finite return within ``max_range`` is a hit; a farther one clears
 free space up to ``max_range`` without a hit; NaN ("no return") inserts nothing unless
 ``clear_no_return`` is set, because the simulator also reports returns inside its 0.5 m blind zone as
@@ -59,9 +62,14 @@ class OccupancyMap:
         *,
         min_range: float = 0.0,
         clear_no_return: bool = False,
+        method: str = "batched",
     ) -> InsertStats:
-        """Inserts an (H, W) float depth frame (z-buffer metres) seen from (x, y, z, yaw[, pitch])."""
-        return self.native.insert_depth(depth, pose, hfov, max_range, min_range, clear_no_return)
+        """Inserts an (H, W) float depth frame (z-buffer metres) seen from (x, y, z, yaw[, pitch]).
+
+        ``method``: ``"batched"`` (default) or ``"octomap"``, the library's ``insertPointCloud``
+        (discretised): the same octree, several times slower; kept as the reference.
+        """
+        return self.native.insert_depth(depth, pose, hfov, max_range, min_range, clear_no_return, method)
 
     def insert_observation(self, observation: Observation, camera: CameraConfig) -> InsertStats:
         """Inserts a simulator frame with the camera's HFOV and depth range (NaN = no return, not cleared)."""

@@ -7,6 +7,7 @@ navigable projection, the explored mask M_exp, the VLM score map (eqs. 7-9) and 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -26,87 +27,126 @@ class MapConfig(BaseModel):
     robot_radius: float = Field(0.18, gt=0)
     obstacle_band: tuple[float, float] = Field((0.1, 1.5), description="heights (m) that block the robot")
     occlusion_band: tuple[float, float] = Field(
-        (0.1, 2.0), description="heights (m) of returns that hide the floor behind them (M_exp, VLM-SM)"
+        (0.1, 2.0),
+        description="heights (m) of returns standing in a cell (faces, tops: they hide the floor behind them "
+        "and reveal their own cell); below: floor returns, above: the ceiling (M_exp, VLM-SM; "
+        "cpp/igv/mapping/visible_wedge.hpp)",
+    )
+    visibility: Literal["rays", "sector"] = Field(
+        "rays",
+        description="cells a frame has seen: 'rays' = reached by the camera's rays (floor points, surfaces); "
+        "'sector' = the previous model, the FOV sector up to each image column's nearest return",
     )
     explore_range: float = Field(3.0, gt=0, description="M_exp reach (m): a target this close would be seen")
+    # Issue 15: with one reach for every target, a remote control 2.5 m away counted as seen though the
+    # detector finds it from about 1.6 m; the robot left such regions and came back (long paths).
+    explore_range_by_target: bool = Field(
+        True,
+        description="cap explore_range at the detector's range for the target's typical size "
+        "(igv.perception.detection_model.target_explore_range), so small targets are explored closer",
+    )
     vlm_range: float = Field(5.0, gt=0, description="VLM-SM update reach (m)")
     bump_radius: float = Field(
         0.12, gt=0, description="obstacle disc assumed where a forward move was blocked"
     )
 
 
-def disc_offsets(radius: float, resolution: float) -> np.ndarray:
-    """(N, 2) (row, col) offsets of the cells whose centres lie within ``radius`` of a cell's centre."""
-    r = int(math.ceil(radius / resolution))
-    rows, cols = np.mgrid[-r : r + 1, -r : r + 1]
-    keep = np.hypot(rows, cols) * resolution <= radius
-    return np.column_stack([rows[keep], cols[keep]])
-
-
 class MapState:
-    """Occupancy, navigable mask, M_exp, VLM-SM and the IGM on the IGM's grid."""
+    """Occupancy, navigable mask, M_exp, VLM-SM and the IGM on the IGM's grid.
+
+    Every per-frame update touches only the cells the frame can change (the octree columns it hits, the
+    discs around changed cells, the FOV sector's box), so its cost does not grow with the house:
+    ``navigable``, ``projection`` and ``bumped`` are views of a native ``NavigableMap`` updated in place,
+    and the IGM is refreshed over the sector's box only.
+    """
 
     def __init__(self, igm, camera: CameraConfig, config: MapConfig | None = None) -> None:
         core = native_core().mapping
+        self._core = core
         self.grid = igm.grid
         self.camera = camera
         self.config = config = config or MapConfig()
         self.igm = igm
         self.occupancy = core.OccupancyMap(self.grid, config.octree_resolution)
-        # A column without any return is open only up to the sensor's blind zone: NaN means "beyond
-        # range" but also "closer than min_depth", and a wall in the blind zone must not let the
-        # explored mask (or the VLM-SM) see through it.
-        z_lo, z_hi = config.occlusion_band
-        blind = camera.min_depth
-        self.explored = core.ExploredMask(self.grid, config.explore_range, z_lo, z_hi, blind)
-        self.vlm = core.VlmScoreMap(self.grid, z_lo, z_hi, blind)
-        self.navigable = np.zeros(self.grid.shape, dtype=np.uint8)
-        self.projection = np.full(self.grid.shape, -1, dtype=np.int8)
-        self._robot_disc = disc_offsets(config.robot_radius, self.grid.resolution)
-        # Cells where the robot's centre cannot go because a forward move was blocked there: what
-        # the camera missed (grazing views of low furniture tops, the 0.5 m blind zone) still blocks.
-        self.bumped = np.zeros(self.grid.shape, dtype=bool)
-        self._bump_disc = disc_offsets(config.robot_radius + config.bump_radius, self.grid.resolution)
+        z_lo, z_hi = config.obstacle_band
+        self._navigable = core.NavigableMap(self.grid, config.robot_radius, z_lo, z_hi)
+        # Views updated in place: (H, W) uint8 navigable (1 = the robot's centre may go there: free, clear
+        # of occupied cells by robot_radius, not bumped, or under the robot), int8 band projection and
+        # bool bumped cells (where a forward move was blocked: what the camera missed, grazing views of
+        # low furniture tops or the 0.5 m blind zone, still blocks).
+        self.navigable = self._navigable.navigable()
+        self.projection = self._navigable.projection()
+        self.bumped = self._navigable.bumped()
+        self._layer = self.layer_options()
+        self.explored = core.ExploredMask(self.grid, config.explore_range, **self._layer)
+        self.vlm = core.VlmScoreMap(self.grid, **self._layer)
+        self._wedge_range = max(config.explore_range, config.vlm_range)
+        self._igm_in_sync = False  # the IGM may hold other layers until one whole-map refresh
 
     def update(self, obs: Observation, v_obs: float) -> None:
         """Fuses one frame; ``v_obs`` is its multi-prompt VLM score (eq. 6)."""
-        cfg, cam = self.config, self.camera
+        cam = self.camera
         hfov = cam.hfov if obs.hfov is None else obs.hfov
         self.occupancy.insert_depth(obs.depth, obs.camera, hfov, cam.max_depth)
-        z_lo, z_hi = cfg.obstacle_band
-        self.projection = self.occupancy.project(z_lo, z_hi)
-        self.navigable = self.occupancy.navigable(cfg.robot_radius, z_lo, z_hi)
-        self.navigable[self.bumped] = 0
-        self._mark_footprint_free(obs.pose)  # last: the robot's own cells are free whatever was bumped
-        self.explored.update(obs.depth, obs.camera, hfov)
-        self.vlm.update(obs.camera, obs.depth, v_obs, hfov, cfg.vlm_range)  # eqs. 7-9
-        self.igm.refresh(self.explored, self.vlm)
+        # Projection, navigable mask, and the robot's own footprint forced traversable.
+        self._navigable.update(self.occupancy, float(obs.pose[0]), float(obs.pose[1]))
+        wedge = self.fuse_semantic((self.explored, self.vlm), obs, v_obs)
+        if self._igm_in_sync:
+            self.igm.refresh(self.explored, self.vlm, wedge.bounding_box)  # the only cells that changed
+        else:
+            self.igm.refresh(self.explored, self.vlm)
+            self._igm_in_sync = True
+
+    def semantic_layers(self) -> tuple:
+        """A fresh (M_exp, VLM-SM) pair with this state's grid, reach and visibility settings: fed the same
+        frames through :meth:`fuse_semantic`, it holds what ``explored`` and ``vlm`` hold (the survey keeps
+        such a pair for the frames it looks at)."""
+        return (
+            self._core.ExploredMask(self.grid, self.config.explore_range, **self._layer),
+            self._core.VlmScoreMap(self.grid, **self._layer),
+        )
+
+    def fuse_semantic(self, layers: tuple, obs: Observation, v_obs: float):
+        """Fuses one frame into an (M_exp, VLM-SM) pair with one visibility pass (the cells the camera's
+        rays reached) feeding both; returns the pass (its bounding box is what changed)."""
+        hfov = self.camera.hfov if obs.hfov is None else obs.hfov
+        wedge = self._core.VisibleWedge(
+            self.grid, obs.depth, obs.camera, hfov, self._wedge_range, **self._layer
+        )
+        explored, vlm = layers
+        explored.update_from(wedge)
+        vlm.update_from(wedge, v_obs, self.config.vlm_range)  # eqs. 7-9
+        return wedge
+
+    def layer_options(self) -> dict:
+        """The visibility settings of M_exp and the VLM-SM, as keyword arguments of the native
+        ``ExploredMask`` / ``VlmScoreMap`` / ``VisibleWedge`` (for layers that must match these)."""
+        z_lo, z_hi = self.config.occlusion_band
+        options = {"obstacle_z_min": z_lo, "obstacle_z_max": z_hi, "visibility": self.config.visibility}
+        if self.config.visibility == "sector":
+            # The previous model: an image column without any return is open only up to the blind zone
+            # (NaN also means "closer than min_depth", and a wall there must not be looked through).
+            options["empty_column_range"] = self.camera.min_depth
+        return options
 
     def frontiers(self) -> np.ndarray:
         """(N, 2) int (row, col) free cells next to unknown ones, in the obstacle band."""
         return self.occupancy.frontiers(*self.config.obstacle_band)
 
-    def _disc_cells(self, xy: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        cells = offsets + self.cell_of(xy)
-        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0)
-        inside &= (cells[:, 0] < self.grid.height) & (cells[:, 1] < self.grid.width)
-        return cells[inside]
-
-    def _mark_footprint_free(self, pose: np.ndarray) -> None:
-        """The robot stands here, so its own footprint is traversable even where the camera is blind."""
-        cells = self._disc_cells(pose[:2], self._robot_disc)
-        self.navigable[cells[:, 0], cells[:, 1]] = 1
-
     def record_bump(self, pose: np.ndarray) -> None:
         """A forward move from ``pose`` was blocked: an obstacle touches the robot's front."""
-        ahead = pose[:2] + (self.config.robot_radius + 0.5 * self.config.bump_radius) * np.array(
+        cfg = self.config
+        ahead = pose[:2] + (cfg.robot_radius + 0.5 * cfg.bump_radius) * np.array(
             [math.cos(pose[2]), math.sin(pose[2])]
         )
-        cells = self._disc_cells(ahead, self._bump_disc)
-        self.bumped[cells[:, 0], cells[:, 1]] = True
-        mine = self._disc_cells(pose[:2], self._robot_disc)  # never wall the robot in where it stands
-        self.bumped[mine[:, 0], mine[:, 1]] = False
-        self.navigable[self.bumped] = 0
+        # The disc ahead is bumped, never the robot's own disc (it is not walled in where it stands).
+        self._navigable.add_bump(
+            float(ahead[0]),
+            float(ahead[1]),
+            cfg.robot_radius + cfg.bump_radius,
+            float(pose[0]),
+            float(pose[1]),
+        )
 
     def cell_of(self, xy: np.ndarray) -> np.ndarray:
         return self.grid.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(1, 2))[0]

@@ -2,12 +2,14 @@
 
 A *scorer* turns one camera frame and K text prompts into K image/text similarities; the prompt set then
 fuses them into the per-frame score v_obs = sum_k w_k sim(I_t, Q_k) (paper eq. 6). A *detector* turns a frame
-and a target name into :class:`Detection` objects carrying the 3D points the planner approaches.
+and a target name into :class:`Detection` objects carrying the 3D points the planner approaches; its
+``detect_many`` looks for a whole vocabulary at once (the survey that feeds the lifelong prior update).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -127,6 +129,27 @@ class Detector(ABC):
     @abstractmethod
     def detect(self, obs: Observation, target: str) -> list[Detection]:
         """Return the detections of ``target`` in ``obs`` (possibly empty), best score first."""
+
+    def detect_many(self, obs: Observation, categories: Sequence[str]) -> list[Detection]:
+        """Detections of every category of ``categories`` in ``obs`` (each named by its category), best
+        score first: the survey of the anchor vocabulary (``igv.planning.survey``, docs/lifelong.md).
+
+        This fallback runs :meth:`detect` once per category; a backend that can look for many names in
+        one pass (the simulated detector, GroundingDINO's multi-phrase prompt) overrides it."""
+        names = check_categories(categories)
+        found = [d for name in names for d in self.detect(obs, name)]
+        found.sort(key=lambda d: -d.score)
+        return found
+
+
+def check_categories(categories: Sequence[str]) -> list[str]:
+    """Validate a survey vocabulary: a list of distinct non-blank names (returned stripped)."""
+    if isinstance(categories, str) or not isinstance(categories, (list, tuple)):
+        raise TypeError(f"categories must be a list of names, got {type(categories).__name__}")
+    names = [check_target(c) for c in categories]
+    if len(set(names)) != len(names):
+        raise ValueError(f"categories repeat a name: {names}")
+    return names
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ The detection step of paper Section II-C, as in VLFM: GroundingDINO (transformer
 ``GroundingDinoForObjectDetection`` + its processor) proposes boxes for the target phrase, filtered by the box
 and text thresholds; a SAM-family model (transformers' ``SamModel`` + ``SamProcessor``) turns each box into a
 mask; the masked depth is back-projected with the project's pinhole model into world points.
+``detect_many`` looks for a whole vocabulary with multi-phrase prompts (the survey of the lifelong update).
 
 MobileSAM is the paper's choice, but its TinyViT image encoder has no transformers implementation, so a
 MobileSAM checkpoint is usable here only once converted to the ``SamModel`` layout; any SamModel checkpoint
@@ -23,6 +24,7 @@ from igv.perception.base import (
     Detector,
     TrustPolicy,
     check_camera_size,
+    check_categories,
     check_observation,
     check_target,
 )
@@ -110,6 +112,7 @@ class GroundingDinoSamDetector(Detector):
         self.sam_model = SamModel.from_pretrained(sam.location, **sam.model_kwargs(self.dtype))
         self.gd_model.to(self.device).eval()
         self.sam_model.to(self.device).eval()
+        self._survey_labellers: dict[tuple[str, ...], object] = {}
 
     @staticmethod
     def phrase(target: str) -> str:
@@ -179,4 +182,27 @@ class GroundingDinoSamDetector(Detector):
             points = back_project(obs.depth, mask, obs.camera, self.camera.hfov)
             trustworthy = self.trust.assess(mask, obs.depth[mask])
             detections.append(Detection(box, mask, float(score), name, points, trustworthy))
+        return detections
+
+    def detect_many(self, obs: Observation, categories) -> list[Detection]:
+        """Detections of every category of ``categories`` (the survey, docs/lifelong.md), best first: the
+        vocabulary joined into multi-phrase prompts ("chair. dining table. vase."), one GroundingDINO pass
+        per prompt that fits the text encoder, each box named by its best phrase (the prior labeller's
+        rule, ``GroundedSamLabeller.detections``: the same thresholds and per-category NMS, at most 50
+        boxes a frame), then one batched SAM pass over the kept boxes."""
+        h, w = check_observation(obs, layers=("depth",))
+        check_camera_size(self.camera, h, w)
+        names = tuple(check_categories(categories))
+        labeller = self._survey_labellers.get(names)
+        if labeller is None:
+            from igv.perception.grounded_sam_labeller import GroundedSamLabeller
+
+            labeller = self._survey_labellers[names] = GroundedSamLabeller(self, names)
+        boxes, ids, scores = labeller.detections(obs.rgb)
+        masks = self.masks(obs.rgb, boxes)
+        detections = []
+        for box, k, score, mask in zip(boxes, ids, scores, masks, strict=True):
+            points = back_project(obs.depth, mask, obs.camera, self.camera.hfov)
+            trustworthy = self.trust.assess(mask, obs.depth[mask])
+            detections.append(Detection(box, mask, float(score), names[int(k)], points, trustworthy))
         return detections

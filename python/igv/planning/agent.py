@@ -8,7 +8,9 @@ Per step, :class:`IGVAgent`
    with a goal, descends a geodesic field to a cell within the approach radius, turns to face the
    object, re-verifies it at close range and STOPs; a goal that does not hold up is blacklisted;
 4. records prior-predicted locations that were explored without seeing the target (absences: the
-   IGM gating of eq. 10 then spends their prior mass).
+   IGM gating of eq. 10 then spends their prior mass);
+5. with a survey (``igv.planning.survey``, on when the run updates its prior), every k-th frame also
+   detects the prior's other anchor categories, as evidence for the update only.
 
 The agent sees only the prior (an IGM built from the scene graph of time T), its own observations
 and the perception backends; the simulator's ground truth at time t is for the evaluator only.
@@ -60,6 +62,7 @@ class StepTiming:
     perception_ms: float = 0.0
     planning_ms: float = 0.0
     control_ms: float = 0.0
+    survey_ms: float = 0.0  # the survey of the anchor vocabulary (evidence only; 0 without one)
 
 
 @dataclass
@@ -85,6 +88,10 @@ class AgentTrace:
     v_obs: list[float] = field(default_factory=list)
     # (step, world centroid (3,), score, trustworthy) of every detection: the search's evidence (lifelong.md)
     detections: list[tuple[int, np.ndarray, float, bool]] = field(default_factory=list)
+    # The survey (igv.planning.survey): the steps it ran on and its detections, (step, category, world
+    # centroid (3,), score, trustworthy); evidence for the prior update only, never goals.
+    survey_steps: list[int] = field(default_factory=list)
+    survey_detections: list[tuple[int, str, np.ndarray, float, bool]] = field(default_factory=list)
 
 
 class GoalTracker:
@@ -235,7 +242,10 @@ class IGVAgent:
         policy=None,
         prior_locations: np.ndarray | None = None,
         maps: MapConfig | None = None,
+        survey=None,
     ) -> None:
+        """``survey``: an ``igv.planning.survey.Survey`` whose detections of the anchor vocabulary go to
+        the trace as evidence for the prior update (None: no survey)."""
         self.target = target
         self.scorer = scorer
         self.prompts = prompts
@@ -251,9 +261,14 @@ class IGVAgent:
         self.steps = 0
         self._last: tuple[np.ndarray, Action] | None = None
         self.last_detections: list = []
+        self.survey = survey
+        if survey is not None:
+            survey.attach(self.maps)
 
     def reset(self) -> None:
         self.policy.reset()
+        if self.survey is not None:
+            self.survey.reset()
         self.trace = AgentTrace()
         self.steps = 0
         self._last = None
@@ -300,9 +315,25 @@ class IGVAgent:
             for d in detections
             if d.centroid is not None
         ]
+        timing.survey_ms = self._survey(obs, v_obs)
         self.steps += 1
         self._last = (obs.pose.copy(), action)
         return action
+
+    def _survey(self, obs: Observation, v_obs: float) -> float:
+        """The survey's detections of this frame into the trace, after the decision: they are evidence for
+        the prior update, never goals (the search does the same with or without a survey). Returns ms."""
+        if self.survey is None or not self.survey.due(self.steps):
+            return 0.0
+        t0 = time.perf_counter()
+        found = self.survey.observe(obs, v_obs)
+        self.trace.survey_steps.append(self.steps)
+        self.trace.survey_detections += [
+            (self.steps, d.category, d.centroid, float(d.score), bool(d.trustworthy))
+            for d in found
+            if d.centroid is not None
+        ]
+        return (time.perf_counter() - t0) * 1e3
 
     def _decide(self, obs: Observation, seen: bool) -> tuple[Action, str]:
         if self.goals.goal is not None:

@@ -78,6 +78,17 @@ class GuardedDetector:
             raise BackendError(f"detector backend {self.name!r} failed: {type(exc).__name__}: {exc}") from exc
         return self.last
 
+    def detect_many(self, obs, categories):
+        """The survey's detections (``igv.planning.survey``); ``last`` keeps the target's for the markers."""
+        from igv.planning.survey import detect_many
+
+        try:
+            return detect_many(self.detector, obs, categories)
+        except Exception as exc:
+            raise BackendError(
+                f"detector backend {self.name!r} failed in the survey: {type(exc).__name__}: {exc}"
+            ) from exc
+
 
 @dataclass
 class SensorFrame:
@@ -389,6 +400,8 @@ def agent_factory(config: NodeConfig, embedder=None):
     factory = robot_agent_factory(
         config, config.prior, config.sim, config.target, config.map_bounds, embedder=embedder
     )
+    # A node that writes the updated prior surveys the anchor vocabulary (perception.survey, auto).
+    factory.updates_prior = config.update_prior is not None
     names = config.perception.scorer.kind, config.perception.detector.kind
 
     def build(target: str, camera: CameraConfig) -> IGVAgent:

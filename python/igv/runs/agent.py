@@ -13,6 +13,7 @@ import numpy as np
 
 from igv.config import RunConfig
 from igv.core.observation import CameraConfig
+from igv.mapping.state import MapConfig
 from igv.planning.agent import IGVAgent
 from igv.planning.policy import IgvRrtPolicy
 
@@ -47,11 +48,13 @@ def agent_from_prior(
     camera: CameraConfig,
     config: RunConfig,
     policy=None,
+    survey=None,
 ) -> IGVAgent:
     """The agent for ``target`` from a scene graph of time T on ``grid``, with any perception backends.
 
     ``policy``: the exploration decision; default IGV-RRT with ``config.planner``. The prior's
-    strongest components are the locations whose absence the agent records."""
+    strongest components are the locations whose absence the agent records. ``survey``: an
+    ``igv.planning.survey.Survey`` (``igv.runs.backends.make_survey``) when the run updates its prior."""
     from igv.knowledge.prompts import build_prompt_set, derive_offline_knowledge
     from igv.scene_graph.igm import build_igm, igm_from_components, prior_components
 
@@ -80,8 +83,24 @@ def agent_from_prior(
         config=config.agent,
         policy=policy,
         prior_locations=prior_locations,
-        maps=config.maps,
+        maps=maps_for_target(config.maps, target, camera),
+        survey=survey,
     )
+
+
+def maps_for_target(maps: MapConfig, target: str, camera: CameraConfig) -> MapConfig:
+    """The map settings of a search for ``target``: M_exp reaches only as far as the detector finds the
+    target (``MapConfig.explore_range_by_target``; the detector's curve at its defaults, the simulated
+    detector's, docs/config.md)."""
+    if not maps.explore_range_by_target:
+        return maps
+    from igv.perception.detection_model import DetectionModel, target_explore_range
+
+    model = DetectionModel(
+        hfov_deg=camera.hfov_deg, aspect=camera.height / camera.width, camera_height=camera.mount_height
+    )
+    reach = target_explore_range(target, model, cap=maps.explore_range)
+    return maps if reach == maps.explore_range else maps.model_copy(update={"explore_range": reach})
 
 
 class RobotAgentFactory:
@@ -89,7 +108,9 @@ class RobotAgentFactory:
 
     Loads once: the prior scene graph, the text embedder, the map grid (``bounds`` or the graph's
     extent + ``maps.map_margin``). Per target and camera: the IGM, the prompts and the backends.
-    ``world_t``: the simulated world for the simulator's backends (None on a robot)."""
+    ``world_t``: the simulated world for the simulator's backends (None on a robot);
+    ``updates_prior``: the process writes the prior updated by its searches (the node's ``update_prior``),
+    so the agents survey the anchor vocabulary when ``perception.survey.enabled`` is ``auto``."""
 
     def __init__(
         self,
@@ -98,12 +119,14 @@ class RobotAgentFactory:
         bounds: tuple[float, float, float, float] | None = None,
         embedder=None,
         world_t: Any = None,
+        updates_prior: bool = False,
     ) -> None:
         from igv.runs.backends import make_embedder
 
         self.config = config
         self.graph = graph
         self.world_t = world_t
+        self.updates_prior = updates_prior
         self.embedder = embedder or make_embedder(config.perception.embedder)
         bounds = bounds or scene_graph_bounds(graph)
         self.grid = grid_covering(bounds, config.maps.map_resolution, config.maps.map_margin)
@@ -120,6 +143,7 @@ class RobotAgentFactory:
         scorer, detector = self.backends(target, camera)
         if wrap is not None:
             scorer, detector = wrap(scorer, detector)
+        survey = self.survey(target, camera, detector)
         return agent_from_prior(
             target=target,
             graph=self.graph,
@@ -129,4 +153,23 @@ class RobotAgentFactory:
             detector=detector,
             camera=camera,
             config=self.config,
+            survey=survey,
+        )
+
+    def survey(self, target: str, camera: CameraConfig, detector):
+        """The survey of the run config for one search (None when it does not survey); ``detector`` is the
+        search's (wrapped) detector, which a robot's survey shares."""
+        perception = self.config.perception
+        if not perception.survey.active(self.updates_prior):
+            return None
+        from igv.runs.backends import make_survey
+
+        return make_survey(
+            perception.survey,
+            perception.detector,
+            detector,
+            target=target,
+            graph=self.graph,
+            camera=camera,
+            world_t=self.world_t,
         )

@@ -3,7 +3,8 @@
 Every command builds its backends here (search, bench, compare, demo, replay, the ROS node). The
 simulator's backends (``caption``, ``oracle``, ``sim``) read its world at time t and the frames' ground
 truth, so they need ``world_t``; the real ones (``blip2``, ``grounded-sam``) load local directories and
-never download. ``none`` gives no VLM evidence (a constant score) / no detections.
+never download. ``none`` gives no VLM evidence (a constant score) / no detections. ``make_survey`` builds
+the survey of the anchor vocabulary (``perception.survey``) that runs when a search updates its prior.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from igv.config import DetectorConfig, EmbedderConfig, PerceptionConfig, ScorerConfig
+from igv.config import DetectorConfig, EmbedderConfig, PerceptionConfig, ScorerConfig, SurveyConfig
 from igv.core.observation import CameraConfig
 from igv.perception.base import Detection, Detector, VlmScorer
 
@@ -100,3 +101,35 @@ def make_backends(
     """(scorer, detector) for one target; ``world_t`` only for the simulator's backends."""
     scorer = make_scorer(config.scorer, target=target, embedder=embedder, world_t=world_t)
     return scorer, make_detector(config.detector, camera=camera, world_t=world_t)
+
+
+def make_survey(
+    config: SurveyConfig,
+    detector_config: DetectorConfig,
+    detector: Detector,
+    *,
+    target: str,
+    graph,
+    camera: CameraConfig,
+    world_t: Any = None,
+):
+    """The survey of ``config`` (``igv.planning.survey.Survey``) for a search of ``target`` with the prior
+    ``graph``, or None when there is nothing to survey (``detector: none``, or a vocabulary with nothing
+    but the target). Call it only when the run surveys (``config.active(updates_prior)``).
+
+    The robot's detector is the search's own (its loaded models serve both; GroundingDINO surveys with a
+    multi-phrase prompt); the simulator's is a second ``SimDetector`` on the same world whose stream is
+    seeded by ``config.seed`` (its draws are its own: surveying never changes the search's)."""
+    from igv.planning.survey import Survey, survey_vocabulary
+
+    if detector_config.kind == "none":
+        return None
+    categories = survey_vocabulary(graph, config.vocabulary, target)
+    if not categories:
+        return None
+    if detector_config.kind == "sim":
+        from igv.sim.perception.sim_detector import SimDetector, SimDetectorParams
+
+        _needs_world(detector_config.kind, world_t)
+        detector = SimDetector(world_t, camera, SimDetectorParams(seed=config.seed))
+    return Survey(detector, categories, every=config.every, target=target)

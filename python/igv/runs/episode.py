@@ -51,12 +51,14 @@ def make_setup(houses: str | None, index: int, target: str, relocation: float, s
 
 def load_or_build_prior(setup: SearchSetup, cache: Path, seed: int, progress: bool = False):
     """The scene graph of time T: built by a prior exploration, cached at ``cache``."""
-    from igv.runs.prior import PriorBuildConfig, build_prior
     from igv.scene_graph.graph import SceneGraph
-    from igv.sim.tour import TourConfig
 
     if cache.exists():
         return SceneGraph.load(cache)
+    # Imported only to build: the builder pulls in scipy and the tour (~1 s of start-up on a cached run).
+    from igv.runs.prior import PriorBuildConfig, build_prior
+    from igv.sim.tour import TourConfig
+
     config = PriorBuildConfig(tour=TourConfig(seed=seed))
     graph, _ = build_prior(setup.world_T, config, progress=progress)
     cache.parent.mkdir(parents=True, exist_ok=True)
@@ -86,19 +88,34 @@ def agent_grid(world_T, resolution: float, margin: float):
     return grid_covering(world_T.bounds(), resolution, margin)
 
 
-def build_agent(setup: SearchSetup, graph, config: RunConfig, embedder=None, policy=None) -> IGVAgent:
+def build_agent(
+    setup: SearchSetup, graph, config: RunConfig, embedder=None, policy=None, updates_prior: bool = False
+) -> IGVAgent:
     """The agent of ``config`` for the episode's target, its backends built from ``config.perception``
     (the simulator's read ``setup.world_t``).
 
     ``policy``: the exploration decision (default IGV-RRT with ``config.planner``); the benchmark passes
-    its baselines here."""
-    from igv.runs.backends import make_backends, make_embedder
+    its baselines here. ``updates_prior``: the search's evidence will update ``graph``, so the agent
+    surveys the anchor vocabulary when ``perception.survey.enabled`` is ``auto`` (docs/lifelong.md)."""
+    from igv.runs.backends import make_backends, make_embedder, make_survey
 
     embedder = embedder or make_embedder(config.perception.embedder)
     target = setup.episode.object_category
+    perception = config.perception
     scorer, detector = make_backends(
-        config.perception, target=target, camera=setup.camera, embedder=embedder, world_t=setup.world_t
+        perception, target=target, camera=setup.camera, embedder=embedder, world_t=setup.world_t
     )
+    survey = None
+    if perception.survey.active(updates_prior):
+        survey = make_survey(
+            perception.survey,
+            perception.detector,
+            detector,
+            target=target,
+            graph=graph,
+            camera=setup.camera,
+            world_t=setup.world_t,
+        )
     return agent_from_prior(
         target=target,
         graph=graph,
@@ -109,6 +126,7 @@ def build_agent(setup: SearchSetup, graph, config: RunConfig, embedder=None, pol
         camera=setup.camera,
         config=config,
         policy=policy,
+        survey=survey,
     )
 
 
@@ -126,6 +144,8 @@ def run_episode(
     env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=max_steps)
     obs = env.reset()
     agent.reset()
+    # CPU seconds of this process up to the first step (imports, prior, agent): start-up, load-free.
+    startup_cpu = time.process_time()
     start = time.perf_counter()
     info: dict = {}
     with tqdm(total=env.max_steps, desc="search", disable=not progress, leave=False) as bar:
@@ -139,18 +159,33 @@ def run_episode(
     wall = time.perf_counter() - start
     metrics = dict(info["metrics"])
     metrics["wall_s"] = round(wall, 3)
+    metrics["startup_cpu_s"] = round(startup_cpu, 3)
     metrics["planner_latency_ms"] = _percentiles(
         [t.planning_ms for t in agent.trace.timings if t.planning_ms > 0]
     )
     # Mean per step (stages that run only on some steps, like planning, count 0 elsewhere).
     metrics["step_breakdown_ms"] = {
         stage: round(float(np.mean([getattr(t, stage) for t in agent.trace.timings])), 3)
-        for stage in ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
+        for stage in ("perception_ms", "mapping_ms", "planning_ms", "control_ms", "survey_ms")
     }
     metrics["absences"] = len(agent.trace.absences)
+    if agent.survey is not None:
+        metrics["survey"] = survey_summary(agent)
     metrics["blacklisted_goals"] = len(agent.goals.blacklist)
     metrics["trajectory"] = np.asarray(env.positions).round(3).tolist()
     return metrics
+
+
+def survey_summary(agent: IGVAgent) -> dict:
+    """What the agent's survey did: its vocabulary size, steps surveyed, detections, seconds in total."""
+    trace = agent.trace
+    return {
+        "categories": len(agent.survey.categories),
+        "every": agent.survey.every,
+        "steps": len(trace.survey_steps),
+        "detections": len(trace.survey_detections),
+        "seconds": round(sum(t.survey_ms for t in trace.timings) / 1e3, 3),
+    }
 
 
 def native_planner_settings(agent: IGVAgent) -> dict | None:
@@ -210,6 +245,7 @@ def run_search(
     (``SceneGraph.transformed``), applied to the loaded graph before the IGM is built;
     ``update_prior``: also write the prior updated by this search's evidence there (docs/lifelong.md; with a
     prior transform the updated graph is in the episode's map frame, the transform kept in its metadata);
+    the agent then surveys the anchor vocabulary unless ``perception.survey.enabled`` is false;
     ``search_time``: the evidence's time (default: ``next_search_time`` of the prior, a sequence index)."""
     from igv.viz.episode_figure import episode_figure
 
@@ -224,7 +260,7 @@ def run_search(
     else:
         cache = out / f"prior_{setup.world_T.name}_seed{seed}.json"
         graph = apply_prior_transform(load_or_build_prior(setup, cache, seed, progress), prior_transform)
-    agent = build_agent(setup, graph, config)
+    agent = build_agent(setup, graph, config, updates_prior=update_prior is not None)
     metrics = run_episode(setup, agent, progress=progress, max_steps=max_steps, on_step=on_step)
     metrics["episode"] = setup.episode.to_dict()
     evidence = save_evidence(agent, graph, out, setup.world_T.name, search_time, update_prior)

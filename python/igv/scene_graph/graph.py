@@ -35,7 +35,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from matplotlib.path import Path as MplPath
 from pydantic import BaseModel, ConfigDict, Field
 
 from igv.scene_graph.history import History
@@ -84,8 +83,8 @@ class Room:
         return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
     def contains(self, xy: np.ndarray) -> np.ndarray:
-        """Boolean per (x, y) row: inside the polygon."""
-        return MplPath(self.polygon).contains_points(np.atleast_2d(xy))
+        """Boolean per (x, y) row: inside the polygon (even-odd rule; see ``points_in_polygon``)."""
+        return points_in_polygon(np.atleast_2d(xy), self.polygon)
 
     def boundary_distance(self, xy: np.ndarray) -> float:
         """Distance from one point to the polygon's boundary."""
@@ -333,6 +332,24 @@ def _moved_change(change, rot: np.ndarray, shift: np.ndarray):
     return replace(change, old_centroid=move(change.old_centroid), new_centroid=move(change.new_centroid))
 
 
+def points_in_polygon(xy: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Boolean per (x, y) row of ``xy``: inside ``polygon`` ((M, 2), not closed), by the even-odd rule.
+
+    A horizontal ray from each point crosses the edges whose endpoints straddle its y (half-open in y,
+    so a vertex is counted once); an odd count is inside. Written in numpy rather than with
+    matplotlib's Path so reading a scene graph does not import matplotlib (about 0.5 s of start-up).
+    Points exactly on an edge may fall either side, as with any crossing test.
+    """
+    x, y = xy[:, :1], xy[:, 1:2]  # (N, 1) against the (M,) edges
+    ax, ay = polygon[:, 0], polygon[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    straddles = (ay > y) != (by > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = ax + (y - ay) * (bx - ax) / (by - ay)
+    crossings = straddles & (x < x_cross)
+    return (np.count_nonzero(crossings, axis=1) % 2).astype(bool)
+
+
 def parse_transform(text: str, what: str = "--prior-transform") -> tuple[float, float, float]:
     """``"x,y,yaw"`` (metres, metres, radians; ``yaw`` may end in ``deg`` for degrees) as a tuple."""
     parts = [p.strip() for p in str(text).split(",")]
@@ -573,7 +590,7 @@ def merge_split_anchors(
     apart, which overlap tests cannot join (docs/prior.md: every furniture false positive was such a
     piece). Returns new anchors with ids 0..M-1 (input order of the surviving pieces).
     """
-    from igv.scene_graph.sizes import CATEGORY_MIN_SIZES, CATEGORY_SIZES
+    from igv.knowledge.sizes import CATEGORY_MIN_SIZES, CATEGORY_SIZES
 
     p = params or SplitMergeParams()
     prior = CATEGORY_SIZES if size_prior is None else size_prior

@@ -5,14 +5,20 @@ searches again and again; every search shows where objects are now and where the
 module turns one search's evidence (:class:`SearchEvidence`: its detections and the per-cell observation
 confidence of its map) into a revised graph (:func:`update_graph`, a pure function):
 
-* **confirm / move**: a detection cluster of an anchor's category within ``match_radius`` of it: the
-  belief rises by Bayes with the detector's likelihood ratio, the ground position moves a fraction
-  ``position_gain`` towards the detection (logged as ``move`` when it moved >= ``move_threshold``),
-  ``last_seen`` becomes the search's time;
-* **add**: a trusted detection cluster with no anchor of its category near: a new anchor in the room
-  that contains it, its belief the Bayes posterior of ``new_anchor_prior``;
-* **lose_belief**: an anchor of a *searched* category (the detector only looks for the target) whose
-  footprint was well observed (``observed >= min_observed``) with no detection of its category near:
+* **confirm / move**: a detection cluster of an anchor's category within ``match_radius`` of its
+  footprint box (xy of box_min / box_max, distance 0 inside: a detection is the centre of the *visible*
+  surface, which for a bed or a sofa lies far from the box centre): the belief rises by Bayes with the
+  detector's likelihood ratio; the ground position of a small anchor moves a fraction ``position_gain``
+  towards the detection, a large one's only when the detection lies outside its footprint
+  (:func:`refinement_shift`; logged as ``move`` when it moved >= ``move_threshold``); ``last_seen``
+  becomes the search's time;
+* **add**: a trusted detection cluster with no anchor of its category within ``match_radius`` of the
+  cluster (footprint distance): a new anchor in the room that contains it, its belief the Bayes
+  posterior of ``new_anchor_prior``;
+* **lose_belief**: an anchor of a *searched* category (the target, and the vocabulary of the search's
+  survey when it had one: ``igv.planning.survey``) whose
+  footprint was well observed (``observed >= min_observed``) with no detection of its category within
+  ``match_radius`` of its footprint:
   the belief falls by Bayes with the miss probability of the detection model,
   b' = b (1 - P_d) / (b (1 - P_d) + (1 - b)(1 - f)), P_d = o * P(detect | present, d, a) (``DetectionModel``).
 
@@ -42,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from igv.knowledge.categories import normalise_category
+from igv.perception.detection_model import DetectionModel
 from igv.scene_graph.graph import (
     Anchor,
     Edge,
@@ -64,14 +71,6 @@ class EvidenceFormatError(ValueError):
 
 class EvidenceMismatchError(ValueError):
     """Evidence that does not belong to the graph: another house, or a map grid that covers none of it."""
-
-
-def _sigmoid(x: float) -> float:
-    # Stable for large |x| (a far-away or huge object): no overflow in exp.
-    if x >= 0:
-        return 1.0 / (1.0 + math.exp(-x))
-    e = math.exp(x)
-    return e / (1.0 + e)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,11 +294,17 @@ def evidence_from_agent(
 
     Detections: every detector output the agent recorded (``agent.trace.detections``), category the
     agent's target; a detection is trusted when the detector flagged it trustworthy and it is not within
-    ``blacklist_radius`` of a goal the agent rejected at close range. Observed: M_exp (in view, unoccluded,
-    within explore_range: a target there would have been seen) times the VLM-SM confidence C_t (eq. 8:
-    how close to the optical axis the views were; at the image edge objects are cut off or missed).
-    Nearest view: distance from each cell to the closest robot position of the trajectory (a lower bound of
-    the best viewing distance)."""
+    ``blacklist_radius`` of a goal the agent rejected at close range. With a survey (``agent.survey``,
+    ``igv.planning.survey``) also its detections of the anchor vocabulary (``trace.survey_detections``,
+    each with its category and the detector's trust flag), and the searched categories are the target
+    plus the surveyed vocabulary: a miss counts for every category the detector looked for.
+    Observed: M_exp (in view, unoccluded, within explore_range: a target there would have been seen) times
+    the VLM-SM confidence C_t (eq. 8: how close to the optical axis the views were; at the image edge
+    objects are cut off or missed). Nearest view: distance from each cell to the closest robot position
+    of the trajectory (a lower bound of the best viewing distance). A survey of every k-th frame (k > 1)
+    looked from fewer frames than the target detector: both then come from the surveyed frames alone
+    (``Survey.observed``), so a miss is never counted where a surveyed category was not looked for (the
+    target's misses are then conservative: a subset of its frames)."""
     maps = agent.maps
     grid = maps.grid
     blacklist = [np.asarray(b, dtype=np.float64) for b in agent.goals.blacklist]
@@ -311,14 +316,26 @@ def evidence_from_agent(
         detections.append(
             Detection3D(centroid, agent.target, float(score), bool(trusted) and not rejected, step)
         )
-    explored = np.asarray(maps.explored.mask(), dtype=np.float32)
-    confidence = np.clip(np.asarray(maps.vlm.confidence(), dtype=np.float32), 0.0, 1.0)
+    survey = getattr(agent, "survey", None)
+    searched: tuple[str, ...] = (agent.target,)
     positions = np.asarray(agent.trace.positions, dtype=np.float64).reshape(-1, 2)
+    observed = None
+    if survey is not None:
+        # A rejected goal says the *target* is not there; it says nothing about other categories.
+        for step, category, centroid, score, trusted in agent.trace.survey_detections:
+            detections.append(Detection3D(centroid, category, float(score), bool(trusted), step))
+        searched = tuple(dict.fromkeys((agent.target, *survey.categories)))
+        observed = survey.observed()
+        if observed is not None:
+            positions = positions[np.asarray(agent.trace.survey_steps, dtype=np.int64)]
+    if observed is None:
+        explored = np.asarray(maps.explored.mask(), dtype=np.float32)
+        observed = explored * np.clip(np.asarray(maps.vlm.confidence(), dtype=np.float32), 0.0, 1.0)
     return SearchEvidence(
         time=time,
-        searched_categories=(agent.target,),
+        searched_categories=searched,
         detections=detections,
-        observed=explored * confidence,
+        observed=observed,
         grid_origin=(grid.origin_x, grid.origin_y),
         grid_resolution=grid.resolution,
         nearest_view=trajectory_distance(
@@ -350,72 +367,6 @@ def trajectory_distance(
 
 
 @dataclass(frozen=True)
-class DetectionModel:
-    """P(detect | present, d, a) = recall_max * sigmoid((a - area50) / area_width)
-    * sigmoid((distance50 - d) / distance_width): the simulated detector's error model
-    (``SimDetectorParams``, whose defaults these are), a the visible pixel fraction, d the distance (m).
-
-    For a real detector set the curve to its measured recall: ``recall_max`` at close range, the
-    distance ``distance50`` and pixel fraction ``area50`` where recall halves (``docs/lifelong.md``).
-    ``hfov_deg`` and ``aspect`` (H / W) are the camera's, to turn an object's size into a pixel fraction;
-    ``camera_height`` (m) its mount height, to know from how far a high or low object is in the frame."""
-
-    recall_max: float = 0.95
-    area50: float = 0.0015
-    area_width: float = 0.0005
-    distance50: float = 4.0
-    distance_width: float = 0.4
-    hfov_deg: float = 79.0
-    aspect: float = 0.75
-    camera_height: float = 0.88
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.recall_max <= 1.0:
-            raise ValueError(f"recall_max must be in [0, 1], got {self.recall_max}")
-        for name in ("area_width", "distance_width", "aspect"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 < self.hfov_deg < 180.0:
-            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
-
-    @classmethod
-    def like(cls, detector_params: Any, camera: Any = None) -> DetectionModel:
-        """The model of any object with the same field names (e.g. ``SimDetectorParams``) and a camera
-        with ``hfov_deg``, ``width`` and ``height`` (e.g. ``CameraConfig``)."""
-        names = ("recall_max", "area50", "area_width", "distance50", "distance_width")
-        values = {n: float(getattr(detector_params, n)) for n in names}
-        if camera is not None:
-            values["hfov_deg"] = float(camera.hfov_deg)
-            values["aspect"] = float(camera.height) / float(camera.width)
-            values["camera_height"] = float(camera.mount_height)
-        return cls(**values)
-
-    def probability(self, area_fraction: float, distance: float) -> float:
-        """P(detect | present) in one view of pixel fraction ``area_fraction`` at ``distance`` metres."""
-        if not math.isfinite(distance):
-            return 0.0
-        area = _sigmoid((area_fraction - self.area50) / self.area_width)
-        near = _sigmoid((self.distance50 - distance) / self.distance_width)
-        return self.recall_max * area * near
-
-    def distance_in_view(self, height: float) -> float:
-        """The closest ground distance at which a point at ``height`` is inside the vertical field of view of
-        a level camera: |height - camera_height| / tan(vfov / 2), tan(vfov / 2) = tan(hfov / 2) * aspect."""
-        tan_half_v = math.tan(math.radians(self.hfov_deg) / 2.0) * self.aspect
-        return abs(height - self.camera_height) / tan_half_v
-
-    def area_fraction(self, extent: np.ndarray, distance: float) -> float:
-        """Pixel fraction of a box of ``extent`` (dx, dy, dz) at ``distance``: its mean projected area
-        (Cauchy: a quarter of the surface, (dx dy + dx dz + dy dz) / 2) over the image's footprint at that
-        distance, (2 d tan(hfov / 2))^2 * aspect."""
-        dx, dy, dz = (float(v) for v in extent)
-        mean_area = 0.5 * (dx * dy + dx * dz + dy * dz)
-        half = math.tan(math.radians(self.hfov_deg) / 2.0)
-        image = (2.0 * distance * half) ** 2 * self.aspect
-        return mean_area / image if image > 0 else 1.0
-
-
-@dataclass(frozen=True)
 class UpdateParams:
     """Constants of :func:`update_graph` (``docs/lifelong.md``; metres unless stated)."""
 
@@ -427,9 +378,9 @@ class UpdateParams:
     untrusted_false_positive_rate: float = 0.2
     min_score: float = 0.3  # detections below this are ignored (AgentConfig.min_detection_score)
     cluster_radius: float = 0.5  # detections of one category this close (ground plane) are one object
-    match_radius: float = (
-        0.6  # a cluster this close to an anchor of its category is that anchor (goal_match_radius)
-    )
+    # A cluster this close to the footprint box of an anchor of its category (0 inside) is that anchor
+    # (goal_match_radius); the box, not the centroid: a detection is the centre of the visible surface.
+    match_radius: float = 0.6
     min_observed: float = 0.5  # an anchor's footprint observed at least this well can lose belief
     min_view_distance: float = 1.0  # views closer than this do not count as better (TrustPolicy.min_distance)
     default_view_distance: float = 2.0  # viewing distance when the evidence has no nearest_view
@@ -437,6 +388,10 @@ class UpdateParams:
     belief_floor: float = 0.02  # beliefs never fall below this: the anchor stays, contributes ~nothing
     new_anchor_prior: float = 0.5  # P(a new detection cluster is a real object) before its likelihood
     position_gain: float = 0.5  # a confirmed anchor moves this fraction of the way to the detection
+    # An anchor whose footprint's longer side is at most this is "small": the visible-surface centre of any
+    # view lies within half of it (0.25 m) of the box centre, so every matching detection refines its
+    # centroid. A larger anchor moves only for a detection outside its footprint (refinement_shift).
+    small_anchor_size: float = 0.5
     move_threshold: float = 0.1  # a confirmation that moves the anchor this far is logged as "move"
     new_anchor_size: float = 0.2  # box side of an added anchor (the detection has no extent)
     room_margin: float = 0.3  # EdgeParams.room_margin for added and moved anchors
@@ -459,7 +414,13 @@ class UpdateParams:
             raise ValueError(
                 f"need 0 < belief_floor < belief_max, got {self.belief_floor}, {self.belief_max}"
             )
-        for name in ("cluster_radius", "match_radius", "new_anchor_size", "default_view_distance"):
+        for name in (
+            "cluster_radius",
+            "match_radius",
+            "new_anchor_size",
+            "default_view_distance",
+            "small_anchor_size",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("max_changes", "max_evidence"):
@@ -599,18 +560,36 @@ def detection_probability(
     return o, o * model.probability(model.area_fraction(anchor.box_max - anchor.box_min, d), d)
 
 
+def footprint_distance(anchor: Anchor, xy: np.ndarray) -> float:
+    """Ground-plane distance (m) from ``xy`` to the anchor's footprint box (xy of box_min / box_max), 0
+    inside or on its edge. Detections are matched by it, not by the centroid distance: a detection's
+    position is the centre of the object's *visible* surface, which for a 2 m bed seen from its foot lies
+    ~1 m from the box centre but inside the box."""
+    lo, hi = anchor.footprint
+    p = np.asarray(xy, dtype=np.float64)[:2]
+    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+    return float(np.hypot(gap[0], gap[1]))
+
+
+def _near_anchor(anchor: Anchor, clusters: list[_Cluster], radius: float) -> bool:
+    """A cluster of the anchor's category within ``radius`` of its footprint."""
+    cat = normalise_category(anchor.category)
+    return any(c.category == cat and footprint_distance(anchor, c.position) <= radius for c in clusters)
+
+
 def _match(graph: SceneGraph, clusters: list[_Cluster], radius: float) -> list[tuple[int, int]]:
-    """One-to-one (anchor index, cluster index) pairs of one category within ``radius``, closest first."""
+    """One-to-one (anchor index, cluster index) pairs of one category whose footprint distance is within
+    ``radius``, closest first; ties (several footprints containing the cluster) go to the closer centroid."""
     pairs = []
     for ci, c in enumerate(clusters):
         pos = c.position[:2]
         for ai, a in enumerate(graph.anchors):
             if normalise_category(a.category) == c.category:
-                dist = float(np.linalg.norm(a.centroid[:2] - pos))
+                dist = footprint_distance(a, pos)
                 if dist <= radius:
-                    pairs.append((dist, ai, ci))
+                    pairs.append((dist, float(np.linalg.norm(a.centroid[:2] - pos)), ai, ci))
     used_a, used_c, out = set(), set(), []
-    for _, ai, ci in sorted(pairs):
+    for _, _, ai, ci in sorted(pairs):
         if ai not in used_a and ci not in used_c:
             used_a.add(ai)
             used_c.add(ci)
@@ -646,9 +625,10 @@ def update_graph(
 
 
 def _confirm(a: Anchor, c: _Cluster, evidence: SearchEvidence, eid: str, p: UpdateParams) -> Change:
-    """Anchor ``a`` seen again as cluster ``c``: belief by Bayes, ground position (mu_k of eq. 3) refined."""
+    """Anchor ``a`` seen again as cluster ``c``: belief by Bayes, ground position (mu_k of eq. 3) refined
+    by :func:`refinement_shift`."""
     old_b, old_c = a.belief, centroid_tuple(a.centroid)
-    shift = p.position_gain * (c.position[:2] - a.centroid[:2])
+    shift = refinement_shift(a, c.position, p)
     a.centroid[:2] += shift
     a.box_min[:2] += shift
     a.box_max[:2] += shift
@@ -658,6 +638,23 @@ def _confirm(a: Anchor, c: _Cluster, evidence: SearchEvidence, eid: str, p: Upda
     a.confirmed_by = evidence.source
     kind = "move" if float(np.linalg.norm(shift)) >= p.move_threshold else "confirm"
     return Change(evidence.time, eid, a.id, kind, old_b, old_c, a.belief, centroid_tuple(a.centroid))
+
+
+def refinement_shift(a: Anchor, position: np.ndarray, p: UpdateParams) -> np.ndarray:
+    """The ground shift (2,) of anchor ``a`` confirmed by a detection at ``position``.
+
+    * small anchor (longer footprint side <= ``small_anchor_size``): its centroid is a good estimate of
+      where a detection lands, so it moves ``position_gain`` of the way to the detection,
+      shift = g (x - mu_k);
+    * large anchor: a detection is the centre of one view's visible surface, a point *of* the object, not
+      its centre. Inside the footprint it says nothing about where the centre is: no shift. Outside it
+      the object moved: the box moves ``position_gain`` of the way to containing the detection,
+      shift = g (x - q), q the footprint point closest to x (the smallest move the evidence asks for)."""
+    xy = np.asarray(position, dtype=np.float64)[:2]
+    lo, hi = a.footprint
+    if float(np.max(hi - lo)) <= p.small_anchor_size:
+        return p.position_gain * (xy - a.centroid[:2])
+    return p.position_gain * (xy - np.clip(xy, lo, hi))
 
 
 def _lose_belief(
@@ -675,13 +672,9 @@ def _lose_belief(
         cat = normalise_category(a.category)
         if ai in matched or cat not in searched:
             continue
-        # A detection of its category near it explains it (two objects seen as one cluster): no miss.
-        near = (
-            np.linalg.norm(c.position[:2] - a.centroid[:2]) <= p.match_radius
-            for c in clusters
-            if c.category == cat
-        )
-        if any(near):
+        # A detection of its category within match_radius of its footprint explains it (two objects seen
+        # as one cluster, or the cluster went to another anchor): no miss.
+        if _near_anchor(a, clusters, p.match_radius):
             continue
         o, p_detect = detection_probability(a, evidence, p)
         if o < p.min_observed:
@@ -697,16 +690,16 @@ def _lose_belief(
 def _add(
     graph: SceneGraph, clusters: list[_Cluster], evidence: SearchEvidence, eid: str, p: UpdateParams
 ) -> list[Change]:
-    """New anchors for trusted clusters with no anchor of their category within match_radius."""
+    """New anchors for trusted clusters with no anchor of their category within match_radius (of its
+    footprint)."""
     changes = []
     next_id = max((a.id for a in graph.anchors), default=-1) + 1
     for c in clusters:
         if not c.trusted:
             continue  # untrusted clusters only confirm: a border-cut view or a rejected goal adds nothing
         pos = c.position
-        same = (a for a in graph.anchors if normalise_category(a.category) == c.category)
-        if any(np.linalg.norm(a.centroid[:2] - pos[:2]) <= p.match_radius for a in same):
-            continue  # a second cluster of an anchor already confirmed
+        if any(_near_anchor(a, [c], p.match_radius) for a in graph.anchors):
+            continue  # a second cluster of an anchor already confirmed (e.g. both ends of a sofa)
         half = 0.5 * p.new_anchor_size
         anchor = Anchor(
             id=next_id,

@@ -143,7 +143,10 @@ class RoomTour:
         # An image column without any return is a wall inside the camera's near blind zone (a level camera
         # at 0.88 m always sees the floor within ~1.5 m), not open space: do not look through it.
         self.explored = native_core().mapping.ExploredMask(
-            world.grid, explore_range=self.config.explore_range, empty_column_range=self.camera.min_depth
+            world.grid,
+            explore_range=self.config.explore_range,
+            visibility="sector",
+            empty_column_range=self.camera.min_depth,
         )
         self._blacklist = np.zeros(self.navigable.shape, dtype=bool)
         self._centres = world.cell_centres()

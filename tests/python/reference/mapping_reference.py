@@ -1,9 +1,10 @@
 """Readable full-map numpy references for the native map layers (the C++ in ``cpp/igv/mapping``).
 
 Each function evaluates its definition on every grid cell, the obvious way, so that tests can compare the
-native implementation against it (to 1e-6) and benchmarks can time a VLFM-style full-map update against the
-native wedge-only update. Definitions follow ``visible_wedge.hpp``, ``explored_mask.hpp``,
-``vlm_score_map.hpp`` and ``info_gain_map.hpp``; equations are the paper's (eqs. 3, 5, 7-9, 11, 12).
+native implementation against it (exactly for masks, to 1e-6 for values) and benchmarks can time a
+VLFM-style full-map update against the native wedge-only update. Definitions follow ``visible_wedge.hpp``,
+``explored_mask.hpp``, ``vlm_score_map.hpp`` and ``info_gain_map.hpp``; equations are the paper's (eqs. 3, 5,
+7-9, 11, 12).
 
 Grids are duck-typed: any object with ``origin_x``, ``origin_y``, ``resolution``, ``width`` and ``height``
 (``igv._core.mapping.Grid2D`` or :class:`GridSpec`). Arrays are (height, width), indexed ``[row, col]`` with
@@ -84,6 +85,84 @@ def back_project(depth: np.ndarray, pose: np.ndarray | tuple[float, ...], hfov: 
     return np.array([x, y, z]) + d[..., None] * rays
 
 
+def camera_axes(pose: np.ndarray | tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World (forward, right, down) of the camera (pinhole.hpp's camera_axes)."""
+    _, _, _, yaw, pitch = _pose5(pose)
+    forward = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+    right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+    return forward, right, np.cross(forward, right)
+
+
+def floor_depth_span(height: int, pose: np.ndarray | tuple[float, ...], hfov_focal: float) -> np.ndarray:
+    """Per image row, the z-buffer depth span of the floor it covers (inf when its upper edge does not
+    point below the horizon): the floor depth along a ray of row coordinate r is
+    -z / (((r - H/2) / f) down_z + forward_z)."""
+    _, _, z, _, _ = _pose5(pose)
+    forward, _, down = camera_axes(pose)
+    edges = np.arange(height + 1, dtype=np.float64)
+    ray_z = (edges - 0.5 * height) / hfov_focal * down[2] + forward[2]
+    with np.errstate(divide="ignore"):
+        depth = np.where(ray_z < 0.0, -z / ray_z, np.inf)
+    finite = np.isfinite(depth[:-1]) & np.isfinite(depth[1:])
+    return np.where(finite, np.where(finite, depth[:-1], 0.0) - np.where(finite, depth[1:], 0.0), np.inf)
+
+
+def visible_wedge(
+    grid: GridLike,
+    depth: np.ndarray,
+    pose: np.ndarray | tuple[float, ...],
+    hfov: float,
+    range_limit: float,
+    obstacle_z_min: float = DEFAULT_OBSTACLE_Z_MIN,
+    obstacle_z_max: float = DEFAULT_OBSTACLE_Z_MAX,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(seen (H, W) bool, theta_rel (H, W) radians) over the whole map (visible_wedge.hpp).
+
+    A cell is seen when its centre is in the FOV sector (horizontal distance <= range_limit, |left| <=
+    forward tan(hfov/2), or the camera's own cell) and either (a) its floor point projects into a pixel whose
+    return is a floor return (z < obstacle_z_min) no nearer than the floor point's depth minus the pixel
+    row's floor span and one cell, or (b) a return with z <= obstacle_z_max lands in it.
+    """
+    x, y, z, yaw, _ = _pose5(pose)
+    height, width = depth.shape
+    f = focal_length(width, hfov)
+    xs, ys = cell_centres(grid)
+    dx, dy = xs - x, ys - y
+    forward = dx * math.cos(yaw) + dy * math.sin(yaw)
+    left = -dx * math.sin(yaw) + dy * math.cos(yaw)
+    in_sector = (dx * dx + dy * dy <= range_limit**2) & (
+        ~(np.abs(left) > forward * math.tan(0.5 * hfov)) | ((forward == 0.0) & (left == 0.0))
+    )
+    # (a) the floor point below each cell centre, in camera coordinates.
+    axis_f, axis_r, axis_d = camera_axes(pose)
+    dz = -z
+    zc = dx * axis_f[0] + dy * axis_f[1] + dz * axis_f[2]
+    xc = dx * axis_r[0] + dy * axis_r[1] + dz * axis_r[2]
+    yc = dx * axis_d[0] + dy * axis_d[1] + dz * axis_d[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = 0.5 * width + f * xc / zc
+        v = 0.5 * height + f * yc / zc
+    in_image = (zc > 0.0) & (u >= 0.0) & (u < width) & (v >= 0.0) & (v < height)
+    ui = np.where(in_image, u, 0).astype(int)
+    vi = np.where(in_image, v, 0).astype(int)
+    points = back_project(depth, pose, hfov)
+    with np.errstate(invalid="ignore"):
+        floor_pixel = points[..., 2] < obstacle_z_min
+    tolerance = floor_depth_span(height, pose, f)
+    pixel_depth = depth.astype(np.float64)[vi, ui]
+    with np.errstate(invalid="ignore"):
+        reached = in_image & floor_pixel[vi, ui] & (pixel_depth >= zc - tolerance[vi] - grid.resolution)
+    # (b) the cells returns land in.
+    landed = np.zeros((grid.height, grid.width), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        keep = np.isfinite(points[..., 0]) & (points[..., 2] <= obstacle_z_max)
+    cols = np.floor((points[..., 0][keep] - grid.origin_x) / grid.resolution)
+    rows = np.floor((points[..., 1][keep] - grid.origin_y) / grid.resolution)
+    inside = (cols >= 0) & (cols < grid.width) & (rows >= 0) & (rows < grid.height)
+    landed[rows[inside].astype(int), cols[inside].astype(int)] = True
+    return in_sector & (reached | landed), np.arctan2(left, forward)
+
+
 def column_ranges(
     depth: np.ndarray,
     pose: np.ndarray | tuple[float, ...],
@@ -117,7 +196,7 @@ def column_ranges(
     return ranges
 
 
-def visible_wedge(
+def visible_sector(
     grid: GridLike,
     depth: np.ndarray,
     pose: np.ndarray | tuple[float, ...],
@@ -127,7 +206,7 @@ def visible_wedge(
     obstacle_z_max: float = DEFAULT_OBSTACLE_Z_MAX,
     empty_column_range: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(visible (H, W) bool, theta_rel (H, W) radians) over the whole map.
+    """The previous model (visibility "sector"): (visible (H, W) bool, theta_rel (H, W) radians).
 
     A cell is visible when |theta_rel| <= hfov/2 and its centre's horizontal distance d satisfies
     d <= min(column range of its bin, range_limit); theta_rel = atan2(left, forward) from the heading.
@@ -149,6 +228,12 @@ def visible_wedge(
     return visible, theta
 
 
+def _wedge(grid, depth, pose, hfov, range_limit, visibility: str = "rays", **options):
+    if visibility == "sector":
+        return visible_sector(grid, depth, pose, hfov, range_limit, **options)
+    return visible_wedge(grid, depth, pose, hfov, range_limit, **options)
+
+
 def explored_update(
     mask: np.ndarray,
     grid: GridLike,
@@ -159,7 +244,7 @@ def explored_update(
     **wedge_options: float,
 ) -> np.ndarray:
     """M_exp after one frame: the old mask OR the visible wedge up to explore_range (uint8)."""
-    visible, _ = visible_wedge(grid, depth, pose, hfov, explore_range, **wedge_options)
+    visible, _ = _wedge(grid, depth, pose, hfov, explore_range, **wedge_options)
     return (mask.astype(bool) | visible).astype(np.uint8)
 
 
@@ -184,7 +269,7 @@ def vlm_update(
 
     Only visible cells change, and a cell with C + c == 0 keeps its state.
     """
-    visible, theta = visible_wedge(grid, depth, pose, hfov, max_range, **wedge_options)
+    visible, theta = _wedge(grid, depth, pose, hfov, max_range, **wedge_options)
     c = np.where(visible, instantaneous_confidence(theta, hfov), 0.0)
     old_c = confidence.astype(np.float64)
     old_v = value.astype(np.float64)

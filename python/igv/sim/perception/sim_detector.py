@@ -10,7 +10,8 @@ fires a false positive with probability ``false_positive_rate`` times the same a
 reported as the target (``extras["true_category"]`` keeps the truth for evaluation). Masks are the
 instance's visible pixels, points come from the depth, and a detection closer than
 ``TrustPolicy.min_distance`` (1 m) or touching the image border is flagged untrustworthy, as VLFM does.
-Draws are seeded per frame.
+Draws are seeded per frame. ``detect_many`` (the survey of a vocabulary) applies the same model to every
+(visible instance, category) pair in one pass, from its own seeded stream.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from igv.perception.base import (
     Detector,
     TrustPolicy,
     check_camera_size,
+    check_categories,
     check_observation,
     check_target,
     mask_box,
@@ -87,6 +89,7 @@ class SimDetector(Detector):
         self.world = world
         self.camera = camera or CameraConfig()
         self.params = params or SimDetectorParams()
+        self._pairs: dict[tuple[str, ...], dict[str, list[tuple[int, bool]]]] = {}
 
     def detect(self, obs: SimObservation, target: str) -> list[Detection]:
         """Detections of ``target`` (true ones and confusions), best score first."""
@@ -103,17 +106,66 @@ class SimDetector(Detector):
             true_positive = category_matches(v.category, name)
             if not true_positive and not are_confusable(v.category, name):
                 continue
-            factor = p.visibility_factor(v.pixels / (h * w), v.distance)
-            prob = (p.recall_max if true_positive else p.false_positive_rate) * factor
-            if u_detect >= prob:
-                continue
-            if true_positive:
-                score = float(np.clip(prob + p.score_jitter * (2.0 * u_score - 1.0), 0.0, 1.0))
-            else:
-                score = float(np.clip(p.false_positive_score_scale * factor * u_score, 0.0, 1.0))
-            detections.append(self._detection(obs, v.instance_id, v.category, name, score))
+            score = self._draw(
+                true_positive, p.visibility_factor(v.pixels / (h * w), v.distance), u_detect, u_score
+            )
+            if score is not None:
+                detections.append(self._detection(obs, v.instance_id, v.category, name, score))
         detections.sort(key=lambda d: -d.score)
         return detections
+
+    def detect_many(self, obs: SimObservation, categories) -> list[Detection]:
+        """Detections of the categories in one pass over the visible instances (the survey,
+        docs/lifelong.md), best score first. Each (instance, category) pair is drawn like :meth:`detect`
+        draws it (same recall curve, same confusions) from the survey's own stream (salt ``sim-survey``):
+        surveying a frame never changes what the target search draws, and one pair's draws do not depend
+        on which other pairs exist. An instance is then reported once, under its best-scoring name, as a
+        multi-phrase GroundingDINO prompt names each box by its best phrase (``GroundedSamLabeller``): a
+        look-alike only wins when the true name was missed (or is not in ``categories``)."""
+        h, w = check_observation(obs, GROUND_TRUTH_LAYERS)
+        check_camera_size(self.camera, h, w)
+        names = tuple(check_categories(categories))
+        p = self.params
+        candidates = visible_instances(obs, self.world)
+        rng = frame_rng(p.seed, "sim-survey", obs)
+        draws = rng.random((len(candidates), len(names), 2))  # fixed draws per (instance, category)
+        detections = []
+        for v, row in zip(candidates, draws, strict=True):
+            pairs = self._survey_pairs(v.category, names)
+            if not pairs:
+                continue
+            factor = p.visibility_factor(v.pixels / (h * w), v.distance)
+            best: tuple[float, int] | None = None
+            for k, true_positive in pairs:
+                score = self._draw(true_positive, factor, row[k, 0], row[k, 1])
+                if score is not None and (best is None or score > best[0]):
+                    best = (score, k)
+            if best is not None:
+                detections.append(self._detection(obs, v.instance_id, v.category, names[best[1]], best[0]))
+        detections.sort(key=lambda d: -d.score)
+        return detections
+
+    def _survey_pairs(self, category: str, names: tuple[str, ...]) -> list[tuple[int, bool]]:
+        """(index into ``names``, true positive?) of the names a visible ``category`` can be reported as:
+        its own and its look-alikes (cached per vocabulary: a frame asks for every visible instance)."""
+        table = self._pairs.setdefault(names, {})
+        if category not in table:
+            table[category] = [
+                (k, category_matches(category, n))
+                for k, n in enumerate(names)
+                if category_matches(category, n) or are_confusable(category, n)
+            ]
+        return table[category]
+
+    def _draw(self, true_positive: bool, factor: float, u_detect: float, u_score: float) -> float | None:
+        """The score of one candidate, or None when it is missed (module docstring's error model)."""
+        p = self.params
+        prob = (p.recall_max if true_positive else p.false_positive_rate) * factor
+        if u_detect >= prob:
+            return None
+        if true_positive:
+            return float(np.clip(prob + p.score_jitter * (2.0 * u_score - 1.0), 0.0, 1.0))
+        return float(np.clip(p.false_positive_score_scale * factor * u_score, 0.0, 1.0))
 
     def _detection(
         self, obs: SimObservation, instance_id: int, category: str, target: str, score: float
