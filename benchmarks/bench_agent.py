@@ -26,8 +26,6 @@ Targets: agent step <= 5 ms median CPU (issue 17); the scaling ratios <= 1.3.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import tempfile
 import time
@@ -36,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _emit import emit  # noqa: E402
+from _emit import command_line, emit, machine, readme_row  # noqa: E402
 from igv import native_core  # noqa: E402
 from igv.config import RunConfig  # noqa: E402
 from igv.core.observation import Observation  # noqa: E402
@@ -152,6 +150,41 @@ def public(row: dict) -> dict:
     return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
+def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list[dict]:
+    """The README rows: the whole agent step (CPU median over the episodes' medians, one core) and the
+    per-step mapping cost of the 168 m2 house against the 26 m2 one (each on its own frames)."""
+    walls = [r["agent_step_wall_ms"]["median"] for r in rows]
+    out = [
+        readme_row(
+            f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes",
+            float(np.median(walls)),
+            "ms",
+            low=min(walls),
+            high=max(walls),
+            cpu=step_cpu,
+            target=f"<= {TARGET_STEP_CPU_MS:g} ms (CPU)",
+            met=step_cpu <= TARGET_STEP_CPU_MS,
+        )
+    ]
+    if scaling:
+        large = scaling["large"]["mapping_replay_cpu_ms"]
+        out.append(
+            readme_row(
+                "mapping per step in a 168 m2 house, its own episode",
+                large["median"],
+                "ms",
+                low=large["p10"],
+                high=large["p90"],
+                cpu=large["median"],
+                reference="the per-step mapping CPU of a 26 m2 house (same grid, other frames)",
+                ratio=scaling["houses_ratio"],
+                target=f"<= {TARGET_SCALING:g}x the 26 m2 house",
+                met=scaling["houses_ratio"] <= TARGET_SCALING,
+            )
+        )
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None)
@@ -213,7 +246,10 @@ def main() -> None:
         "episodes": [public(r) for r in rows],
         "scaling": scaling,
         "summary": summary,
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+        "machine": machine(),
+        "command": command_line(sys.argv),
+        "quick": False,
+        "readme": readme_rows(rows, scaling, step_cpu),
     }
     emit(result, args.json)
 

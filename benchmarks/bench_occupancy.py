@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -36,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _emit import emit  # noqa: E402
+from _emit import command_line, emit, machine, readme_row  # noqa: E402
 from igv import native_core  # noqa: E402
 from igv.core.observation import CameraConfig  # noqa: E402
 
@@ -207,6 +205,31 @@ def bench(grid, frames, cfg: CameraConfig, octree_resolution: float, repeats: in
     }
 
 
+SCENARIO_NAMES = {
+    "episode": "a recorded episode, bundled house",
+    "episode_large": "a recorded episode, 168 m2 house",
+    "loop": "a synthetic loop",
+}
+
+
+def readme(name: str, r: dict) -> dict:
+    """The README row of one scenario: batched insert + projection against OctoMap's own insertion."""
+    c, w = r["cpu_ms"]["insert_project"], r["wall_ms"]["insert_project"]
+    return readme_row(
+        f"OctoMap insert + 2D projection at 0.1 m, {SCENARIO_NAMES.get(name, name)} "
+        f"(cell agreement with the library's insertion {r['cell_agreement_final']})",
+        w["median"],
+        "ms",
+        low=w["p10"],
+        high=w["p90"],
+        cpu=c["median"],
+        reference="faster than OctoMap's insertPointCloud on the same frames",
+        ratio=r["reference_over_batched_cpu"],
+        target=f"<= {TARGET_MS:g} ms (CPU)",
+        met=bool(r["meets_target_cpu"]),
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
@@ -236,8 +259,11 @@ def main() -> None:
         "scenarios": {
             name: bench(g, f, cfg, args.octree_resolution, args.repeats) for name, (g, f) in scenarios.items()
         },
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+        "machine": machine(),
+        "command": command_line(sys.argv),
+        "quick": False,
     }
+    result["readme"] = [readme(name, r) for name, r in result["scenarios"].items()]
     print(f"{'scenario':13s} {'step':26s} {'cpu med':>8s} {'p10':>7s} {'p90':>7s} {'wall med':>9s}")
     for name, r in result["scenarios"].items():
         for step in ("insert_project", "reference_insert_project", "project", "frontiers"):

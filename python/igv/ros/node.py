@@ -486,7 +486,10 @@ class IgvNode:
         self._last_map_time = -math.inf
         self._last_marker_time = -math.inf
         self._last_status: str | None = None
-        self.cmd_pub = rospy.Publisher(t.cmd_vel, Twist, queue_size=1)
+        # Synchronous (queue_size=None): publish() writes to the socket before it returns. With a queue the
+        # zero Twist of stop_robot, published as the node shuts down, could be dropped with its writer
+        # thread on a loaded machine, leaving the robot's last command in force.
+        self.cmd_pub = rospy.Publisher(t.cmd_vel, Twist, queue_size=None)
         self.subgoal_pub = rospy.Publisher(t.subgoal, PoseStamped, queue_size=1, latch=True)
         self.status_pub = rospy.Publisher(t.status, String, queue_size=10, latch=True)
         self.marker_pub = rospy.Publisher(t.markers, MarkerArray, queue_size=1)

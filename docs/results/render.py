@@ -1,0 +1,259 @@
+"""Renders the before/after tables of docs/results.md from the committed benchmark records.
+
+    .venv/bin/python docs/results/render.py            # print the blocks
+    .venv/bin/python docs/results/render.py --write    # rewrite the marked blocks of docs/results.md
+    .venv/bin/python docs/results/render.py --check    # exit 1 when docs/results.md differs from the records
+
+Each block in ``BLOCKS`` pairs two ``results.jsonl.gz`` files (under ``docs/results/``) on the same
+(episode, method) and prints, per method, N, SR and SPL before and after, the paired differences
+(after - before, points) with the paired bootstrap p, and McNemar's exact test on success (b: only
+after succeeds, c: only before). Comparisons of fewer than 30 pairs are flagged, as ``igv report`` does.
+The numbers in the tables are therefore never typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from igv.bench.stats import MIN_PAIRS, mcnemar_exact, paired_bootstrap
+
+HERE = Path(__file__).resolve().parent
+RESULTS_MD = HERE.parent / "results.md"
+# name -> (before records, after records, methods to show): paths relative to docs/results/.
+BLOCKS = {
+    "large-dev": (
+        "large_dev_before/results.jsonl.gz",
+        "large_dev_after/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "vlfm"),
+    ),
+    "large-dev-visibility": (
+        "large_dev_after_sector/results.jsonl.gz",
+        "large_dev_after/results.jsonl.gz",
+        ("igv-rrt",),
+    ),
+    "dev-visibility": (
+        "dev_after_sector/results.jsonl.gz",
+        "dev_after/results.jsonl.gz",
+        ("igv-rrt",),
+    ),
+    "dev-before-after": (
+        "protocol_tr0/igv_rows_results.jsonl.gz",
+        "dev_after/results.jsonl.gz",
+        ("igv-rrt",),
+    ),
+}
+
+
+def load(path: Path) -> dict[tuple[str, str], dict]:
+    """(episode_id, method) -> record of a results file; the last record of a pair wins (resumed runs)."""
+    records = {}
+    with gzip.open(path, "rt", encoding="utf-8") as f:
+        for line in f:
+            r = json.loads(line)
+            records[(r["episode_id"], r["method"])] = r
+    return records
+
+
+def method_row(before: dict, after: dict, method: str) -> str:
+    keys = sorted(k for k in after if k[1] == method and k in before)
+    if not keys:
+        return f"| {method} | 0 | | | | | |"
+    b_sr = np.array([float(before[k]["success"]) for k in keys])
+    a_sr = np.array([float(after[k]["success"]) for k in keys])
+    b_spl = np.array([float(before[k]["spl"]) for k in keys])
+    a_spl = np.array([float(after[k]["spl"]) for k in keys])
+    sr_test = paired_bootstrap(a_sr, b_sr)
+    spl_test = paired_bootstrap(a_spl, b_spl)
+    mc = mcnemar_exact(a_sr, b_sr)
+    flag = " (n < 30)" if len(keys) < MIN_PAIRS else ""
+
+    def diff(test) -> str:
+        return f"{100 * test.mean_diff:+.1f} (p {test.p_value:.2f})"
+
+    return (
+        f"| {method} | {len(keys)}{flag} | {100 * b_sr.mean():.1f} / {100 * b_spl.mean():.1f} | "
+        f"{100 * a_sr.mean():.1f} / {100 * a_spl.mean():.1f} | {diff(sr_test)} | "
+        f"{mc.b} / {mc.c}, p {mc.p_value:.2f} | {diff(spl_test)} |"
+    )
+
+
+def render_block(name: str) -> str:
+    before_path, after_path, methods = BLOCKS[name]
+    before, after = load(HERE / before_path), load(HERE / after_path)
+    lines = [
+        f"Before: `docs/results/{before_path}`; after: `docs/results/{after_path}`; paired on the same episodes.",
+        "",
+        "| Method | N | before SR / SPL | after SR / SPL | dSR (p) | McNemar b / c | dSPL (p) |",
+        "|---|---:|---|---|---|---|---|",
+    ]
+    lines += [method_row(before, after, m) for m in methods]
+    return "\n".join(lines)
+
+
+SIZE_BLOCKS = {
+    # name -> (records, methods): SR / SPL on the episodes whose target the detector finds from closer
+    # than maps.explore_range (the issue-15 diagnosis) and on the others.
+    "large-dev-by-size": ("large_dev_before/results.jsonl.gz", ("igv-rrt", "igm+vlm", "igm+explored", "vlfm")),
+}
+
+
+def render_size_block(name: str) -> str:
+    from igv.core.observation import CameraConfig
+    from igv.mapping.state import MapConfig
+    from igv.runs.agent import maps_for_target
+
+    path, methods = SIZE_BLOCKS[name]
+    records = load(HERE / path)
+    cap = MapConfig().explore_range
+    reach = {c: maps_for_target(MapConfig(), c, CameraConfig()).explore_range for _, c in _categories(records)}
+    episodes = sorted({e for e, m in records if all((e, x) in records for x in methods)})
+    lines = [
+        f"Records: `docs/results/{path}` (episodes every method ran). Small: the detector finds the target "
+        f"from closer than explore_range = {cap:g} m (`igv.perception.detection_model`).",
+        "",
+        "| Method | small targets: N, SR / SPL | other targets: N, SR / SPL |",
+        "|---|---|---|",
+    ]
+    for m in methods:
+        cells = []
+        for small in (True, False):
+            sel = [e for e in episodes if (reach[records[(e, m)]["category"]] < cap) == small]
+            sr = 100 * np.mean([records[(e, m)]["success"] for e in sel]) if sel else float("nan")
+            spl = 100 * np.mean([records[(e, m)]["spl"] for e in sel]) if sel else float("nan")
+            cells.append(f"{len(sel)}, {sr:.1f} / {spl:.1f}")
+        lines.append(f"| {m} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def _categories(records: dict) -> set[tuple[str, str]]:
+    return {(r["episode_id"], r["category"]) for r in records.values()}
+
+
+SUMMARY_BLOCKS = {
+    # name -> (summary.json of `igv report`, level): every method's SR / SPL and the paired tests.
+    "large-dev-heldout": ("large_dev_heldout/summary.json", "1"),
+}
+
+
+def render_summary_block(name: str) -> str:
+    path, level = SUMMARY_BLOCKS[name]
+    summary = json.loads((HERE / path).read_text(encoding="utf-8"))
+    entry = summary["levels"][level]
+    ref = summary["reference"]
+    lines = [
+        f"From `docs/results/{path}` (`igv report`); paired against `{ref}` (difference = {ref} - method).",
+        "",
+        "| Method | N | SR [95% CI] | SPL [95% CI] | dSR (p) | McNemar b / c, p | dSPL (p) |",
+        "|---|---:|---|---|---|---|---|",
+    ]
+    for method, stats in entry["methods"].items():
+        sr, spl = stats["sr"], stats["spl"]
+        cells = [
+            method,
+            str(stats["n"]),
+            f"{100 * sr['mean']:.1f} [{100 * sr['lo']:.1f}, {100 * sr['hi']:.1f}]",
+            f"{100 * spl['mean']:.1f} [{100 * spl['lo']:.1f}, {100 * spl['hi']:.1f}]",
+        ]
+        paired = entry["paired"].get(method)
+        if paired is None:
+            cells += ["", "", ""]
+        else:
+            su, sp, mc = paired["success"], paired["spl"], paired["mcnemar"]
+            cells += [
+                f"{100 * su['mean_diff']:+.1f} ({su['p_value']:.3f})",
+                f"{mc['b']} / {mc['c']}, {mc['p_value']:.3f}",
+                f"{100 * sp['mean_diff']:+.1f} ({sp['p_value']:.3f})",
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+SEQUENCE_BLOCKS = {
+    # name -> (summary.json of `igv report` on an `igv bench --sequence` folder, level)
+    "lifelong": ("lifelong_20x6/summary.json", "0.5"),
+}
+
+
+def render_sequence_block(name: str) -> str:
+    path, level = SEQUENCE_BLOCKS[name]
+    sequence = json.loads((HERE / path).read_text(encoding="utf-8"))["sequence"]
+    entry = sequence["levels"][level]
+    indices = [str(i) for i in entry["indices"]]
+    lines = [
+        f"From `docs/results/{path}` (`igv report`): {entry['sequences']} sequences at relocation {level}; "
+        "SR / SPL in % at each sequence index.",
+        "",
+        "| Method | " + " | ".join(f"index {i}" for i in indices) + " |",
+        "|---|" + "---|" * len(indices),
+    ]
+    for method, per_index in entry["methods"].items():
+        cells = [
+            f"{100 * per_index[i]['sr']['mean']:.1f} / {100 * per_index[i]['spl']['mean']:.1f}"
+            if i in per_index
+            else ""
+            for i in indices
+        ]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for target in sequence["targets"]:
+        met = {True: "met", False: "**not met**", None: "not tested"}[target["met"]]
+        lines.append(f"- {target['target']}: {met} ({target['detail']})")
+    return "\n".join(lines)
+
+
+def markers(name: str) -> tuple[str, str]:
+    return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
+
+
+ALL_BLOCKS = (*BLOCKS, *SIZE_BLOCKS, *SUMMARY_BLOCKS, *SEQUENCE_BLOCKS)
+
+
+def render_any(name: str) -> str:
+    if name in SIZE_BLOCKS:
+        return render_size_block(name)
+    if name in SUMMARY_BLOCKS:
+        return render_summary_block(name)
+    if name in SEQUENCE_BLOCKS:
+        return render_sequence_block(name)
+    return render_block(name)
+
+
+def rewrite(text: str) -> str:
+    for name in ALL_BLOCKS:
+        begin, end = markers(name)
+        if begin not in text or end not in text:
+            raise SystemExit(f"{RESULTS_MD}: block {name!r} has no markers {begin!r} ... {end!r}")
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        text = f"{head}{begin}\n{render_any(name)}\n{end}{tail}"
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true")
+    parser.add_argument("--check", action="store_true")
+    args = parser.parse_args(argv)
+    if not (args.write or args.check):
+        for name in ALL_BLOCKS:
+            print(f"## {name}\n{render_any(name)}\n")
+        return 0
+    text = RESULTS_MD.read_text(encoding="utf-8")
+    new = rewrite(text)
+    if args.check:
+        if new != text:
+            print(f"{RESULTS_MD} is stale: run docs/results/render.py --write", file=sys.stderr)
+            return 1
+        return 0
+    RESULTS_MD.write_text(new, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
