@@ -217,7 +217,7 @@ def readme(name: str, r: dict) -> dict:
     c, w = r["cpu_ms"]["insert_project"], r["wall_ms"]["insert_project"]
     return readme_row(
         f"OctoMap insert + 2D projection at 0.1 m, {SCENARIO_NAMES.get(name, name)} "
-        f"(cell agreement with the library's insertion {r['cell_agreement_final']})",
+        f"(cell agreement with the library's insertion {min(r['cell_agreement_final'].values()):.4f})",
         w["median"],
         "ms",
         low=w["p10"],

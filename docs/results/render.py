@@ -207,11 +207,44 @@ def render_sequence_block(name: str) -> str:
     return "\n".join(lines)
 
 
+MOVE_BLOCKS = {
+    # name -> episodes of an `igv bench --sequence` folder: when did each search's target move?
+    "lifelong-moves": "lifelong_20x6/episodes.json.gz",
+}
+
+
+def render_move_block(name: str) -> str:
+    """Of the searches at index >= 2: how many had their target moved by the change step just before them
+    (its last sighting in an earlier search is then stale), and how many had it moved earlier too."""
+    with gzip.open(HERE / MOVE_BLOCKS[name], "rt", encoding="utf-8") as f:
+        episodes = json.load(f)["episodes"]
+    sequences: dict[str, list[dict]] = {}
+    for e in episodes:
+        sequences.setdefault(e["episode_id"].rsplit("-", 1)[0], []).append(e)
+    searches = own_step = earlier = 0
+    for steps in sequences.values():
+        steps.sort(key=lambda e: int(e["episode_id"].rsplit("-", 1)[1]))
+        for i, e in enumerate(steps[1:], start=1):
+            target = e["object_category"]
+
+            def moved(step: dict, category: str = target) -> bool:
+                return any(r["category"] == category for r in step["info"].get("step_relocations", []))
+
+            searches += 1
+            own_step += moved(e)
+            earlier += any(moved(p) for p in steps[:i])
+    return (
+        f"From `docs/results/{MOVE_BLOCKS[name]}`: of the {searches} searches at index >= 2, {own_step} had "
+        f"their target category moved by the change step just before them; in {earlier} it had also moved "
+        "in an earlier step."
+    )
+
+
 def markers(name: str) -> tuple[str, str]:
     return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
 
 
-ALL_BLOCKS = (*BLOCKS, *SIZE_BLOCKS, *SUMMARY_BLOCKS, *SEQUENCE_BLOCKS)
+ALL_BLOCKS = (*BLOCKS, *SIZE_BLOCKS, *SUMMARY_BLOCKS, *SEQUENCE_BLOCKS, *MOVE_BLOCKS)
 
 
 def render_any(name: str) -> str:
@@ -221,6 +254,8 @@ def render_any(name: str) -> str:
         return render_summary_block(name)
     if name in SEQUENCE_BLOCKS:
         return render_sequence_block(name)
+    if name in MOVE_BLOCKS:
+        return render_move_block(name)
     return render_block(name)
 
 
