@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _emit import command_line, emit, machine, readme_row  # noqa: E402
+from _emit import command_line, emit, machine, readme_row, spread  # noqa: E402
 from igv import native_core  # noqa: E402
 from igv.config import RunConfig  # noqa: E402
 from igv.core.observation import Observation  # noqa: E402
@@ -52,15 +52,6 @@ LARGE = (str(LARGE_HOUSES), 0, "Book", 0)  # 168 m2
 STAGES = ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
 TARGET_STEP_CPU_MS = 5.0
 TARGET_SCALING = 1.3
-
-
-def spread(values) -> dict[str, float]:
-    v = np.asarray(values, dtype=np.float64)
-    return {
-        "median": round(float(np.median(v)), 3),
-        "p10": round(float(np.percentile(v, 10)), 3),
-        "p90": round(float(np.percentile(v, 90)), 3),
-    }
 
 
 def replay_mapping(setup, frames, v_obs, config: RunConfig, grid=None) -> list[float]:

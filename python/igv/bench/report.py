@@ -32,6 +32,7 @@ from igv.bench.stats import (
     MIN_PAIRS,
     bootstrap_ci,
     cluster_paired_bootstrap,
+    error_bar_end,
     mcnemar_exact,
     paired_bootstrap,
 )
@@ -623,11 +624,6 @@ def _spl_sources_table(ref: str, sources: dict[str, dict[str, Any]]) -> list[str
     return lines
 
 
-def _bound(entry: dict[str, float], side: str) -> float:
-    """An interval end for a plot's error bar; the mean (no bar) on fewer than MIN_PAIRS episodes."""
-    return entry["mean"] if entry["n"] < MIN_PAIRS else entry[side]
-
-
 def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
     import matplotlib
 
@@ -644,8 +640,8 @@ def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
         for i, metric in enumerate(("sr", "spl")):
             ax = axes[i, j]
             means = np.array([100 * methods[n][metric]["mean"] for n in names])
-            lo = np.array([100 * _bound(methods[n][metric], "lo") for n in names])
-            hi = np.array([100 * _bound(methods[n][metric], "hi") for n in names])
+            lo = np.array([100 * error_bar_end(methods[n][metric], "lo") for n in names])
+            hi = np.array([100 * error_bar_end(methods[n][metric], "hi") for n in names])
             colors = ["tab:red" if n == summary["reference"] else "tab:blue" for n in names]
             ax.bar(x, means, color=colors, yerr=[means - lo, hi - means], capsize=3)
             ax.set_xticks(x, names, rotation=45, ha="right", fontsize=8)
@@ -696,8 +692,8 @@ def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
         for k, name in enumerate(names):
             stats = [summary["levels"][level]["methods"].get(name) for level in levels]
             mean = np.array([100 * s[metric]["mean"] if s else np.nan for s in stats])
-            lo = np.array([100 * _bound(s[metric], "lo") if s else np.nan for s in stats])
-            hi = np.array([100 * _bound(s[metric], "hi") if s else np.nan for s in stats])
+            lo = np.array([100 * error_bar_end(s[metric], "lo") if s else np.nan for s in stats])
+            hi = np.array([100 * error_bar_end(s[metric], "hi") if s else np.nan for s in stats])
             shift = 0.01 * (k - 0.5 * (len(names) - 1))  # side by side, so the intervals stay readable
             ax.errorbar(
                 x + shift,

@@ -232,20 +232,11 @@ def _episode(house: str, ident: str, level: float, moved: dict, step):
 def sequence_episodes(config: BenchConfig) -> list:
     """The episodes of every sequence the config asks for (``--count`` sequences per relocation level on
     the first houses), flat, in sequence then index order (``tasks.make_episodes`` calls this)."""
-    from igv.bench.datasets import episode_options, generation_worlds
+    from igv.bench.tasks import generation_inputs
 
-    if len(config.count) not in (1, len(config.relocation)):
-        raise BenchError(
-            f"--count has {len(config.count)} values for {len(config.relocation)} relocation levels"
-        )
-    counts = config.count * len(config.relocation) if len(config.count) == 1 else config.count
-    dataset = config.dataset_name()
-    worlds = generation_worlds(dataset, config.houses_path(), max(counts), config.max_houses)
-    if not worlds:
-        raise BenchError(f"{config.houses}: no house with a target category to search for")
-    options = episode_options(dataset)
+    levels, worlds, options = generation_inputs(config)
     episodes = []
-    for level, count in zip(config.relocation, counts, strict=True):
+    for level, count in levels:
         for seq in generate_sequences(
             worlds, count, int(config.sequence), level, config.episode_seed, **options.kwargs()
         ):

@@ -157,3 +157,9 @@ def mcnemar_exact(reference, other) -> McNemarTest:
         return McNemarTest(0, 0, 0, float("nan"))
     p = 1.0 if b + c == 0 else float(binomtest(b, b + c, 0.5, alternative="two-sided").pvalue)
     return McNemarTest(int(a.size), b, c, p)
+
+
+def error_bar_end(entry: dict[str, float], side: str) -> float:
+    """The ``side`` ("lo" / "hi") end of an interval entry for a plot's error bar; the mean (no bar) on
+    fewer than MIN_PAIRS episodes, where the interval says little."""
+    return entry["mean"] if entry["n"] < MIN_PAIRS else entry[side]

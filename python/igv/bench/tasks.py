@@ -178,13 +178,25 @@ def check_episode_file(config: BenchConfig, episodes: list) -> None:
 
 
 def _generate(config: BenchConfig) -> list:
-    from igv.bench.datasets import episode_options, generation_worlds
     from igv.sim.episodes import generate_episodes
 
     if config.sequence is not None:  # the multi-day protocol draws whole sequences
         from igv.bench.sequence import sequence_episodes
 
         return sequence_episodes(config)
+    levels, worlds, options = generation_inputs(config)
+    episodes = []
+    for level, count in levels:
+        episodes += generate_episodes(worlds, count, level, config.episode_seed, **options.kwargs())
+    return episodes
+
+
+def generation_inputs(config: BenchConfig) -> tuple[list[tuple[float, int]], list, Any]:
+    """What episode generation draws from: (relocation level, count) pairs, the houses that can host an
+    episode and the dataset's episode options; BenchError for a --count that does not match the levels
+    or houses without a target category. Shared by the pair protocol and the sequences."""
+    from igv.bench.datasets import episode_options, generation_worlds
+
     if len(config.count) not in (1, len(config.relocation)):
         raise BenchError(
             f"--count has {len(config.count)} values for {len(config.relocation)} relocation levels"
@@ -194,11 +206,7 @@ def _generate(config: BenchConfig) -> list:
     worlds = generation_worlds(dataset, config.houses_path(), max(counts), config.max_houses)
     if not worlds:
         raise BenchError(f"{config.houses}: no house with a target category to search for")
-    options = episode_options(dataset)
-    episodes = []
-    for level, count in zip(config.relocation, counts, strict=True):
-        episodes += generate_episodes(worlds, count, level, config.episode_seed, **options.kwargs())
-    return episodes
+    return list(zip(config.relocation, counts, strict=True)), worlds, episode_options(dataset)
 
 
 def make_tasks(config: BenchConfig, out: Path, episodes: list[dict[str, Any]]) -> list[PairTask]:

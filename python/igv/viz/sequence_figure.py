@@ -13,11 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from igv.bench.stats import MIN_PAIRS
-
-
-def _bar(entry: dict[str, float], side: str) -> float:
-    return entry["mean"] if entry["n"] < MIN_PAIRS else entry[side]
+from igv.bench.stats import MIN_PAIRS, error_bar_end
 
 
 def plot_sequence_index(seq: dict[str, Any], path: str | Path) -> Path:
@@ -40,8 +36,8 @@ def plot_sequence_index(seq: dict[str, Any], path: str | Path) -> Path:
             for k, name in enumerate(names):
                 cells = [entry["methods"][name].get(str(i)) for i in entry["indices"]]
                 mean = np.array([100 * c[metric]["mean"] if c else np.nan for c in cells])
-                lo = np.array([100 * _bar(c[metric], "lo") if c else np.nan for c in cells])
-                hi = np.array([100 * _bar(c[metric], "hi") if c else np.nan for c in cells])
+                lo = np.array([100 * error_bar_end(c[metric], "lo") if c else np.nan for c in cells])
+                hi = np.array([100 * error_bar_end(c[metric], "hi") if c else np.nan for c in cells])
                 shift = 0.04 * (k - 0.5 * (len(names) - 1))  # side by side: the bars stay readable
                 ax.errorbar(
                     x + shift,
