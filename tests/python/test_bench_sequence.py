@@ -87,6 +87,22 @@ def test_changes_accumulate_between_searches():
     assert [e.to_dict() for e in sequence_episodes(_config(relocation=[0.5]))] == episodes
 
 
+def test_a_day_of_change_moves_every_target_category_not_only_the_next_target():
+    """At level 1 the change before search 1 moves every movable instance of the house's target
+    categories (a day in the home), so what later searches look for has moved too; the old change step
+    moved only search 1's own category."""
+    from igv.bench.datasets import episode_options
+
+    episodes = [e.to_dict() for e in sequence_episodes(_config(relocation=[1.0]))]
+    first = group_sequences(episodes, K, "generated")[0][0]
+    world_T = load_procthor(None, house_id=first["house"])
+    categories = episode_options("procthor").kwargs()["categories"]
+    movable = {i.id for i in world_T.instances if i.category in set(categories) and i.parent is not None}
+    moved = {m["instance_id"] for m in first["info"]["step_relocations"] if m["category"] in set(categories)}
+    assert moved == movable
+    assert len({world_T.instance(i).category for i in moved}) >= 2
+
+
 def test_records_carry_indices_and_the_episodes_are_the_methods_own(run):
     records = load_results(run)
     assert len(records) == K * len(METHODS)

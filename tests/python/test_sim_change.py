@@ -14,6 +14,7 @@ from igv.sim.change import (
     load_calibration,
     movable_instances,
     relocate,
+    relocate_house,
     relocation_count,
 )
 from igv.sim.geometry import box_footprint, footprints_overlap, points_in_polygon
@@ -63,6 +64,45 @@ def test_level_zero_moves_no_target_and_level_one_moves_all(house):
         assert inst.room == parent.room
     # The prior snapshot is untouched.
     assert all(house.instance(m.instance_id).parent == m.from_parent for m in moves)
+
+
+HOUSE_CATEGORIES = ("Book", "Vase", "Statue", "CellPhone", "RemoteControl", "HousePlant", "Laptop")
+
+
+def _movable_of(world, categories):
+    return sorted(i.id for c in categories for i in movable_instances(world, c))
+
+
+def test_a_day_of_change_moves_each_instance_with_the_level_probability(house):
+    movable = _movable_of(house, HOUSE_CATEGORIES)
+    assert len(movable) >= 3
+    still = ChangeModel(distractors=False)
+    assert relocate_house(house, HOUSE_CATEGORIES, 0.0, seed=1, model=still)[1] == []
+    everything = relocate_house(house, HOUSE_CATEGORIES, 1.0, seed=1, model=still)[1]
+    assert sorted(m.instance_id for m in everything) == movable
+    # Level 0.5: each instance is a fair coin, so over 60 seeds the moved fraction is 0.5 within 4 sigma
+    # of a binomial, and every instance both moves and stays in some day (relocate would always move a
+    # category's single instance at 0.5, since round-half-up of 0.5 * 1 is 1).
+    days = 60
+    moved = [
+        {m.instance_id for m in relocate_house(house, HOUSE_CATEGORIES, 0.5, s, still)[1]}
+        for s in range(days)
+    ]
+    trials = days * len(movable)
+    fraction = sum(len(d) for d in moved) / trials
+    assert abs(fraction - 0.5) <= 4 * np.sqrt(0.25 / trials)
+    assert all(0 < sum(i in d for d in moved) < days for i in movable)
+    with pytest.raises(ValueError, match="relocation level"):
+        relocate_house(house, HOUSE_CATEGORIES, -0.1, seed=1)
+
+
+def test_a_day_of_change_is_seeded_and_its_distractors_are_other_categories(house):
+    a = relocate_house(house, HOUSE_CATEGORIES, 0.5, seed=11)[1]
+    assert [m.to_dict() for m in a] == [
+        m.to_dict() for m in relocate_house(house, HOUSE_CATEGORIES, 0.5, 11)[1]
+    ]
+    assert all(m.category in HOUSE_CATEGORIES for m in a if not m.distractor)
+    assert all(m.category not in HOUSE_CATEGORIES for m in a if m.distractor)
 
 
 def test_same_seed_same_world_and_rooms_follow_p_other_room(house):

@@ -2,11 +2,12 @@
 home that keeps changing, so that a method which learns from its own searches can be measured.
 
 The sequence (issue 16, item 3). World 0 is the house as loaded: the snapshot of time T, the prior scene
-graph is built on it once (``pairs.build_prior_task``, as for pairs). Before search i (1..K) the change
-model moves objects *in the world of search i-1* at the relocation level, with search i's target as the
-relocated category (``sim.change.relocate``)::
+graph is built on it once (``pairs.build_prior_task``, as for pairs). Before search i (1..K) a day of
+change happens *in the world of search i-1*: every movable instance of the house's target categories
+moves, independently, with probability ``level`` (and distractors move as the change model calibrates
+them; ``sim.change.relocate_house``)::
 
-    world_i = relocate(world_{i-1}, target_i, level, seed_i)      (world_0 = T)
+    world_i = relocate_house(world_{i-1}, categories, level, seed_i)      (world_0 = T)
 
 so the changes accumulate: world_i differs from T by the union of the moves of searches 1..i (an object
 moved twice is where its last move put it). Each stored episode is self-contained: its ``relocations``
@@ -144,9 +145,8 @@ def draw_sequence(
         pool = _target_pool(present, used)
         step = None
         for _ in range(max_tries):
-            step = _draw_step(
-                world, pool[int(rng.integers(len(pool)))], relocation, rng, camera, model, rules
-            )
+            category = pool[int(rng.integers(len(pool)))]
+            step = _draw_step(world, category, present, relocation, rng, camera, model, rules)
             if step is not None:
                 break
         if step is None:
@@ -170,15 +170,16 @@ def _target_pool(present: list[str], used: list[str]) -> list[str]:
     return others or present
 
 
-def _draw_step(world, category, relocation, rng, camera, model, rules):
-    """One try at search i: move objects in ``world`` (that of search i-1), then a start from which a
-    ``category`` instance is reachable and visible at >= MIN_GEODESIC; None when there is no such start."""
-    from igv.sim.change import relocate
+def _draw_step(world, category, present, relocation, rng, camera, model, rules):
+    """One try at search i: a day of change in ``world`` (that of search i-1: every instance of the
+    house's target categories ``present`` moves with probability ``relocation``), then a start from
+    which a ``category`` instance is reachable and visible at >= MIN_GEODESIC; None when there is none."""
+    from igv.sim.change import relocate_house
     from igv.sim.episodes import MIN_GEODESIC
     from igv.sim.metrics import goal_distance_field
 
     change_seed = int(rng.integers(2**31))
-    world_i, moves = relocate(world, category, relocation, change_seed, model, rules)
+    world_i, moves = relocate_house(world, present, relocation, change_seed, model, rules)
     field_t = goal_distance_field(world_i, category, camera.mount_height)
     candidates = np.argwhere(np.isfinite(field_t) & (field_t >= MIN_GEODESIC) & world_i.navigable)
     if len(candidates) == 0:

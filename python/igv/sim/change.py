@@ -237,6 +237,38 @@ def relocate(
     chosen = (
         [movable[i] for i in sorted(rng.choice(len(movable), size=count, replace=False))] if count else []
     )
+    return _relocated(world, placer, chosen, {target_category}, model, rng)
+
+
+def relocate_house(
+    world: World,
+    categories,
+    level: float,
+    seed: int,
+    model: ChangeModel | None = None,
+    rules: PlacementRules | None = None,
+) -> tuple[World, list[Relocation]]:
+    """One day of change in a lived-in home: every movable instance of ``categories`` (the categories the
+    robot may be asked for) moves independently with probability ``level``, then distractors move as in
+    ``relocate``. Unlike ``relocate`` (which moves the round(level * n) instances of *one* category that
+    the next search looks for, so a single vase always moves at level 0.5), what the robot saw in an
+    earlier search is still in place with probability 1 - level, and an object is still where it was at
+    T after d such days with probability (1 - level)^d. Moves are ordered as chosen (by instance id)."""
+    if not 0.0 <= level <= 1.0:
+        raise ValueError(f"relocation level must be in [0, 1], got {level}")
+    model = model or ChangeModel()
+    rules = rules or PlacementRules.load()
+    rng = np.random.default_rng(seed)
+    placer = _Placer(world, rules, rng)
+    wanted = set(categories)
+    movable = [inst for inst in world.instances if inst.category in wanted and inst.parent is not None]
+    chosen = [inst for inst, u in zip(movable, rng.random(len(movable)), strict=True) if u < level]
+    return _relocated(world, placer, chosen, wanted, model, rng)
+
+
+def _relocated(world, placer, chosen, targets: set[str], model, rng) -> tuple[World, list[Relocation]]:
+    """Move ``chosen`` to other receptacles (another room with ``p_other_room``), then distractors of the
+    categories outside ``targets``; the new world and the moves."""
     moves: list[Relocation] = []
     all_rooms = {room.id for room in world.rooms}
     for inst in chosen:
@@ -249,7 +281,7 @@ def relocate(
         if placed is not None:
             moves.append(_move(placer, inst, *placed, distractor=False))
     if model.distractors:
-        moves.extend(_move_distractors(world, placer, target_category, rng))
+        moves.extend(_move_distractors(world, placer, targets, rng))
     moved = {m.instance_id: m for m in moves}
     updated = [
         world.instance(i).moved_to(np.array(m.to_box), m.to_parent, m.to_room) for i, m in moved.items()
@@ -275,7 +307,7 @@ def _move(placer: _Placer, inst: Instance, rec: Instance, box: np.ndarray, distr
 
 
 def _move_distractors(
-    world: World, placer: _Placer, target_category: str, rng: np.random.Generator
+    world: World, placer: _Placer, targets: set[str], rng: np.random.Generator
 ) -> list[Relocation]:
     calibration = load_calibration()
     hist = np.array(calibration["moved_per_episode_histogram"], dtype=np.float64)
@@ -287,7 +319,7 @@ def _move_distractors(
         pool = [
             inst
             for inst in world.instances
-            if inst.parent is not None and inst.room == room.id and inst.category != target_category
+            if inst.parent is not None and inst.room == room.id and inst.category not in targets
         ]
         k = min(len(pool), int(rng.choice(len(hist), p=hist / hist.sum())))
         if k == 0:
