@@ -99,7 +99,10 @@ def render_block(name: str) -> str:
 SIZE_BLOCKS = {
     # name -> (records, methods): SR / SPL on the episodes whose target the detector finds from closer
     # than maps.explore_range (the issue-15 diagnosis) and on the others.
-    "large-dev-by-size": ("large_dev_before/results.jsonl.gz", ("igv-rrt", "igm+vlm", "igm+explored", "vlfm")),
+    "large-dev-by-size": (
+        "large_dev_before/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "vlfm"),
+    ),
 }
 
 
@@ -111,7 +114,9 @@ def render_size_block(name: str) -> str:
     path, methods = SIZE_BLOCKS[name]
     records = load(HERE / path)
     cap = MapConfig().explore_range
-    reach = {c: maps_for_target(MapConfig(), c, CameraConfig()).explore_range for _, c in _categories(records)}
+    reach = {
+        c: maps_for_target(MapConfig(), c, CameraConfig()).explore_range for _, c in _categories(records)
+    }
     episodes = sorted({e for e, m in records if all((e, x) in records for x in methods)})
     lines = [
         f"Records: `docs/results/{path}` (episodes every method ran). Small: the detector finds the target "
@@ -213,30 +218,38 @@ MOVE_BLOCKS = {
 }
 
 
-def render_move_block(name: str) -> str:
-    """Of the searches at index >= 2: how many had their target moved by the change step just before them
-    (its last sighting in an earlier search is then stale), and how many had it moved earlier too."""
-    with gzip.open(HERE / MOVE_BLOCKS[name], "rt", encoding="utf-8") as f:
-        episodes = json.load(f)["episodes"]
+def target_move_cases(episodes: list[dict]) -> dict[str, int]:
+    """Each search at index >= 2 by where its target instances were: one still where it was at T (the
+    prior of T right for it), else one where an earlier change put it and left it (an earlier search may
+    have seen it there: only an updated prior can know), else all moved by the change just before it
+    (every earlier sighting stale)."""
     sequences: dict[str, list[dict]] = {}
     for e in episodes:
         sequences.setdefault(e["episode_id"].rsplit("-", 1)[0], []).append(e)
-    searches = own_step = earlier = 0
+    cases = {"searches": 0, "at_T": 0, "earlier": 0, "just_before": 0}
     for steps in sequences.values():
         steps.sort(key=lambda e: int(e["episode_id"].rsplit("-", 1)[1]))
-        for i, e in enumerate(steps[1:], start=1):
-            target = e["object_category"]
+        last_move: dict[int, int] = {}  # instance id -> index of the step that last moved it
+        for index, e in enumerate(steps, start=1):
+            last_move |= {r["instance_id"]: index for r in e["info"].get("step_relocations", [])}
+            if index == 1:
+                continue
+            moved_at = [last_move.get(i, 0) for i in e["info"]["target_instances"]]
+            cases["searches"] += 1
+            case = "at_T" if 0 in moved_at else "earlier" if min(moved_at) < index else "just_before"
+            cases[case] += 1
+    return cases
 
-            def moved(step: dict, category: str = target) -> bool:
-                return any(r["category"] == category for r in step["info"].get("step_relocations", []))
 
-            searches += 1
-            own_step += moved(e)
-            earlier += any(moved(p) for p in steps[:i])
+def render_move_block(name: str) -> str:
+    with gzip.open(HERE / MOVE_BLOCKS[name], "rt", encoding="utf-8") as f:
+        cases = target_move_cases(json.load(f)["episodes"])
     return (
-        f"From `docs/results/{MOVE_BLOCKS[name]}`: of the {searches} searches at index >= 2, {own_step} had "
-        f"their target category moved by the change step just before them; in {earlier} it had also moved "
-        "in an earlier step."
+        f"From `docs/results/{MOVE_BLOCKS[name]}`: of the {cases['searches']} searches at index >= 2, "
+        f"{cases['at_T']} had a target instance where it was at T (the prior of T right for it), "
+        f"{cases['earlier']} had one only where an earlier change had put it (an earlier search may have "
+        f"seen it there) and {cases['just_before']} had every target instance moved by the change just before "
+        "them (every earlier sighting stale)."
     )
 
 

@@ -20,6 +20,7 @@ igv_add_test(geodesic LIBS igv::mapping)
 igv_add_test(occupancy_map LIBS igv::mapping)
 igv_add_test(navigable_map LIBS igv::mapping)
 igv_add_test(planner LIBS igv::planning)
+igv_add_test(escape_trap LIBS igv::planning)
 # Planner speed benchmark core (run by benchmarks/bench_planner.py, not by ctest).
 add_executable(bench_planner_core ${PROJECT_SOURCE_DIR}/benchmarks/bench_planner_core.cpp)
 target_link_libraries(bench_planner_core PRIVATE igv::planning)

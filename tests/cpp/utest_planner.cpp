@@ -595,10 +595,11 @@ TEST(Escape, PlannerEscapesAfterTheStuckWindow) {
   ASSERT_GE(r.path.size(), 2u);
   for (const auto& p : r.path) EXPECT_TRUE(w.free_at(p));
   EXPECT_GT(r.path.back().y(), r.path.front().y() + 0.3);
-  // The escape lasts escape_cycles calls, then normal planning resumes.
-  for (int k = 1; k < cfg.escape_cycles; ++k)
-    EXPECT_EQ(planner.plan(w.inputs({c.x(), 2.1, 0.0})).mode, ip::PlanMode::kEscape);
-  EXPECT_NE(planner.plan(w.inputs({c.x(), 2.2, 0.0})).mode, ip::PlanMode::kEscape);
+  // The escape lasts escape_cycles calls facing rho* (the first call, at yaw 0, was spent turning toward
+  // +y), then normal planning resumes.
+  for (int k = 0; k < cfg.escape_cycles; ++k)
+    EXPECT_EQ(planner.plan(w.inputs({c.x(), 2.1, M_PI / 2})).mode, ip::PlanMode::kEscape);
+  EXPECT_NE(planner.plan(w.inputs({c.x(), 2.2, M_PI / 2})).mode, ip::PlanMode::kEscape);
 }
 
 TEST(GlobalFallback, TriggersInADeadEndCorridor) {

@@ -37,12 +37,14 @@ std::array<int, 8> sector_occupancy(const PlannerInputs& in, const Eigen::Vector
   return counts;
 }
 
-int least_occupied_sector(const std::array<int, 8>& counts, double heading) {
-  int best = 0;
+int least_occupied_sector(const std::array<int, 8>& counts, double heading, unsigned allowed) {
+  if ((allowed & 0xFFu) == 0) allowed = 0xFFu;
+  int best = -1;
   double best_turn = 1e9;
   for (int i = 0; i < 8; ++i) {
+    if (!(allowed & (1u << i))) continue;
     const double turn = std::abs(std::remainder(i * M_PI / 4 - heading, 2 * M_PI));
-    if (counts[i] < counts[best] || (counts[i] == counts[best] && turn < best_turn - 1e-12)) {
+    if (best < 0 || counts[i] < counts[best] || (counts[i] == counts[best] && turn < best_turn - 1e-12)) {
       best = i;
       best_turn = turn;
     }
@@ -55,25 +57,42 @@ std::vector<Eigen::Vector2d> escape_path(const PlannerInputs& in, const Eigen::V
   const Grid2D& g = *in.grid;
   const Eigen::Vector2d dir(std::cos(sector * M_PI / 4), std::sin(sector * M_PI / 4));
   const double step = std::min(spacing, 0.5 * g.resolution());
-  auto free_at = [&](const Eigen::Vector2d& p) {
-    const Cell c = g.world_to_cell(p.x(), p.y());
-    return g.contains(c.row, c.col) && in.navigable.at(c.row, c.col) != 0;
+  auto cell_of = [&](const Eigen::Vector2d& p, Cell& c) {
+    c = g.world_to_cell(p.x(), p.y());
+    return g.contains(c.row, c.col);
   };
-  // Waypoints every `spacing`; the blocked cells the robot starts in are crossed, the next ones are not.
+  auto free_at = [&](const Eigen::Vector2d& p) {
+    Cell c;
+    return cell_of(p, c) && in.navigable.at(c.row, c.col) != 0;
+  };
+  // Known free but not navigable: inflation or a bump mark (crossable toward navigable space beyond).
+  auto band_at = [&](const Eigen::Vector2d& p) {
+    Cell c;
+    return !in.occupancy.empty() && cell_of(p, c) && in.navigable.at(c.row, c.col) == 0 &&
+           in.occupancy.at(c.row, c.col) == 0;
+  };
+  // Waypoints every `spacing`; the blocked cells the robot starts in are crossed, and so is a free band
+  // with navigable space beyond it; other blocked cells end the path.
   std::vector<Eigen::Vector2d> path{start};
   bool reached_free = free_at(start);
+  bool in_band = false;
   std::size_t committed = 1;  // waypoints known to end in navigable space
   double since_waypoint = 0;
   for (double s = step; s <= length + 1e-12; s += step) {
     const Eigen::Vector2d p = start + s * dir;
     const bool free = free_at(p);
-    if (!free && reached_free) break;
+    if (!free && reached_free) {
+      if (!band_at(p)) break;
+      in_band = true;  // committed only once navigable space follows
+    } else if (free) {
+      in_band = false;
+    }
     reached_free = reached_free || free;
     since_waypoint += step;
     if (since_waypoint >= spacing - 1e-12) {
       path.push_back(p);
       since_waypoint = 0;
-      if (reached_free) committed = path.size();
+      if (reached_free && !in_band) committed = path.size();
     }
   }
   path.resize(committed);  // never end inside an obstacle (an all-blocked ray leaves only the start)

@@ -30,10 +30,17 @@ class StuckDetector {
 std::array<int, 8> sector_occupancy(const PlannerInputs& in, const Eigen::Vector2d& centre, double radius);
 
 // eq. (13); ties go to the sector closest to `heading` (the smallest turn), then the lower index.
-int least_occupied_sector(const std::array<int, 8>& counts, double heading);
+// `allowed` (bit i = sector i) is the candidate set R; an empty set means all eight.
+int least_occupied_sector(const std::array<int, 8>& counts, double heading, unsigned allowed = 0xFFu);
 
 // A straight escape path from `start` along sector `sector`, at most `length` long: it leaves any
-// non-navigable cells the robot starts in and stops before the next non-navigable cell.
+// non-navigable cells the robot starts in and stops before the next non-navigable cell, except that it
+// crosses a band of non-navigable cells that are known free (occupancy == 0: the robot-radius inflation
+// or a bump mark, not an obstacle) when navigable space lies beyond the band within `length`. That band is
+// what walls a robot in when the map's inflated obstacles close around the spot it stands on (its own
+// footprint is the only navigable cell left); the sector count of eq. (13) sees only occupied cells, so
+// the motion along rho* may cross it. Occupied and unknown cells are never crossed; without an occupancy
+// layer nothing is crossed.
 std::vector<Eigen::Vector2d> escape_path(const PlannerInputs& in, const Eigen::Vector2d& start, int sector,
                                          double length, double spacing);
 

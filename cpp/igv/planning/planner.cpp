@@ -67,6 +67,8 @@ void IgvPlanner::reset() {
   spent_gateways_.clear();
   escape_left_ = 0;
   escape_sector_ = -1;
+  escape_age_ = 0;
+  failed_sectors_ = 0;
   cycles_ = 0;
   gains_.clear();
 }
@@ -131,14 +133,10 @@ PlanResult IgvPlanner::plan(const PlannerInputs& in) {
     escape(inputs, out);
   } else {
     maintain_tree(inputs, checker, out);
-    if (stuck && escape_left_ == 0) {
-      escape_left_ = config_.escape_cycles;
-      escape_sector_ = -1;
-      stuck_.clear();
-    }
+    forget_failed_sectors(robot.xy());
+    if (stuck && escape_left_ == 0) start_escape(robot);
     if (escape_left_ > 0) {
-      --escape_left_;
-      escape(inputs, out);
+      escape_step(inputs, out);
     } else {
       const bool local = choose_local(inputs, out);
       const bool need_global = out.valid_subgoals < config_.min_valid_subgoals;
@@ -147,9 +145,11 @@ PlanResult IgvPlanner::plan(const PlannerInputs& in) {
         if (local) {
           out.mode = PlanMode::kLocal;
         } else {
-          out.mode = PlanMode::kIdle;
-          out.sub_goal = robot;
-          out.path = {robot.xy()};
+          // Not one tree node beyond reach and no region to go to: the map has closed around the robot
+          // (its footprint is all the navigable space the tree can use). Turning in place cannot change
+          // that, so the eq. (13) escape starts now instead of after the stuck window.
+          start_escape(robot);
+          escape_step(inputs, out);
         }
       }
     }
@@ -433,11 +433,55 @@ bool IgvPlanner::choose_global(const PlannerInputs& in, const EdgeChecker& check
   return false;
 }
 
+void IgvPlanner::start_escape(const Pose& robot) {
+  escape_left_ = config_.escape_cycles;
+  escape_sector_ = -1;
+  escape_age_ = 0;
+  escape_start_ = robot.xy();
+  stuck_.clear();
+}
+
+void IgvPlanner::escape_step(const PlannerInputs& in, PlanResult& out) {
+  escape(in, out);
+  ++escape_age_;
+  // escape_cycles counts the calls that drive along rho*: calls spent turning toward it (the robot turns
+  // in place before it drives) do not, up to a half turn's worth of them (6 calls of 30°).
+  const double off = std::abs(std::remainder(in.robot.yaw - out.escape_sector * M_PI / 4, 2 * M_PI));
+  constexpr int kTurnAllowance = 6;
+  if (off <= M_PI / 4 || escape_age_ > kTurnAllowance) --escape_left_;
+  if (escape_left_ > 0) return;
+  // The escape is over: one that left the robot where it started marks its sector as failed here, so that
+  // the next escape takes the next least occupied one (R of eq. 13 without the tried directions).
+  if ((in.robot.xy() - escape_start_).norm() < config_.stuck_displacement) {
+    if (failed_sectors_ == 0) trapped_at_ = escape_start_;
+    failed_sectors_ |= 1u << out.escape_sector;
+    if ((failed_sectors_ & 0xFFu) == 0xFFu) failed_sectors_ = 0;  // all tried: start over
+  }
+  escape_sector_ = -1;
+  stuck_.clear();  // the stuck window measures the planning that resumes, not the escape
+}
+
+void IgvPlanner::forget_failed_sectors(const Eigen::Vector2d& robot) {
+  // Tried sectors belong to the spot they were tried from.
+  if (failed_sectors_ != 0 && (robot - trapped_at_).norm() > config_.escape_distance) failed_sectors_ = 0;
+}
+
 void IgvPlanner::escape(const PlannerInputs& in, PlanResult& out) {
   out.mode = PlanMode::kEscape;
   out.sector_counts = sector_occupancy(in, in.robot.xy(), config_.escape_radius);
-  out.escape_sector =
-      escape_sector_ >= 0 ? escape_sector_ : least_occupied_sector(out.sector_counts, in.robot.yaw);
+  if (escape_sector_ < 0) {
+    // R: the sectors not yet tried from here, and among them those along which a motion of at least the
+    // stuck threshold is possible (when there are any).
+    unsigned open = ~failed_sectors_ & 0xFFu, movable = 0;
+    for (int i = 0; i < 8; ++i) {
+      if (!(open & (1u << i))) continue;
+      const auto p = escape_path(in, in.robot.xy(), i, config_.escape_distance, config_.waypoint_spacing);
+      if ((p.back() - p.front()).norm() >= config_.stuck_displacement) movable |= 1u << i;
+    }
+    out.escape_sector = least_occupied_sector(out.sector_counts, in.robot.yaw, movable != 0 ? movable : open);
+  } else {
+    out.escape_sector = escape_sector_;
+  }
   escape_sector_ = escape_left_ > 0 ? out.escape_sector : -1;  // keep the direction for the whole escape
   out.path =
       escape_path(in, in.robot.xy(), out.escape_sector, config_.escape_distance, config_.waypoint_spacing);

@@ -5,7 +5,11 @@
 // (eq. 13); move the root to the robot (RT-RRT*) and rewire from it; prune to the node budget;
 // expand with mixture samples (RRT* insertion + rewiring); add the new vertices to the global graph;
 // score the tree nodes (eq. 10) and pick the sub-goal with hysteresis; fall back to the global graph
-// when fewer than min_valid_subgoals valid local sub-goals exist.
+// when fewer than min_valid_subgoals valid local sub-goals exist. With no tree node to go to and no
+// region either (the map has closed around the robot), the eq. (13) escape starts at once. An escape's
+// escape_cycles count only the calls facing rho* (plus at most 6 calls turning toward it); one that ends
+// where it started marks its sector as tried, and later escapes from within escape_distance of that spot
+// choose among the other sectors.
 //
 // Documented behaviour on awkward inputs:
 //  - non-finite robot pose, robot outside the grid, missing/mis-shaped layers -> std::invalid_argument;
@@ -63,7 +67,10 @@ class IgvPlanner {
   bool choose_local(const PlannerInputs& in, PlanResult& out);
   bool choose_global(const PlannerInputs& in, const EdgeChecker& checker, PlanResult& out);
   RegionChoice best_region(const PlannerInputs& in, const std::vector<double>& dist) const;
+  void start_escape(const Pose& robot);
+  void escape_step(const PlannerInputs& in, PlanResult& out);
   void escape(const PlannerInputs& in, PlanResult& out);
+  void forget_failed_sectors(const Eigen::Vector2d& robot);
   void tree_path(int id, PlanResult& out) const;
   void finish_path(PlanResult& out) const;
 
@@ -79,6 +86,10 @@ class IgvPlanner {
   std::vector<char> spent_gateways_;  // reached without finding local sub-goals: not chosen again
   int escape_left_ = 0;
   int escape_sector_ = -1;
+  int escape_age_ = 0;                  // plan() calls since the escape started
+  Eigen::Vector2d escape_start_{0, 0};  // where it started: an escape that ends near it failed
+  unsigned failed_sectors_ = 0;         // bit i: an escape along sector i from here did not move the robot
+  Eigen::Vector2d trapped_at_{0, 0};    // where the first of those failed escapes started
   int cycles_ = 0;
   // Scratch reused across cycles.
   GainCache gains_;  // E(v), S(v) of the tree nodes, kept while the map leaves them unchanged

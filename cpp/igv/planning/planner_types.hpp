@@ -61,7 +61,7 @@ struct PlannerInputs {
 };
 
 enum class PlanMode : std::uint8_t {
-  kIdle = 0,            // no sub-goal (tree is only the root); the path is the robot position
+  kIdle = 0,            // no sub-goal; plan() escapes instead (kept for policies that report it)
   kLocal = 1,           // argmax of eq. 10 over the tree
   kGlobalFallback = 2,  // region-level guidance along the global graph
   kEscape = 3,          // eq. 13 escape motion
