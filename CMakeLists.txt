@@ -39,6 +39,6 @@ endif()
 
 if(NOT DEFINED SKBUILD)
   # colcon / plain CMake install: libraries and headers for downstream C++ users.
-  install(DIRECTORY cpp/igv DESTINATION include FILES_MATCHING PATTERN "*.hpp")
+  install(DIRECTORY cpp/igv DESTINATION include FILES_MATCHING PATTERN "*.hpp" PATTERN "*_internal.hpp" EXCLUDE)
   install(FILES package.xml DESTINATION share/${PROJECT_NAME})
 endif()

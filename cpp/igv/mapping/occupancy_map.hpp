@@ -190,8 +190,8 @@ class OccupancyMap {
     int lo;
     int hi;  // inclusive
   };
-  struct BandCache;  // one band's incremental projection (occupancy_map.cpp)
-  class TreeWriter;  // the batched octree update (occupancy_map.cpp)
+  struct BandCache;  // one band's incremental projection (occupancy_map_internal.hpp)
+  class TreeWriter;  // the batched octree update (octree_insertion.cpp)
 
   void reset_column_geometry();
   BandKeys band_keys(double z_min, double z_max) const;
@@ -199,14 +199,15 @@ class OccupancyMap {
   void refresh(BandCache& cache);
   void rebuild(BandCache& cache) const;
   void full_column_counts(BandCache& cache) const;
-  std::int8_t cell_state(const BandCache& cache, int row, int col) const;
+  // A grid cell's state: the maximum over the octree columns it overlaps (per-column CellState values).
+  std::int8_t cell_state(const std::vector<std::int8_t>& column_state, int row, int col) const;
   void update_cell(BandCache& cache, int row, int col) const;
   void set_frontier(BandCache& cache, int row, int col) const;
   // A voxel's state went from `before` to `after` (CellState values): feeds every band's counts.
   void note_voxel_change(const octomap::OcTreeKey& key, std::int8_t before, std::int8_t after);
   void insert_batched(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
   void insert_reference(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
-  void rebuild_clamp_flags();
+  void reset_clamp_flags();  // sizes clamp_flags_ for the column geometry and fills it from the octree
   void forget_clamp_flags(const octomap::Pointcloud& cloud, const octomap::point3d& sensor);
   std::uint8_t* clamp_flag(const octomap::OcTreeKey& key);  // nullptr outside the mirrored voxels
 
@@ -222,10 +223,10 @@ class OccupancyMap {
 
   std::vector<std::unique_ptr<BandCache>> bands_;  // pinned bands, plus at most one recent band
 
-  // For the voxels of the grid's columns between kClampMirrorZMin and kClampMirrorZMax (occupancy_map.cpp):
-  // 1 when the leaf is clamped free, 2 when clamped occupied, else 0. An update in the clamped direction
-  // changes nothing (updateNode() stops there too), so the batched insert skips the octree for it; in a
-  // revisited room most free voxels are clamped.
+  // For the voxels of the grid's columns between kClampMirrorZMin and kClampMirrorZMax
+  // (octree_insertion.cpp): 1 when the leaf is clamped free, 2 when clamped occupied, else 0. An update in
+  // the clamped direction changes nothing (updateNode() stops there too), so the batched insert skips the
+  // octree for it; in a revisited room most free voxels are clamped.
   std::vector<std::uint8_t> clamp_flags_;  // [column][z]
   int clamp_z0_ = 0, clamp_levels_ = 0;
 

@@ -58,8 +58,9 @@ def bench(
         None,
         "--sequence",
         min=1,
-        help="Multi-day protocol: --count sequences of K searches per house and level, the changes "
-        "accumulating between searches (igv.bench.sequence).",
+        help="Multi-day protocol: --count sequences of K searches per house and level; before each "
+        "search every movable object of the house's target categories moves with probability LEVEL "
+        "(--relocation), the changes accumulating (igv.bench.sequence).",
     ),
     sequence_start: str = typer.Option(
         "seeded",

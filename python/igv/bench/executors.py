@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import signal
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from igv.bench.pairs import build_prior_task, failed_record, run_pair
@@ -25,6 +26,19 @@ OnResult = Callable[[dict[str, Any]], None]
 # task is plain data with a unique ``key``, its runner a module-level function (it pickles by name).
 RunTask = Callable[[Any], dict[str, Any]]
 FailTask = Callable[[Any, str], dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run's work and where its results go: the executors below all take one (see ``execute``)."""
+
+    config: BenchConfig
+    priors: list[tuple]
+    pending: list[PairTask]
+    on_result: OnResult
+    on_prior: OnResult
+    run_task: RunTask = run_pair
+    fail_task: FailTask = failed_record
 
 
 def execute(
@@ -39,40 +53,25 @@ def execute(
     """Runs the tasks where the config says: ``ray_address`` set: Ray; ``workers = K > 1``: a pool of K
     processes; otherwise this process. ``run_task(task)`` computes a task's result (default: a pair's
     record), ``fail_task(task, why)`` stands for the result of a task whose worker was lost."""
-    units = (run_task, fail_task)
+    run = Run(config, priors, pending, on_result, on_prior, run_task, fail_task)
     if config.ray_address is not None:
-        run_ray(config, priors, pending, on_result, on_prior, *units)
+        run_ray(run)
     elif config.workers > 1:
-        run_pool(config, priors, pending, on_result, on_prior, *units)
+        run_pool(run)
     else:
-        run_here(config, priors, pending, on_result, on_prior, run_task)
+        run_here(run)
 
 
-def run_here(
-    config: BenchConfig,
-    priors: list[tuple],
-    pending: list[PairTask],
-    on_result: OnResult,
-    on_prior: OnResult,
-    run_task: RunTask = run_pair,
-) -> None:
+def run_here(run: Run) -> None:
     """In this process, one task after the other."""
-    init_worker(config.torch_threads)
-    for args in priors:
-        on_prior(build_prior_task(*args))
-    for task in pending:
-        on_result(run_task(task))
+    init_worker(run.config.torch_threads)
+    for args in run.priors:
+        run.on_prior(build_prior_task(*args))
+    for task in run.pending:
+        run.on_result(run.run_task(task))
 
 
-def run_pool(
-    config: BenchConfig,
-    priors: list[tuple],
-    pending: list[PairTask],
-    on_result: OnResult,
-    on_prior: OnResult,
-    run_task: RunTask = run_pair,
-    fail_task: FailTask = failed_record,
-) -> None:
+def run_pool(run: Run) -> None:
     """Spawn-based pool (no fork after torch/OpenMP threads exist). A worker that dies breaks the pool:
     the pool is rebuilt and its in-flight pairs are retried once, then recorded as errors."""
     import multiprocessing as mp
@@ -81,36 +80,38 @@ def run_pool(
 
     ctx = mp.get_context("spawn")
     attempts: dict[str, int] = {}
-    queue = list(pending)
-    prior_jobs = list(priors)
+    queue = list(run.pending)
+    prior_jobs = list(run.priors)
     while queue or prior_jobs:
         slots = ctx.Queue()  # one embedding-cache slot per worker: no two processes write one cache
-        for k in range(config.workers):
+        for k in range(run.config.workers):
             slots.put(k)
         pool = ProcessPoolExecutor(
-            config.workers,
+            run.config.workers,
             mp_context=ctx,
             initializer=_init_interruptible_pool_worker,
-            initargs=(config.torch_threads, slots),
+            initargs=(run.config.torch_threads, slots),
         )
         try:
             jobs, prior_jobs = prior_jobs, []  # a prior build never raises; a dead worker is not retried
             for fut in [pool.submit(build_prior_task, *args) for args in jobs]:
-                on_prior(fut.result())
-            futures = {pool.submit(run_task, t): t for t in queue}
+                run.on_prior(fut.result())
+            futures = {pool.submit(run.run_task, t): t for t in queue}
             remaining = set(futures)
             while remaining:
                 finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     task = futures[fut]
-                    on_result(fut.result())
+                    run.on_result(fut.result())
                     queue.remove(task)
         except BrokenProcessPool:
             for task in list(queue):
                 attempts[task.key] = attempts.get(task.key, 0) + 1
                 if attempts[task.key] >= 2:
                     unit = "pair" if isinstance(task, PairTask) else "sequence"
-                    on_result(fail_task(task, f"worker process died (twice) while running this {unit}"))
+                    run.on_result(
+                        run.fail_task(task, f"worker process died (twice) while running this {unit}")
+                    )
                     queue.remove(task)
         except BaseException:  # KeyboardInterrupt, SystemExit: stop now, not when the pairs in flight end
             _stop_pool(pool)
@@ -141,20 +142,14 @@ def _stop_pool(pool, grace_s: float = 5.0) -> None:
             process.join(grace_s)
 
 
-def run_ray(
-    config: BenchConfig,
-    priors: list[tuple],
-    pending: list[PairTask],
-    on_result: OnResult,
-    on_prior: OnResult,
-    run_task: RunTask = run_pair,
-    fail_task: FailTask = failed_record,
-) -> None:
+def run_ray(run: Run) -> None:
     """The same tasks as Ray tasks (one CPU each) on the cluster at ``ray_address``."""
     try:
         import ray
     except ImportError as exc:
         raise BenchError("--ray-address needs ray: pip install 'igv[ray]'") from exc
+    # The remote functions capture these locals, not ``run``: the driver's callbacks stay here.
+    config, run_task = run.config, run.run_task
     if not ray.is_initialized():
         ray.init(address=config.ray_address, log_to_driver=False)
 
@@ -168,11 +163,11 @@ def run_ray(
         init_worker(config.torch_threads)
         return run_task(task)
 
-    waiting = [remote_prior.remote(args) for args in priors]
+    waiting = [remote_prior.remote(args) for args in run.priors]
     try:
         for result in ray.get(waiting):
-            on_prior(result)
-        refs = {remote_pair.remote(t): t for t in pending}
+            run.on_prior(result)
+        refs = {remote_pair.remote(t): t for t in run.pending}
         waiting = list(refs)
         while waiting:
             ready, waiting = ray.wait(waiting, num_returns=1)
@@ -180,8 +175,8 @@ def run_ray(
             try:
                 record = ray.get(ready[0])
             except Exception as exc:  # noqa: BLE001 - a lost worker or node is a failed pair, not a failed run
-                record = fail_task(task, f"ray task failed: {type(exc).__name__}: {exc}")
-            on_result(record)
+                record = run.fail_task(task, f"ray task failed: {type(exc).__name__}: {exc}")
+            run.on_result(record)
     except BaseException:  # KeyboardInterrupt: the cluster must not go on computing pairs nobody records
         for ref in waiting:
             try:

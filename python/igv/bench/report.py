@@ -684,6 +684,8 @@ def plot_summary(summary: dict[str, Any], folder: Path) -> list[Path]:
 
 def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
     """SR and SPL of every method against how much of the house changed (0: the prior is exact)."""
+    from igv.viz.sequence_figure import plot_percent_with_ci
+
     levels = sorted(summary["levels"], key=float)
     names = _method_order({n for lv in summary["levels"].values() for n in lv["methods"]})
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -691,19 +693,9 @@ def _plot_relocation_trend(summary: dict[str, Any], path: Path, plt) -> Path:
     for ax, metric in zip(axes, ("sr", "spl"), strict=True):
         for k, name in enumerate(names):
             stats = [summary["levels"][level]["methods"].get(name) for level in levels]
-            mean = np.array([100 * s[metric]["mean"] if s else np.nan for s in stats])
-            lo = np.array([100 * error_bar_end(s[metric], "lo") if s else np.nan for s in stats])
-            hi = np.array([100 * error_bar_end(s[metric], "hi") if s else np.nan for s in stats])
             shift = 0.01 * (k - 0.5 * (len(names) - 1))  # side by side, so the intervals stay readable
-            ax.errorbar(
-                x + shift,
-                mean,
-                yerr=[mean - lo, hi - mean],
-                marker="o",
-                capsize=2,
-                label=name,
-                linewidth=2.5 if name == summary["reference"] else 1.2,
-            )
+            thick = name == summary["reference"]
+            plot_percent_with_ci(ax, x + shift, stats, metric, label=name, thick=thick)
         ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.set_xlabel("relocation level (share of target instances moved since the prior)")
         ax.set_ylabel(f"{metric.upper()} (%)")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -20,6 +21,14 @@ ros_app = typer.Typer(
     no_args_is_help=True,
     cls=CleanErrorsGroup,
 )
+
+# The simulated episode, as `sim-bridge` serves it and `record` writes it (options named by their parameter).
+HousesOption = Annotated[
+    Path | None, typer.Option(help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample.")
+]
+IndexOption = Annotated[int, typer.Option(help="House index in the file.")]
+RelocationOption = Annotated[float, typer.Option(help="Fraction of target instances moved since the prior.")]
+DepthEncodingOption = Annotated[str, typer.Option(help="Depth image encoding: 32FC1 (m) or 16UC1 (mm).")]
 
 # roslaunch appends remapping arguments (`__name:=x`, `__log:=y`) to every node's command line.
 _ROS_ARGS = {"allow_extra_args": True, "ignore_unknown_options": True}
@@ -69,19 +78,17 @@ def run(
 @ros_app.command("sim-bridge", context_settings=_ROS_ARGS)
 def sim_bridge(
     ctx: typer.Context,
-    houses: Path | None = typer.Option(
-        None, help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample."
-    ),
-    index: int = typer.Option(0, help="House index in the file."),
+    houses: HousesOption = None,
+    index: IndexOption = 0,
     target: str = typer.Option("Vase", help="Object category to find (also published on /igv/target)."),
-    relocation: float = typer.Option(1.0, help="Fraction of target instances moved since the prior."),
+    relocation: RelocationOption = 1.0,
     seed: int = typer.Option(0, help="Seed of the episode and the change model."),
     result: Path | None = typer.Option(None, help="Also write the episode result JSON here."),
     max_steps: int = typer.Option(500, help="Step budget of the episode."),
     control_period: float = typer.Option(
         0.5, help="dt (s) of the Twist <-> action contract; the node's too."
     ),
-    depth_encoding: str = typer.Option("32FC1", help="Depth image encoding: 32FC1 (m) or 16UC1 (mm)."),
+    depth_encoding: DepthEncodingOption = "32FC1",
     cmd_timeout: float = typer.Option(
         5.0, help="Re-publish the current frame after this many s without cmd_vel."
     ),
@@ -118,19 +125,17 @@ def sim_bridge(
 @ros_app.command("record")
 def record(
     out: Path = typer.Option(..., "--out", help="The ROS 1 bag to write (.bag)."),
-    houses: Path | None = typer.Option(
-        None, help="ProcTHOR houses (.jsonl[.gz]); default: the bundled sample."
-    ),
-    index: int = typer.Option(0, help="House index in the file."),
+    houses: HousesOption = None,
+    index: IndexOption = 0,
     target: str = typer.Option("Vase", help="Object category to find."),
-    relocation: float = typer.Option(1.0, help="Fraction of target instances moved since the prior."),
+    relocation: RelocationOption = 1.0,
     seed: int = typer.Option(0, help="Seed of the episode, the change model and the prior exploration."),
     steps: int | None = typer.Option(None, help="Frames to record (default: until STOP or the budget)."),
     policy: str = typer.Option(
         "igv", help="igv (the IGV-RRT agent, simulated backends) or spin (turn in place)."
     ),
     prior: Path | None = typer.Option(None, help="Scene-graph JSON of time T (built there when absent)."),
-    depth_encoding: str = typer.Option("32FC1", help="Depth image encoding: 32FC1 (m) or 16UC1 (mm)."),
+    depth_encoding: DepthEncodingOption = "32FC1",
     semantics: bool = typer.Option(True, help="Also record the simulator's semantic images (32SC1)."),
     tf: bool = typer.Option(True, help="Also record /tf and /tf_static."),
     control_period: float = typer.Option(0.5, help="dt (s): frame k is stamped k * dt after the start."),

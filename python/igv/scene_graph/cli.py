@@ -6,6 +6,7 @@ Only typer is imported at module level so that ``igv --help`` stays fast.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -15,6 +16,21 @@ from igv.scene_graph.igm import DEFAULT_TEMPERATURE
 prior_app = typer.Typer(
     help="Prior knowledge at time T: scene graph and IGM.", no_args_is_help=True, cls=CleanErrorsGroup
 )
+
+# The simulator's prior tour, as `build --index` runs it and `record` writes it (the same tour either way).
+CoverageOption = Annotated[
+    float, typer.Option("--coverage", help="Stop at this explored navigable fraction.")
+]
+MaxStepsOption = Annotated[int, typer.Option("--max-steps", help="Step budget.")]
+ExploreRangeOption = Annotated[float, typer.Option("--explore-range", help="Range (m) of the tour's M_exp.")]
+CameraHeightOption = Annotated[float, typer.Option("--camera-height", help="Camera height (m); robot: 0.88.")]
+ProgressOption = Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")]
+
+
+def _tour_config(coverage: float, max_steps: int, explore_range: float, seed: int):
+    from igv.sim.tour import TourConfig
+
+    return TourConfig(coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed)
 
 
 @prior_app.command("show")
@@ -87,12 +103,12 @@ def build(
     label_noise: float = typer.Option(0.0, "--label-noise", help="P(a label names a look-alike category)."),
     score_jitter: float = typer.Option(0.0, "--score-jitter", help="Score = 1 - jitter * U(0, 1)."),
     visibility_model: bool = typer.Option(False, "--visibility-model", help="SimDetector recall model."),
-    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored navigable fraction."),
-    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget."),
-    explore_range: float = typer.Option(1.5, "--explore-range", help="Range (m) of the tour's M_exp."),
-    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera height (m); robot: 0.88."),
+    coverage: CoverageOption = 0.9,
+    max_steps: MaxStepsOption = 1500,
+    explore_range: ExploreRangeOption = 1.5,
+    camera_height: CameraHeightOption = 0.88,
     label_range: float = typer.Option(4.0, "--label-range", help="No labels beyond this depth (m)."),
-    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    progress: ProgressOption = True,
 ) -> None:
     """Build the scene graph of time T from a simulator tour (--index), a bag (--bag) or a frames folder
     (--frames), and write it as JSON (docs/scene_graph.md)."""
@@ -100,7 +116,6 @@ def build(
     from igv.core.observation import CameraConfig
     from igv.runs.prior import PriorBuildConfig
     from igv.sim.labeller import LabelNoise
-    from igv.sim.tour import TourConfig
 
     if bag is not None and frames is not None:
         fail("give one source: --bag or --frames (or --index for the simulator's tour)")
@@ -109,9 +124,7 @@ def build(
     if from_data and rooms != "segmented":
         fail(f"--rooms {rooms}: a bag or frames folder has no room polygons; rooms are segmented")
     config_ = PriorBuildConfig(
-        tour=TourConfig(
-            coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
-        ),
+        tour=_tour_config(coverage, max_steps, explore_range, seed),
         noise=LabelNoise(
             dropout=label_dropout,
             confusion=label_noise,
@@ -277,11 +290,11 @@ def record(
         "png", "--depth", help="Frames folder depth: png (16-bit mm) or npy (float32 m)."
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of the tour's start pose (as igv prior build)."),
-    coverage: float = typer.Option(0.9, "--coverage", help="Stop at this explored navigable fraction."),
-    max_steps: int = typer.Option(1500, "--max-steps", help="Step budget."),
-    explore_range: float = typer.Option(1.5, "--explore-range", help="Range (m) of the tour's M_exp."),
-    camera_height: float = typer.Option(0.88, "--camera-height", help="Camera height (m); robot: 0.88."),
-    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    coverage: CoverageOption = 0.9,
+    max_steps: MaxStepsOption = 1500,
+    explore_range: ExploreRangeOption = 1.5,
+    camera_height: CameraHeightOption = 0.88,
+    progress: ProgressOption = True,
 ) -> None:
     """Record the simulator's prior tour of a house (the frames 'igv prior build --index' labels) as a
     bag and / or a frames folder, to build the prior from them with --bag / --frames."""
@@ -295,16 +308,13 @@ def record(
         fail(f"--depth must be png or npy, got {depth!r}")
     from igv.core.observation import CameraConfig
     from igv.runs.prior import PriorBuildConfig
-    from igv.sim.tour import TourConfig
 
     try:
         from igv.runs.prior_from_data import record_tour
     except ImportError as exc:
         fail(exc, 3)
     config = PriorBuildConfig(
-        tour=TourConfig(
-            coverage_target=coverage, max_steps=max_steps, explore_range=explore_range, seed=seed
-        ),
+        tour=_tour_config(coverage, max_steps, explore_range, seed),
         camera=CameraConfig(mount_height=camera_height),
     )
     rec = record_tour(

@@ -35,19 +35,8 @@ def plot_sequence_index(seq: dict[str, Any], path: str | Path) -> Path:
         for ax, metric in zip(axes[row], ("sr", "spl"), strict=True):
             for k, name in enumerate(names):
                 cells = [entry["methods"][name].get(str(i)) for i in entry["indices"]]
-                mean = np.array([100 * c[metric]["mean"] if c else np.nan for c in cells])
-                lo = np.array([100 * error_bar_end(c[metric], "lo") if c else np.nan for c in cells])
-                hi = np.array([100 * error_bar_end(c[metric], "hi") if c else np.nan for c in cells])
                 shift = 0.04 * (k - 0.5 * (len(names) - 1))  # side by side: the bars stay readable
-                ax.errorbar(
-                    x + shift,
-                    mean,
-                    yerr=[mean - lo, hi - mean],
-                    marker="o",
-                    capsize=2,
-                    label=name,
-                    linewidth=2.5 if name in thick else 1.2,
-                )
+                plot_percent_with_ci(ax, x + shift, cells, metric, label=name, thick=name in thick)
             ax.set_xticks(x, [f"{int(v)}" for v in x])
             ax.set_xlabel("search index in the sequence (changes accumulate)")
             ax.set_ylabel(f"{metric.upper()} (%)")
@@ -62,3 +51,20 @@ def plot_sequence_index(seq: dict[str, Any], path: str | Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_percent_with_ci(ax, x, cells: list[dict[str, Any] | None], metric: str, label: str, thick: bool):
+    """One method's line on ``ax``: ``100 * mean`` of ``metric`` at each ``x`` with its 95% interval as
+    error bars (none where ``error_bar_end`` gives none); a ``None`` cell (no runs there) is a gap."""
+    mean = np.array([100 * c[metric]["mean"] if c else np.nan for c in cells])
+    lo = np.array([100 * error_bar_end(c[metric], "lo") if c else np.nan for c in cells])
+    hi = np.array([100 * error_bar_end(c[metric], "hi") if c else np.nan for c in cells])
+    ax.errorbar(
+        x,
+        mean,
+        yerr=[mean - lo, hi - mean],
+        marker="o",
+        capsize=2,
+        label=label,
+        linewidth=2.5 if thick else 1.2,
+    )
