@@ -7,10 +7,13 @@ per-object and room views) along ``--episodes`` search episodes of the bundled h
 thread (``embed([caption])`` on an empty cache: tokenizer, forward, bookkeeping), CPU time and wall
 time, both backends interleaved caption by caption in the same run, and their ratio.
 
-Then int8 dynamic quantisation of the ONNX export (``--int8``), the route issue 17 suggests to reach
-5 ms per caption: each variant (every weight matrix; only the feed-forward ones; only the attention
-blocks) against the fp32 export on the same captions, min cosine and CPU ms per caption, so the choice
-of fp32 as the default rests on a measurement (int8 must keep cosine >= 0.999 with torch).
+Then int8 (``--int8``), the route issue 17 suggests to reach 5 ms per caption (int8 must keep cosine
+>= 0.999): plain dynamic quantisation of the fp32 export (s8 / u8 weights, per channel or per tensor,
+reduce_range; every MatMul group, then one group at a time: QKV, attention output, feed-forward up and
+down) and the landed recipe (``igv.knowledge.onnx_quant``: smoothing, per-token rows, u8 weights), each
+against the fp32 export on the same captions (less the recipe's calibration strings): min and
+1st-percentile cosine, CPU ms per caption median / p90, and the ratio to fp32 timed in the same loop.
+``--int8-recipe-only`` measures the recipe alone; ``--study-only --no-backends`` stops after the study.
 
 Then, for 200 distinct category phrases (the size of a large scene graph), on the default backend:
   * cold: first ``embed`` through MiniLM on CPU (the model forward, one string at a time), against
@@ -26,6 +29,7 @@ reference) or once at the end (``flush()``, what the runner does after each pair
 
     .venv/bin/python benchmarks/bench_embeddings.py --json outputs/bench_embeddings.json
     .venv/bin/python benchmarks/bench_embeddings.py --episodes 2 --steps 50   # a quick look
+    .venv/bin/python benchmarks/bench_embeddings.py --int8 --no-backends --study-only --steps 60  # the study
 """
 
 from __future__ import annotations
@@ -108,9 +112,10 @@ def _recording_captions(seen: dict[str, None]):
         CaptionEmbeddingScorer.views = original
 
 
-def episode_captions(n_episodes: int, steps: int, embedder) -> tuple[list[str], list[str]]:
+def episode_captions(n_episodes: int, steps: int, embedder, first: int = 0) -> tuple[list[str], list[str]]:
     """Distinct caption-scorer texts, in order of first appearance, over ``n_episodes`` search episodes
-    of the bundled houses (house i % 10, seed i // 10, a target present in the house)."""
+    of the bundled houses (episode i = first, first + 1, ...: house i % 10, seed i // 10, a target
+    present in the house)."""
     from igv.config import RunConfig
     from igv.runs.episode import build_agent, load_or_build_prior, make_setup, run_episode
     from igv.sim.procthor import bundled_houses_path, load_houses
@@ -119,7 +124,7 @@ def episode_captions(n_episodes: int, steps: int, embedder) -> tuple[list[str], 
     seen: dict[str, None] = {}
     names = []
     with tempfile.TemporaryDirectory() as tmp, _recording_captions(seen):
-        for i in range(n_episodes):
+        for i in range(first, first + n_episodes):
             index, seed = i % len(worlds), i // len(worlds)
             present = set(worlds[index].present_categories())
             candidates = [t for t in TARGETS if t in present]
@@ -163,6 +168,7 @@ def backend_comparison(captions: list[str], timed: int) -> dict:
     tokens = [len(fast._onnx.token_ids(c)) for c in captions[:timed]]
     result = {
         "captions": len(captions),
+        "onnx_precision": fast.precision,
         "min_cosine_onnx_vs_torch": float(cosines.min()),
         "min_cosine_caption": captions[worst],
         "max_abs_diff_onnx_vs_torch": float(np.abs(fast_rows - reference_rows).max()),
@@ -183,64 +189,113 @@ def backend_comparison(captions: list[str], timed: int) -> dict:
     return result
 
 
+def _nodes_of(groups):
+    """Node selector for quantize_dynamic: the fused graph's MatMul / Attention nodes of ``groups``."""
+    from igv.knowledge.onnx_quant import target_nodes
+
+    return lambda model: {"nodes_to_quantize": [n.name for n in target_nodes(model, groups)]}
+
+
+ALL_GROUPS = ("qkv", "attn_out", "up", "down")
+# Plain dynamic quantisation of the fp32 export (the study behind igv.knowledge.onnx_quant): weight type,
+# per-channel weights, reduce_range (7-bit weights: no u8 x s8 saturation on AVX2 without VNNI), and
+# which MatMul groups are quantised. The landed recipe is measured after these.
 INT8_VARIANTS = {
-    "all_matmuls": lambda names: {"op_types_to_quantize": ["MatMul", "Attention"]},
-    "feed_forward": lambda names: {
-        "nodes_to_quantize": [
-            n for n in names if "intermediate" in n or ("output/dense" in n and "attention" not in n)
-        ]
-    },
-    "attention_blocks": lambda names: {"op_types_to_quantize": ["Attention"]},
+    "all, s8 per-channel": ({"weight_type": "QInt8"}, ALL_GROUPS),
+    "all, s8 per-channel reduce_range": ({"weight_type": "QInt8", "reduce_range": True}, ALL_GROUPS),
+    "all, u8 per-channel": ({"weight_type": "QUInt8"}, ALL_GROUPS),
+    "all, s8 per-tensor": ({"weight_type": "QInt8", "per_channel": False}, ALL_GROUPS),
+    **{f"{g} only, s8 per-channel": ({"weight_type": "QInt8"}, (g,)) for g in ALL_GROUPS},
+    **{f"{g} only, u8 per-channel": ({"weight_type": "QUInt8"}, (g,)) for g in ALL_GROUPS},
 }
 
 
-def int8_study(captions: list[str], timed: int) -> dict:
-    """Min cosine against the fp32 export and CPU ms per caption of int8 dynamic-quantised variants."""
+def _plain_int8(fp32_folder: Path, folder: Path, options: dict, groups) -> None:
     import onnx
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
-    from igv.knowledge.embeddings import _OnnxMiniLM
+    folder.mkdir()
+    (folder / "tokenizer.json").write_bytes((fp32_folder / "tokenizer.json").read_bytes())
+    model = onnx.load(str(fp32_folder / "model.onnx"))
+    options = {"per_channel": True, **options, "weight_type": QuantType[options["weight_type"]]}
+    quantize_dynamic(
+        str(fp32_folder / "model.onnx"),
+        str(folder / "model.onnx"),
+        # DefaultTensorType: the fused graph's contrib ops (Attention, SkipLayerNorm) have no type info.
+        extra_options={"DefaultTensorType": 1},
+        **options,
+        **_nodes_of(groups)(model),
+    )
 
-    fp32 = MiniLMEmbedder(backend="onnx")._onnx
+
+def _agreement_and_cost(runtime, fp32, captions, reference, timed) -> dict:
+    """Cosines against fp32 over ``captions``; CPU ms per caption of ``runtime`` and of fp32 on the first
+    ``timed``, interleaved caption by caption (the load of a shared machine falls on both alike)."""
+    rows = np.stack([_unit(runtime.embed_one(c)) for c in captions])
+    cos = np.sum(rows * reference, axis=1)
+    runtime.embed_one("warm-up")
+    mine, base = [], []
+    for caption in captions[:timed]:
+        for ms, who in ((mine, runtime), (base, fp32)):
+            c0 = time.thread_time()
+            who.embed_one(caption)
+            ms.append(1e3 * (time.thread_time() - c0))
+    return {
+        "min_cosine_vs_fp32": float(cos.min()),
+        "p1_cosine_vs_fp32": float(np.percentile(cos, 1)),
+        "worst_caption": captions[int(np.argmin(cos))],
+        "cpu_ms_per_caption": _summary(mine),
+        "fp32_cpu_ms_same_run": _summary(base),
+        "cpu_over_fp32": float(np.median(mine) / np.median(base)),
+    }
+
+
+def int8_study(captions: list[str], timed: int, plain: bool = True) -> dict:
+    """Min / 1st-percentile cosine against the fp32 export and CPU ms per caption (ratio to fp32 timed in
+    the same loop) of plain dynamic int8 variants and of the landed recipe (igv.knowledge.onnx_quant:
+    smoothing + per-token rows + u8 weights; strings outside its token window on fp32). The evaluation
+    captions exclude the recipe's calibration strings."""
+    from igv.knowledge.embeddings import _OnnxMiniLM
+    from igv.knowledge.onnx_quant import INT8_MIN_COSINE, INT8_RECIPE, caption_like_strings
+
+    fp32 = MiniLMEmbedder(backend="onnx", onnx_precision="fp32")._onnx
+    calibration = set(caption_like_strings(**_calibration_args(INT8_RECIPE)))
+    captions = [c for c in captions if c not in calibration]
     manifest = json.loads((fp32.folder / "export.json").read_text(encoding="utf-8"))
-    names = [n.name for n in onnx.load(str(fp32.folder / "model.onnx")).graph.node]
     reference = np.stack([_unit(fp32.embed_one(c)) for c in captions])
-    out = {"fp32_cpu_ms_per_caption": _summary(_cpu_ms(fp32, captions[:timed]))}
+    out = {"evaluated_captions": len(captions), "threshold": INT8_MIN_COSINE, "variants": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, options in INT8_VARIANTS.items():
-            folder = Path(tmp) / name
-            folder.mkdir()
-            (folder / "tokenizer.json").write_bytes((fp32.folder / "tokenizer.json").read_bytes())
-            # DefaultTensorType: the fused graph's contrib ops (Attention, SkipLayerNorm) have no type info.
-            quantize_dynamic(
-                str(fp32.folder / "model.onnx"),
-                str(folder / "model.onnx"),
-                per_channel=True,
-                weight_type=QuantType.QInt8,
-                extra_options={"DefaultTensorType": 1},
-                **options(names),
-            )
+        for i, (name, (options, groups)) in enumerate(INT8_VARIANTS.items() if plain else ()):
+            folder = Path(tmp) / f"v{i}"
+            _plain_int8(fp32.folder, folder, options, groups)
             runtime = _OnnxMiniLM(folder, manifest)
-            rows = np.stack([_unit(runtime.embed_one(c)) for c in captions])
-            out[name] = {
-                "min_cosine_vs_fp32": float(np.sum(rows * reference, axis=1).min()),
-                "cpu_ms_per_caption": _summary(_cpu_ms(runtime, captions[:timed])),
-            }
+            out["variants"][name] = _agreement_and_cost(runtime, fp32, captions, reference, timed)
+            _print_row(name, out["variants"][name])
+    landed = MiniLMEmbedder(backend="onnx")  # the default: the int8 export where its check passed
+    if landed.precision == "int8":
+        row = _agreement_and_cost(landed._onnx, fp32, captions, reference, timed)
+        row["export"] = landed._onnx.folder.name
+        out["variants"]["recipe (landed default)"] = row
+        _print_row("recipe (landed default)", row)
     return out
+
+
+def _calibration_args(recipe: dict) -> dict:
+    return {"n": recipe["calibration"]["strings"], "seed": recipe["calibration"]["seed"]}
+
+
+def _print_row(name: str, v: dict) -> None:
+    ms, ref = v["cpu_ms_per_caption"], v["fp32_cpu_ms_same_run"]
+    print(
+        f"  {name:34s} min cos {v['min_cosine_vs_fp32']:.5f}  p1 {v['p1_cosine_vs_fp32']:.5f}  "
+        f"CPU ms {ms['median']:.2f} / p90 {ms['p90']:.2f}  "
+        f"(fp32 {ref['median']:.2f}: {v['cpu_over_fp32']:.2f}x)",
+        flush=True,
+    )
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
-
-
-def _cpu_ms(runtime, captions: list[str]) -> list[float]:
-    runtime.embed_one("warm-up")
-    ms = []
-    for caption in captions:
-        c0 = time.thread_time()
-        runtime.embed_one(caption)
-        ms.append(1e3 * (time.thread_time() - c0))
-    return ms
 
 
 def main() -> None:
@@ -254,28 +309,21 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200, help="step budget of each of those episodes")
     parser.add_argument("--timed", type=int, default=200, help="captions timed on both backends")
     parser.add_argument("--int8", action="store_true", help="also measure int8-quantised exports")
+    parser.add_argument("--int8-recipe-only", action="store_true", help="--int8 without the plain variants")
+    parser.add_argument("--no-backends", action="store_true", help="skip the onnx vs torch comparison")
+    parser.add_argument("--study-only", action="store_true", help="stop after the backend / int8 part")
     args = parser.parse_args()
 
     captions, episodes = episode_captions(args.episodes, args.steps, MiniLMEmbedder())
-    backends = backend_comparison(captions, args.timed)
-    onnx_ms, torch_ms = backends["onnx_cpu_ms_per_caption"], backends["torch_cpu_ms_per_caption"]
-    print(
-        f"{len(captions)} distinct captions of {len(episodes)} episodes: min cosine onnx vs torch "
-        f"{backends['min_cosine_onnx_vs_torch']:.7f}; per new caption (1 thread, CPU ms, median [p10, p90]) "
-        f"onnx {onnx_ms['median']:.2f} [{onnx_ms['p10']:.2f}, {onnx_ms['p90']:.2f}], torch "
-        f"{torch_ms['median']:.2f} [{torch_ms['p10']:.2f}, {torch_ms['p90']:.2f}]: "
-        f"{backends['torch_over_onnx_cpu']:.1f}x (wall {backends['torch_over_onnx_wall']:.1f}x)"
-    )
-
-    if args.int8:
-        backends["int8"] = int8_study(captions, args.timed)
-        for name in INT8_VARIANTS:
-            v = backends["int8"][name]
-            print(
-                f"int8 {name}: min cosine vs fp32 {v['min_cosine_vs_fp32']:.5f}, "
-                f"{v['cpu_ms_per_caption']['median']:.2f} CPU ms per caption "
-                f"(fp32 {backends['int8']['fp32_cpu_ms_per_caption']['median']:.2f})"
-            )
+    backends = {} if args.no_backends else backend_comparison(captions, args.timed)
+    if backends:
+        _print_backends(captions, episodes, backends)
+    if args.int8 or args.int8_recipe_only:
+        print("int8 against the fp32 export (1 thread, one string per run, thread_time):")
+        backends["int8"] = int8_study(captions, args.timed, plain=not args.int8_recipe_only)
+    if args.study_only:
+        emit({"episodes": episodes, **backends}, args.json)
+        return
 
     vocab = Vocabulary.default()
     words = [*vocab.rooms, *vocab.furniture, *vocab.objects]
@@ -311,6 +359,18 @@ def main() -> None:
         **disk,
     }
     emit(result, args.json)
+
+
+def _print_backends(captions: list[str], episodes: list[str], backends: dict) -> None:
+    onnx_ms, torch_ms = backends["onnx_cpu_ms_per_caption"], backends["torch_cpu_ms_per_caption"]
+    print(
+        f"{len(captions)} distinct captions of {len(episodes)} episodes: min cosine "
+        f"onnx ({backends['onnx_precision']}) vs torch "
+        f"{backends['min_cosine_onnx_vs_torch']:.7f}; per new caption (1 thread, CPU ms, median [p10, p90]) "
+        f"onnx {onnx_ms['median']:.2f} [{onnx_ms['p10']:.2f}, {onnx_ms['p90']:.2f}], torch "
+        f"{torch_ms['median']:.2f} [{torch_ms['p10']:.2f}, {torch_ms['p90']:.2f}]: "
+        f"{backends['torch_over_onnx_cpu']:.1f}x (wall {backends['torch_over_onnx_wall']:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

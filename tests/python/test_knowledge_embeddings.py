@@ -69,7 +69,8 @@ def onnx_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def onnx_minilm(onnx_dir):
-    return MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+    """The fp32 export (the int8 flavour, the default, is tested against it below)."""
+    return MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir, onnx_precision="fp32")
 
 
 @pytest.fixture(params=["onnx", "torch"])
@@ -165,7 +166,8 @@ def test_onnx_backend_is_deterministic_and_single_threaded(onnx_minilm, onnx_dir
     runs = [np.stack([onnx_minilm._onnx.embed_one(t) for t in texts]) for _ in range(3)]  # past the cache
     for run in runs[1:]:
         np.testing.assert_array_equal(run, runs[0])
-    reversed_order = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).embed(texts[::-1])[::-1]
+    again = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir, onnx_precision="fp32")
+    reversed_order = again.embed(texts[::-1])[::-1]
     np.testing.assert_array_equal(reversed_order, onnx_minilm.embed(texts))
     options = onnx_minilm._onnx._session.get_session_options()
     assert options.intra_op_num_threads == 1 and options.inter_op_num_threads == 1
@@ -173,7 +175,7 @@ def test_onnx_backend_is_deterministic_and_single_threaded(onnx_minilm, onnx_dir
 
 def test_onnx_export_is_reused_and_keyed_by_the_model_files(onnx_dir, tmp_path, monkeypatch):
     model_dir = bundled_minilm_dir()
-    (folder,) = [p for p in onnx_dir.iterdir() if p.is_dir()]
+    (folder,) = [p for p in onnx_dir.iterdir() if p.is_dir() and "-int8-" not in p.name]
     assert folder.name == onnx_export_key(model_dir)
     manifest = json.loads((folder / "export.json").read_text())
     assert manifest["dim"] == 384 and manifest["max_seq_length"] == 256
@@ -487,3 +489,141 @@ def test_make_embedder_names(tmp_path):
         make_embedder("numberbatch")
     with pytest.raises(ValueError, match="unknown embedder"):
         make_embedder("glove")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The int8 flavour of the ONNX export (igv.knowledge.onnx_quant)
+# ---------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def int8_minilm(onnx_dir):
+    return MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)  # int8 is the default precision
+
+
+def test_int8_is_the_default_and_agrees_with_fp32_on_held_out_captions(int8_minilm, onnx_minilm):
+    from igv.knowledge.onnx_quant import INT8_RECIPE, caption_like_strings
+
+    assert int8_minilm.precision == "int8" and onnx_minilm.precision == "fp32"
+    calibration = set(caption_like_strings(INT8_RECIPE["calibration"]["strings"], 0))
+    texts = [t for t in _captions(400, seed=7) if t not in calibration]  # the simulator's own captions
+    assert len(texts) >= 300 and all(int8_minilm._onnx.uses_int8(t) for t in texts if len(t.split()) > 3)
+    cosines = np.sum(int8_minilm.embed(texts) * onnx_minilm.embed(texts), axis=1)
+    assert cosines.min() >= 0.999, texts[int(np.argmin(cosines))]
+    assert cosines.max() < 1.0 - 1e-7  # a different computation indeed, not the fp32 graph again
+    manifest = json.loads((int8_minilm._onnx.folder / "export.json").read_text())
+    assert manifest["precision"] == "int8" and manifest["probe_min_cosine"] >= 0.999
+    assert manifest["recipe"] == INT8_RECIPE and manifest["fp32_export"] == onnx_minilm._onnx.folder.name
+    assert int8_minilm._cache_key() != onnx_minilm._cache_key()  # never mix the two on disk
+
+
+def test_int8_keeps_the_token_ids_and_serves_short_and_long_strings_by_fp32(int8_minilm, onnx_minilm):
+    for text in ["", "vase", "house plant", *_captions(10, seed=8), "a photo of a kitchen " * 30]:
+        assert int8_minilm._onnx.token_ids(text) == onnx_minilm._onnx.token_ids(text)
+    outside = ["", "vase", "house plant", "a photo of a kitchen " * 30]  # 2, 3, 4 and 152 tokens
+    assert not any(int8_minilm._onnx.uses_int8(t) for t in outside)
+    fresh = MiniLMEmbedder(backend="onnx", onnx_dir=int8_minilm._onnx.fp32.folder.parent)
+    np.testing.assert_array_equal(fresh.embed(outside), onnx_minilm.embed(outside))
+
+
+def test_int8_vector_does_not_depend_on_what_was_embedded_before(onnx_dir):
+    texts = _captions(12, seed=9)
+    first = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+    second = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+    assert first.precision == second.precision == "int8"
+    alone = np.stack([first.embed([t])[0] for t in texts])
+    second.embed(["a photo of a very long caption with a sofa, a bed, a lamp and a dresser", "vase"])
+    after_others = second.embed(texts[::-1])[::-1]
+    np.testing.assert_array_equal(alone, after_others)
+
+
+def test_int8_rewrites_are_exact_before_quantisation(onnx_minilm):
+    """Smoothing and per-row normalisation change what the quantiser sees, not what the graph computes."""
+    import onnx
+
+    from igv.knowledge import onnx_quant as q
+
+    folder = onnx_minilm._onnx.folder
+    model = onnx.load(str(folder / "model.onnx"))
+    smoothed = q.target_nodes(model, ["qkv", "up", "down"])
+    absmax = q.channel_absmax(
+        model, sorted({n.input[0] for n in smoothed}), onnx_minilm._onnx._tokenizer, _captions(8, seed=3)
+    )
+    q.smooth_inputs(model, smoothed, absmax, 0.8)
+    q.normalise_rows(model, q.target_nodes(model, ["attn_out", "up", "down"]))
+    rewritten = folder.parent / "rewritten-test.onnx"
+    onnx.save(model, str(rewritten))
+    try:
+        import onnxruntime as ort
+
+        session = ort.InferenceSession(str(rewritten), providers=["CPUExecutionProvider"])
+        for text in _captions(20, seed=4):
+            ids = np.asarray([onnx_minilm._onnx.token_ids(text)], dtype=np.int64)
+            got = session.run(None, {"input_ids": ids})[0][0]
+            np.testing.assert_allclose(got, onnx_minilm._onnx.embed_one(text), atol=2e-5)
+    finally:
+        rewritten.unlink()
+
+
+def test_min_cosine_and_the_agreement_check():
+    from igv.knowledge.onnx_quant import QuantisationRefused, check_agreement, min_cosine
+
+    a = np.array([[1.0, 0.0], [0.0, 2.0]])
+    b = np.array([[1.0, 1.0], [0.0, 5.0]])
+    assert min_cosine(a, b) == pytest.approx(1 / np.sqrt(2))  # hand-computed: 45 degrees, then parallel
+    with pytest.raises(ValueError, match="equal"):
+        min_cosine(a, b[:1])
+    vectors = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0])}
+    bad = {"x": np.array([1.0, 0.05, 0.0]), "y": np.array([0.0, 1.0, 0.0])}  # cos 0.99875 on "x"
+    assert check_agreement(vectors.get, vectors.get, ["x", "y"]) == pytest.approx(1.0)
+    assert check_agreement(vectors.get, bad.get, ["x", "y"], threshold=0.998) == pytest.approx(
+        0.998752, abs=1e-6
+    )
+    with pytest.raises(QuantisationRefused, match="0.99875.*'x'"):
+        check_agreement(vectors.get, bad.get, ["x", "y"])
+
+
+def test_int8_export_refuses_a_recipe_that_fails_the_check(onnx_dir, tmp_path, monkeypatch, capsys):
+    """Plain dynamic quantisation (per-tensor activations, s8 per-channel weights) is the known-bad
+    recipe (min cosine ~0.99 on captions): the export must refuse it and the embedder fall back to fp32."""
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    from igv.knowledge import onnx_quant as q
+
+    (fp32_folder,) = [p for p in onnx_dir.iterdir() if p.is_dir() and "-int8-" not in p.name]
+    root = tmp_path / "onnx"
+    (root / fp32_folder.name).mkdir(parents=True)
+    for name in ("model.onnx", "tokenizer.json", "export.json"):
+        (root / fp32_folder.name / name).symlink_to(fp32_folder / name)
+
+    def plain_dynamic(src, out, tokenizer, recipe=None):
+        quantize_dynamic(
+            str(src),
+            str(out),
+            per_channel=True,
+            weight_type=QuantType.QInt8,
+            op_types_to_quantize=["MatMul", "Attention"],
+            extra_options={"DefaultTensorType": 1},
+        )
+        return 1
+
+    monkeypatch.setattr(q, "build_int8_graph", plain_dynamic)
+    embedder = MiniLMEmbedder(backend="onnx", onnx_dir=root)
+    assert embedder.precision == "fp32"
+    err = capsys.readouterr().err
+    assert "int8 export refused (QuantisationRefused: min cosine" in err and "using fp32" in err
+    assert not (root / q.int8_export_name(fp32_folder)).exists()
+    assert (root / (q.int8_export_name(fp32_folder) + ".refused")).is_file()  # not retried at every start
+    assert MiniLMEmbedder(backend="onnx", onnx_dir=root).precision == "fp32"
+    assert "refused earlier" in capsys.readouterr().err
+
+
+def test_onnx_precision_choice(onnx_dir, monkeypatch):
+    monkeypatch.delenv(emb.PRECISION_ENV, raising=False)
+    assert MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).precision == "int8"
+    monkeypatch.setenv(emb.PRECISION_ENV, "fp32")
+    assert MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).precision == "fp32"
+    assert MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir, onnx_precision="int8").precision == "int8"
+    monkeypatch.setenv(emb.PRECISION_ENV, "int4")
+    with pytest.raises(ValueError, match=r"\$IGV_MINILM_PRECISION must be one of .*'int4'"):
+        MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
+    with pytest.raises(ValueError, match="onnx_precision must be one of"):
+        MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir, onnx_precision="fp16")
