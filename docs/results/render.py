@@ -47,7 +47,15 @@ BLOCKS = {
         "dev_after/results.jsonl.gz",
         ("igv-rrt",),
     ),
+    "large-dev-escape": (
+        "large_dev_after/results.jsonl.gz",
+        "large_dev_after_escape/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored"),
+    ),
 }
+# Failure causes before / after (same pairs as the BLOCKS entry of the same name).
+CAUSE_BLOCKS = {"large-dev-escape-causes": "large-dev-escape"}
+CAUSES = ("budget", "stuck", "wrong_stop")
 
 
 def load(path: Path) -> dict[tuple[str, str], dict]:
@@ -253,11 +261,66 @@ def render_move_block(name: str) -> str:
     )
 
 
+ROOM_BLOCKS = {
+    # name -> rooms.json written by docs/results/rooms.py (room counts come from ../shared's houses files)
+    "rooms": "rooms.json",
+}
+
+
+def render_room_block(name: str) -> str:
+    summary = json.loads((HERE / ROOM_BLOCKS[name]).read_text(encoding="utf-8"))
+    bins = summary["bins"]
+    lines = [
+        f"From `docs/results/{ROOM_BLOCKS[name]}` (`docs/results/rooms.py`; records: "
+        + ", ".join(f"`{s}`" for s in summary["sources"])
+        + f"), relocation {summary['relocation']:g}; SR / SPL in %, N per bin.",
+        "",
+        "| Method | " + " | ".join(f"{b} rooms" for b in bins) + " |",
+        "|---|" + "---|" * len(bins),
+    ]
+    for method, cells in summary["methods"].items():
+        row = [
+            f"{100 * c['sr']['mean']:.1f} / {100 * c['spl']['mean']:.1f} (N {c['n']})" if c else ""
+            for c in (cells.get(b) for b in bins)
+        ]
+        lines.append(f"| {method} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def render_cause_block(name: str) -> str:
+    """Why the episodes failed, before and after, on the pairs both runs have."""
+    before_path, after_path, methods = BLOCKS[CAUSE_BLOCKS[name]]
+    before, after = load(HERE / before_path), load(HERE / after_path)
+    lines = [
+        f"Failure causes (`failure_cause`: budget, stuck, wrong stop) in `docs/results/{before_path}` -> "
+        f"`docs/results/{after_path}`, same episodes.",
+        "",
+        "| Method | N | before: budget / stuck / wrong stop | after: budget / stuck / wrong stop |",
+        "|---|---:|---|---|",
+    ]
+    for method in methods:
+        keys = [k for k in after if k[1] == method and k in before]
+        cells = [
+            " / ".join(str(sum(run[k]["failure_cause"] == c for k in keys)) for c in CAUSES)
+            for run in (before, after)
+        ]
+        lines.append(f"| {method} | {len(keys)} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
 def markers(name: str) -> tuple[str, str]:
     return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
 
 
-ALL_BLOCKS = (*BLOCKS, *SIZE_BLOCKS, *SUMMARY_BLOCKS, *SEQUENCE_BLOCKS, *MOVE_BLOCKS)
+ALL_BLOCKS = (
+    *BLOCKS,
+    *SIZE_BLOCKS,
+    *SUMMARY_BLOCKS,
+    *SEQUENCE_BLOCKS,
+    *MOVE_BLOCKS,
+    *ROOM_BLOCKS,
+    *CAUSE_BLOCKS,
+)
 
 
 def render_any(name: str) -> str:
@@ -269,6 +332,10 @@ def render_any(name: str) -> str:
         return render_sequence_block(name)
     if name in MOVE_BLOCKS:
         return render_move_block(name)
+    if name in ROOM_BLOCKS:
+        return render_room_block(name)
+    if name in CAUSE_BLOCKS:
+        return render_cause_block(name)
     return render_block(name)
 
 

@@ -1,0 +1,133 @@
+"""SR and SPL against the number of rooms in the house (issue 15): small-house and large-house records on
+one axis, so that a method that holds up in larger homes shows it.
+
+Reads committed benchmark records (docs/results/*) and the room count of each house from the houses files
+in ../shared/data (the records name a house by its index in its file); writes ``rooms.json`` (what
+``render.py`` turns into the results.md table, so the check does not need ../shared) and
+``sr_spl_vs_rooms.png`` here.
+
+    .venv/bin/python docs/results/rooms.py
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SHARED = HERE.parents[2] / "shared" / "data" / "procthor"
+LEVEL = 1.0
+METHODS = ("igv-rrt", "igm+vlm", "igm+explored", "igm-only", "vlfm", "frontier")
+# Room-count bins (the large houses have few houses per count, so neighbouring counts are pooled).
+BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
+# (records file, houses file, methods taken from it); a method comes from the first source that has it for
+# a scale, so the small houses' IGV rows are the rerun with the straight-edge default (protocol_tr0) and
+# their baselines the protocol's (their code does not use the tree).
+SOURCES = (
+    ("protocol_tr0/igv_rows_results.jsonl.gz", "houses_dev.jsonl.gz"),
+    ("protocol/results.jsonl.gz", "houses_dev.jsonl.gz"),
+    ("large_dev_heldout/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
+)
+
+
+def room_counts(houses_file: str) -> list[int]:
+    with gzip.open(SHARED / houses_file, "rt", encoding="utf-8") as f:
+        return [len(json.loads(line)["rooms"]) for line in f]
+
+
+def records_by_rooms() -> tuple[dict[str, dict[int, list[dict]]], list[str]]:
+    """method -> room count -> records at LEVEL; and the sources used."""
+    out: dict[str, dict[int, list[dict]]] = {m: {} for m in METHODS}
+    taken: set[tuple[str, str]] = set()  # (method, houses file) already filled by an earlier source
+    for records, houses in SOURCES:
+        rooms = room_counts(houses)
+        rows = [json.loads(line) for line in gzip.open(HERE / records, "rt", encoding="utf-8")]
+        fresh = {r["method"] for r in rows} - {m for m, h in taken if h == houses}
+        for r in rows:
+            if (
+                r["method"] in METHODS
+                and r["method"] in fresh
+                and r["relocation"] == LEVEL
+                and r["status"] == "ok"
+            ):
+                index = int(r["house"].rsplit("-", 1)[1])
+                out[r["method"]].setdefault(rooms[index], []).append(r)
+        taken |= {(m, houses) for m in fresh}
+    return out, [s[0] for s in SOURCES]
+
+
+def summarise() -> dict:
+    from igv.bench.stats import bootstrap_ci
+
+    by_rooms, sources = records_by_rooms()
+    table: dict[str, dict[str, dict]] = {}
+    for method, per_count in by_rooms.items():
+        table[method] = {}
+        for lo, hi in BINS:
+            rows = [r for n in range(lo, hi + 1) for r in per_count.get(n, [])]
+            if rows:
+                sr = bootstrap_ci([float(r["success"]) for r in rows], seed=0)
+                spl = bootstrap_ci([float(r["spl"]) for r in rows], seed=0)
+                table[method][_label(lo, hi)] = {
+                    "n": len(rows),
+                    "sr": {"mean": sr.mean, "lo": sr.lo, "hi": sr.hi, "n": sr.n},
+                    "spl": {"mean": spl.mean, "lo": spl.lo, "hi": spl.hi, "n": spl.n},
+                }
+    return {"relocation": LEVEL, "sources": sources, "bins": [_label(*b) for b in BINS], "methods": table}
+
+
+def _label(lo: int, hi: int) -> str:
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def plot(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from igv.bench.stats import MIN_PAIRS
+    from igv.viz.sequence_figure import plot_percent_with_ci
+
+    bins = summary["bins"]
+    x = np.arange(len(bins), dtype=float)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, metric in zip(axes, ("sr", "spl"), strict=True):
+        for k, (method, cells) in enumerate(summary["methods"].items()):
+            shift = 0.05 * (k - 0.5 * (len(summary["methods"]) - 1))
+            plot_percent_with_ci(
+                ax, x + shift, [cells.get(b) for b in bins], metric, label=method, thick=method == "igv-rrt"
+            )
+        ax.axvline(1.5, color="grey", linestyle=":", linewidth=1)
+        ax.set_xticks(x, bins)
+        ax.set_xlabel("rooms (2-3: houses_dev protocol | 4-10: houses_large_dev held-out)")
+        ax.set_ylabel(f"{metric.upper()} (%)")
+        ax.set_ylim(-2, 102)
+        ax.set_title(
+            f"{metric.upper()} at relocation {summary['relocation']:g} (95% bootstrap CI; none for n < {MIN_PAIRS})",
+            fontsize=9,
+        )
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> int:
+    missing = [h for _, h in SOURCES if not (SHARED / h).exists()]
+    if missing:
+        print(f"rooms.py needs the houses files {missing} in {SHARED}", file=sys.stderr)
+        return 2
+    summary = summarise()
+    (HERE / "rooms.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    plot(summary, HERE / "sr_spl_vs_rooms.png")
+    print(f"wrote {HERE / 'rooms.json'} and {HERE / 'sr_spl_vs_rooms.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
