@@ -52,9 +52,17 @@ BLOCKS = {
         "large_dev_after_escape/results.jsonl.gz",
         ("igv-rrt", "igm+vlm", "igm+explored"),
     ),
+    "large-dev-heldout-escape-igv": (
+        "large_dev_heldout/results.jsonl.gz",
+        "large_dev_heldout_escape/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
+    ),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
-CAUSE_BLOCKS = {"large-dev-escape-causes": "large-dev-escape"}
+CAUSE_BLOCKS = {
+    "large-dev-escape-causes": "large-dev-escape",
+    "large-dev-heldout-escape-causes": "large-dev-heldout-escape-igv",
+}
 CAUSES = ("budget", "stuck", "wrong_stop")
 
 
@@ -151,6 +159,7 @@ def _categories(records: dict) -> set[tuple[str, str]]:
 SUMMARY_BLOCKS = {
     # name -> (summary.json of `igv report`, level): every method's SR / SPL and the paired tests.
     "large-dev-heldout": ("large_dev_heldout/summary.json", "1"),
+    "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
 }
 
 

@@ -30,7 +30,7 @@ BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
 SOURCES = (
     ("protocol_tr0/igv_rows_results.jsonl.gz", "houses_dev.jsonl.gz"),
     ("protocol/results.jsonl.gz", "houses_dev.jsonl.gz"),
-    ("large_dev_heldout/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
+    ("large_dev_heldout_escape/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
 )
 
 

@@ -54,6 +54,18 @@ class AgentConfig(BaseModel):
     lookahead: float = Field(0.35, gt=0)
     approach_replan_steps: int = Field(4, ge=1)
     goal_patience_steps: int = Field(40, ge=1, description="steps without getting 0.1 m closer -> reject")
+    defer_unreachable_goals: bool = Field(
+        False,
+        description="a goal the map knows no path to yet is dropped without blacklisting (a missing path "
+        "is not evidence against the detection; the next detection re-creates it). Off by default: on 16 "
+        "large-house dev episodes it removed 3 such rejections of the true target and changed no outcome",
+    )
+    reopen_rejected: int = Field(
+        0,
+        ge=0,
+        description="times a blacklisted spot may be re-opened by a trustworthy detection scoring at least "
+        "verify_score there (0: a blacklisted spot is ignored for the rest of the episode)",
+    )
 
 
 @dataclass
@@ -102,11 +114,26 @@ class GoalTracker:
         self.config = config
         self.goal: Goal | None = None
         self.blacklist: list[np.ndarray] = []
+        self._reopened: list[np.ndarray] = []  # spots re-opened once each (reopen_rejected)
+        self.deferred = 0  # goals dropped for want of a path (defer_unreachable_goals)
         self._field: np.ndarray | None = None
         self._field_age = 0
 
-    def _blacklisted(self, xy: np.ndarray) -> bool:
-        return any(np.linalg.norm(xy - b) < self.config.blacklist_radius for b in self.blacklist)
+    def _blacklisted(self, xy: np.ndarray, det=None) -> bool:
+        """Whether ``xy`` lies in a rejected spot. A trustworthy detection as confident as close-range
+        verification demands re-opens a spot (at most ``reopen_rejected`` times per spot): a rejection at
+        close range can be a bad view (a small object cut by the image border), not a refutation."""
+        radius = self.config.blacklist_radius
+        near = [i for i, b in enumerate(self.blacklist) if np.linalg.norm(xy - b) < radius]
+        if not near:
+            return False
+        strong = det is not None and bool(det.trustworthy) and det.score >= self.config.verify_score
+        times = sum(1 for b in self._reopened if np.linalg.norm(xy - b) < radius)
+        if not strong or times >= self.config.reopen_rejected:
+            return True
+        for i in reversed(near):
+            self._reopened.append(self.blacklist.pop(i))
+        return False
 
     def observe(self, detections) -> bool:
         """Updates the goal from this frame's detections; True when the current goal was seen again."""
@@ -116,7 +143,7 @@ class GoalTracker:
             if centre is None or det.score < self.config.min_detection_score:
                 continue
             xy = np.asarray(centre[:2], dtype=np.float64)
-            if self._blacklisted(xy):
+            if self._blacklisted(xy, det):
                 continue
             if (
                 self.goal is not None
@@ -169,6 +196,13 @@ class GoalTracker:
             return Action()
         waypoint = self._next_waypoint(pose)
         if waypoint is None:
+            if self.config.defer_unreachable_goals:
+                # No path in the map yet (the approach region is walled off by unknown or blocked
+                # cells): plan instead this step; the detection was not refuted, so it is not blacklisted.
+                self.goal = None
+                self._field = None
+                self.deferred += 1
+                return Action(turn=MAX_TURN)
             self.reject()
             return Action(turn=MAX_TURN)
         return steer_towards(pose, waypoint)
