@@ -199,6 +199,7 @@ def render_summary_block(name: str) -> str:
 SEQUENCE_BLOCKS = {
     # name -> (summary.json of `igv report` on an `igv bench --sequence` folder, level)
     "lifelong": ("lifelong_20x6/summary.json", "0.5"),
+    "lifelong40": ("lifelong_40x6/summary.json", "0.5"),
 }
 
 
@@ -232,6 +233,7 @@ def render_sequence_block(name: str) -> str:
 MOVE_BLOCKS = {
     # name -> episodes of an `igv bench --sequence` folder: when did each search's target move?
     "lifelong-moves": "lifelong_20x6/episodes.json.gz",
+    "lifelong40-moves": "lifelong_40x6/episodes.json.gz",
 }
 
 
@@ -317,6 +319,33 @@ def render_cause_block(name: str) -> str:
     return "\n".join(lines)
 
 
+PRIOR_KNOWLEDGE_BLOCKS = {
+    # name -> prior_knowledge.json written by docs/results/lifelong_prior.py from a --sequence run
+    "lifelong40-prior": "lifelong_40x6/prior_knowledge.json",
+}
+
+
+def render_prior_knowledge_block(name: str) -> str:
+    k = json.loads((HERE / PRIOR_KNOWLEDGE_BLOCKS[name]).read_text(encoding="utf-8"))
+    lines = [
+        f"From `docs/results/{PRIOR_KNOWLEDGE_BLOCKS[name]}` (`docs/results/lifelong_prior.py`): the "
+        f"{k['searches']} searches at index >= 2. A prior *knows* where the target is when at least "
+        f"{k['knows']:g} of the target category's belief lies within {k['near_m']:g} m of a true target "
+        f"position; on average {100 * k['mean_near_T']:.1f} % of it did in the prior of T and "
+        f"{100 * k['mean_near_updated']:.1f} % in the updated prior, which held "
+        f"{k['mean_anchors_updated']:.1f} anchors against {k['mean_anchors_T']:.1f}.",
+        "",
+        "| Searches | N | igv-rrt SR / SPL | igv-rrt-updated SR / SPL |",
+        "|---|---:|---|---|",
+    ]
+    for case, c in k["cases"].items():
+        lines.append(
+            f"| {case} | {c['n']} | {100 * c['static_success']:.1f} / {100 * c['static_spl']:.1f} | "
+            f"{100 * c['updated_success']:.1f} / {100 * c['updated_spl']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
 def markers(name: str) -> tuple[str, str]:
     return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
 
@@ -329,6 +358,7 @@ ALL_BLOCKS = (
     *MOVE_BLOCKS,
     *ROOM_BLOCKS,
     *CAUSE_BLOCKS,
+    *PRIOR_KNOWLEDGE_BLOCKS,
 )
 
 
@@ -345,6 +375,8 @@ def render_any(name: str) -> str:
         return render_room_block(name)
     if name in CAUSE_BLOCKS:
         return render_cause_block(name)
+    if name in PRIOR_KNOWLEDGE_BLOCKS:
+        return render_prior_knowledge_block(name)
     return render_block(name)
 
 

@@ -595,6 +595,25 @@ def test_plot_graph_change_marks_what_changed(tmp_path):
     assert diff_graphs(before, moved).moved == (1,)
 
 
+def test_a_confirmation_at_the_belief_cap_counts_as_confirmed_not_lost():
+    """A prior anchor (b = 1) seen again in place ends just under 1, since the update starts from
+    min(b, belief_max) = 0.9: by Bayes 0.9 r / (0.9 r + 0.1 f) with the default rates. The diff calls it
+    confirmed; a miss after the sighting brings it under belief_max, and then it is lost."""
+    from igv.scene_graph.update import UpdateParams, diff_graphs
+
+    before = home()
+    seen = update_graph(before, evidence([book_at(1.0, 1.0)], searched=("Book",)))
+    params = UpdateParams()
+    b, r, f = params.belief_max, params.detector.recall_max, params.false_positive_rate
+    assert seen.anchor(1).belief == pytest.approx(b * r / (b * r + (1 - b) * f))
+    assert seen.anchor(1).belief < before.anchor(1).belief  # fell from 1: the old diff called it lost
+    diff = diff_graphs(before, seen)
+    assert 1 in diff.confirmed and 1 not in diff.lost_belief
+    missed = update_graph(seen, evidence([], searched=("Book",), time=2.0))
+    assert missed.anchor(1).belief < params.belief_max
+    assert 1 in diff_graphs(before, missed).lost_belief
+
+
 def test_ros_node_writes_the_updated_prior_once_per_search(tmp_path):
     from igv.config import SimConfig
     from igv.core.observation import CameraConfig

@@ -770,20 +770,31 @@ class GraphDiff:
     removed: tuple[int, ...]  # in ``before`` only (never made by update_graph, which deletes nothing)
 
 
-def diff_graphs(before: SceneGraph, after: SceneGraph, move_threshold: float = 0.1) -> GraphDiff:
-    """What changed per anchor id between ``before`` and ``after`` (beliefs compared to 1e-9)."""
+def diff_graphs(
+    before: SceneGraph, after: SceneGraph, move_threshold: float = 0.1, belief_max: float | None = None
+) -> GraphDiff:
+    """What changed per anchor id between ``before`` and ``after`` (beliefs compared to 1e-9).
+
+    An anchor seen again (``last_seen`` advanced) whose belief is still at least ``belief_max`` (default
+    ``UpdateParams().belief_max``) is confirmed, although a prior anchor of belief 1 ends at ~0.99 after a
+    confirmation: every update starts from min(b, belief_max), and any later miss would have pushed it
+    below belief_max."""
+    cap = UpdateParams().belief_max if belief_max is None else belief_max
     old = {a.id: a for a in before.anchors}
     new = {a.id: a for a in after.anchors}
     added, moved, lost, confirmed = [], [], [], []
     for i, a in new.items():
         b = old.get(i)
+        seen_again = a.last_seen is not None and a.last_seen != b.last_seen if b is not None else False
         if b is None:
             added.append(i)
         elif np.linalg.norm(a.centroid[:2] - b.centroid[:2]) >= move_threshold:
             moved.append(i)
+        elif a.belief > b.belief + 1e-9 or (seen_again and a.belief >= cap - 1e-9):
+            confirmed.append(i)
         elif a.belief < b.belief - 1e-9:
             lost.append(i)
-        elif a.belief > b.belief + 1e-9 or (a.last_seen is not None and a.last_seen != b.last_seen):
+        elif seen_again:
             confirmed.append(i)
     removed = [i for i in old if i not in new]
     return GraphDiff(tuple(added), tuple(moved), tuple(lost), tuple(confirmed), tuple(removed))
