@@ -37,13 +37,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from _emit import emit
+from _emit import command_line, emit, machine, readme_row
 from igv.knowledge.categories import Vocabulary
 from igv.knowledge.embeddings import MiniLMEmbedder, _atomic_write_npy, _atomic_write_text
 
@@ -90,6 +91,7 @@ def _disk_cache_costs(dim: int, rows: int, new: int) -> dict[str, float]:
     }
 
 
+TARGET_CAPTION_MS = 5.0  # issue 17: CPU ms per new caption on one core
 TARGETS = ("Vase", "HousePlant", "Laptop", "Book", "Bowl", "Apple", "AlarmClock", "CellPhone")
 
 
@@ -318,11 +320,12 @@ def main() -> None:
     backends = {} if args.no_backends else backend_comparison(captions, args.timed)
     if backends:
         _print_backends(captions, episodes, backends)
-    if args.int8 or args.int8_recipe_only:
-        print("int8 against the fp32 export (1 thread, one string per run, thread_time):")
-        backends["int8"] = int8_study(captions, args.timed, plain=not args.int8_recipe_only)
+    # The landed default (int8 recipe) is always measured against fp32: it is the README's row.
+    print("int8 against the fp32 export (1 thread, one string per run, thread_time):")
+    backends["int8"] = int8_study(captions, args.timed, plain=args.int8 and not args.int8_recipe_only)
+    readme = readme_rows(backends["int8"], len(episodes))
     if args.study_only:
-        emit({"episodes": episodes, **backends}, args.json)
+        emit({"episodes": episodes, **backends, "readme": readme}, args.json)
         return
 
     vocab = Vocabulary.default()
@@ -357,8 +360,35 @@ def main() -> None:
         "cold_over_cached": cold / cached,
         "cached_us_per_string": cached / args.n * 1e6,
         **disk,
+        "machine": machine(),
+        "command": command_line(sys.argv),
+        "readme": readme,
     }
     emit(result, args.json)
+
+
+def readme_rows(study: dict, episodes: int) -> list[dict]:
+    """The README row: CPU ms per new caption of the default (int8) export, its ratio to fp32 timed in the
+    same loop, and its agreement with fp32 (issue 17: <= 5 ms on one core at cosine >= 0.999)."""
+    row = study["variants"].get("recipe (landed default)")
+    if row is None:  # the int8 export was refused on this machine: fp32 is the default
+        return []
+    ms = row["cpu_ms_per_caption"]
+    return [
+        readme_row(
+            f"MiniLM embedding of a new caption, int8 default, 1 thread ({study['evaluated_captions']} "
+            f"captions of {episodes} episodes: min cosine with fp32 {row['min_cosine_vs_fp32']:.4f})",
+            ms["median"],
+            "ms",
+            low=ms["p10"],
+            high=ms["p90"],
+            cpu=ms["median"],
+            reference=f"the fp32 export's CPU time ({row['fp32_cpu_ms_same_run']['median']:.2f} ms)",
+            ratio=row["cpu_over_fp32"],
+            target=f"<= {TARGET_CAPTION_MS:g} ms (CPU), cosine >= {study['threshold']:g}",
+            met=ms["median"] <= TARGET_CAPTION_MS and row["min_cosine_vs_fp32"] >= study["threshold"],
+        )
+    ]
 
 
 def _print_backends(captions: list[str], episodes: list[str], backends: dict) -> None:

@@ -216,6 +216,22 @@ void bind_explored_mask(py::module_& m) {
           py::arg("wedge"),
           "The same from a VisibleWedge shared with other layers (range_limit >= explore_range).")
       .def(
+          "close_enclosed",
+          [](ExploredMask& self, const ArrayArg<std::int8_t>& projection_arg, const py::sequence& window,
+             int max_gap_cells) {
+            const CArray<std::int8_t> projection = to_array(projection_arg, "projection");
+            const Grid2D& g = self.grid();
+            require_shape(projection, "projection", {g.height(), g.width()},
+                          "(H, W) int8 of the mask's grid: -1 unknown, 0 free, 1 occupied");
+            const CellBox box = box_from(window);
+            py::gil_scoped_release release;
+            return self.close_enclosed(projection.data(), box, max_gap_cells);
+          },
+          py::arg("projection"), py::arg("window"), py::arg("max_gap_cells"),
+          "Marks explored the unknown cells of window (row_min, row_max, col_min, col_max) in a run of at "
+          "most max_gap_cells unknown cells along a grid axis between two occupied cells, one of them "
+          "explored (explored_mask.hpp); returns how many were new.")
+      .def(
           "contains",
           [](const ExploredMask& self, const ArrayArg<double>& points_arg) {
             const CArray<double> points = to_array(points_arg, "points");

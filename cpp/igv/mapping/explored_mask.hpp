@@ -26,6 +26,18 @@ class ExploredMask {
   // least explore_range; std::invalid_argument otherwise): the same cells as the call above.
   std::size_t update(const VisibleWedge& wedge);
 
+  // Marks as explored the cells a target could not be in although no ray reached them: the inside of
+  // an obstacle whose faces were seen (eq. 10's M_exp means "a target there would have been seen"; a
+  // target is never inside furniture or a wall, it stands on its faces or top, which were in view).
+  // A cell of `window` (clipped to the grid) is closed when it is unknown in `projection` (row-major
+  // (height, width) CellState values: -1 unknown, 0 free, 1 occupied), not explored, and lies in a run
+  // of at most max_gap_cells unknown cells along a grid axis whose two ends are occupied cells, at
+  // least one of them explored. The rule reads only unknown cells' runs and occupied cells' explored
+  // state and closes unknown cells only, so the result does not depend on the visiting order. Changes
+  // cells of `window` only (O(window area * max_gap_cells)); returns how many were new.
+  // std::invalid_argument for max_gap_cells < 1.
+  std::size_t close_enclosed(const std::int8_t* projection, const CellBox& window, int max_gap_cells);
+
   bool explored(int row, int col) const { return cells_[grid_.index(row, col)] != 0; }
   // Whether the world point lies in an explored cell; points outside the grid (or non-finite) are not
   // explored.

@@ -15,6 +15,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from igv import native_core
 from igv.core.observation import CameraConfig, Observation
 
+# The longest unknown run (m) between two occupied cells that explore_enclosed closes: under 0.8 m, the
+# narrowest passage a room or corridor has (doors and corridors are >= 0.8-1 m wide), so an unseen room or
+# corridor whose walls were seen is never closed, while furniture up to 0.75 m deep along one axis
+# (wardrobes, fridges, shelves) and walls are. Its cost: an unseen gap narrower than that between two
+# obstacles (behind a sofa, between a bed and a wall) is closed too, though a target on its floor could be
+# there; the first known cell on each side must be occupied, so a gap open to seen floor is not.
+ENCLOSED_MAX_GAP = 0.75
+
 
 class MapConfig(BaseModel):
     """Map-layer settings (DESIGN.md, "Maps"); part of the run config (``maps:``)."""
@@ -44,6 +52,16 @@ class MapConfig(BaseModel):
         True,
         description="cap explore_range at the detector's range for the target's typical size "
         "(igv.perception.detection_model.target_explore_range), so small targets are explored closer",
+    )
+    # Issue 15: under 'rays' the inside of furniture and walls is never reached by a ray, so it stayed
+    # unexplored for good and the IGM's best unexplored mode (D(v), eq. 10) and E(v) (eq. 11) kept pulling
+    # the robot back to furniture it had looked at. Opt-in until the large-house evaluation shows a gain.
+    explore_enclosed: bool = Field(
+        False,
+        description="also count as explored (M_exp, eq. 10) the unknown cells in a run of at most "
+        "ENCLOSED_MAX_GAP = 0.75 m along a grid axis between two occupied cells, one of them explored: "
+        "the inside of an obstacle whose face was seen, where no target can be "
+        "(ExploredMask.close_enclosed)",
     )
     vlm_range: float = Field(5.0, gt=0, description="VLM-SM update reach (m)")
     bump_radius: float = Field(
@@ -91,11 +109,29 @@ class MapState:
         # Projection, navigable mask, and the robot's own footprint forced traversable.
         self._navigable.update(self.occupancy, float(obs.pose[0]), float(obs.pose[1]))
         wedge = self.fuse_semantic((self.explored, self.vlm), obs, v_obs)
+        window = wedge.bounding_box
+        if self.config.explore_enclosed:
+            window = self._close_enclosed(window)
         if self._igm_in_sync:
-            self.igm.refresh(self.explored, self.vlm, wedge.bounding_box)  # the only cells that changed
+            self.igm.refresh(self.explored, self.vlm, window)  # the only cells that changed
         else:
             self.igm.refresh(self.explored, self.vlm)
             self._igm_in_sync = True
+
+    def _close_enclosed(self, box: tuple) -> tuple:
+        """Closes the enclosed unknown cells this frame can have made closable (``explore_enclosed``):
+        those within the gap of the wedge's box, where its newly explored occupied cells lie (the frame's
+        projection changes lie in the same FOV sector); returns the grown box, the cells that changed.
+        The survey's own layers are left as they are: only M_exp * C_t of them is used, and C_t is 0
+        where no ray reached."""
+        gap = max(1, int(math.floor(ENCLOSED_MAX_GAP / self.grid.resolution + 1e-9)))
+        r0, r1, c0, c1 = box
+        if r1 < r0 or c1 < c0:
+            return box
+        height, width = self.grid.shape
+        grown = (max(r0 - gap, 0), min(r1 + gap, height - 1), max(c0 - gap, 0), min(c1 + gap, width - 1))
+        self.explored.close_enclosed(self.projection, grown, gap)
+        return grown
 
     def semantic_layers(self) -> tuple:
         """A fresh (M_exp, VLM-SM) pair with this state's grid, reach and visibility settings: fed the same
