@@ -52,6 +52,16 @@ BLOCKS = {
         "large_dev_after_escape/results.jsonl.gz",
         ("igv-rrt", "igm+vlm", "igm+explored"),
     ),
+    "large-dev-enclosed": (
+        "large_dev_after_escape/results.jsonl.gz",
+        "large_dev_enclosed/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored"),
+    ),
+    "large-dev-heldout-enclosed": (
+        "large_dev_heldout_escape/results.jsonl.gz",
+        "large_dev_heldout_enclosed/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
+    ),
     "large-dev-heldout-escape-igv": (
         "large_dev_heldout/results.jsonl.gz",
         "large_dev_heldout_escape/results.jsonl.gz",
