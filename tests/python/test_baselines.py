@@ -157,6 +157,19 @@ def test_random_walk_is_seeded(short_tasks):
     assert (a["path_length"], a["mode_counts"]) != (c["path_length"], c["mode_counts"])
 
 
+def test_start_up_cpu_is_the_pairs_own_in_a_worker_that_ran_others(short_tasks):
+    """startup_cpu_s of a pair is part of the CPU time the pair itself took, however many pairs this
+    process ran before (it used to be the process's CPU time since it started)."""
+    import time
+
+    run_pair(short_tasks["random"])  # this process has done other work before the pair below
+    cpu_before = time.process_time()
+    record = run_pair(short_tasks["frontier"])
+    spent = time.process_time() - cpu_before
+    assert 0.0 < record["metrics"]["startup_cpu_s"] <= spent + 1e-3
+    assert cpu_before > spent  # the test means something: the old measure would have exceeded `spent`
+
+
 def test_oracle_finds_the_target_efficiently(short_tasks):
     record = run_pair(dataclasses.replace(short_tasks["oracle"], max_steps=500))
     assert record["status"] == "ok", record["error"]

@@ -119,6 +119,7 @@ def run_search_body(
     ``run_episode``; ``updates_prior``: the search's evidence will update the graph (the agent surveys the
     anchor vocabulary, ``perception.survey``). Raises on a failure inside the search (``run_pair``
     records it)."""
+    cpu_origin = time.process_time()  # the worker runs many pairs: start-up is this search's own
     import numpy as np
 
     from igv.config import RunConfig
@@ -151,7 +152,7 @@ def run_search_body(
     if not method.uses_detector:
         agent.detector = NoDetections()
     setup_s = time.perf_counter() - start
-    metrics = run_episode(setup, agent, max_steps=task.max_steps, on_step=on_step)
+    metrics = run_episode(setup, agent, max_steps=task.max_steps, on_step=on_step, cpu_origin=cpu_origin)
     if not keep_trajectory:
         metrics.pop("trajectory", None)
     timings = agent.trace.timings

@@ -131,12 +131,19 @@ def build_agent(
 
 
 def run_episode(
-    setup: SearchSetup, agent: IGVAgent, progress: bool = False, max_steps: int = 500, on_step=None
+    setup: SearchSetup,
+    agent: IGVAgent,
+    progress: bool = False,
+    max_steps: int = 500,
+    on_step=None,
+    cpu_origin: float = 0.0,
 ) -> dict:
     """Runs the episode to STOP or the step budget; returns the metrics dict (env + planner latency).
 
     ``on_step(step, obs, agent, action)``, when given, is called after the agent acted on each frame
-    (e.g. ``RerunLogger.log_step``)."""
+    (e.g. ``RerunLogger.log_step``). ``startup_cpu_s`` is the process CPU time from ``cpu_origin`` to the
+    first step: 0 counts from the process start (``igv search``: imports, prior, agent); a benchmark worker,
+    which runs many pairs in one process, passes ``time.process_time()`` at the start of the pair."""
     from tqdm import tqdm
 
     from igv.sim.env import make_env
@@ -145,7 +152,7 @@ def run_episode(
     obs = env.reset()
     agent.reset()
     # CPU seconds of this process up to the first step (imports, prior, agent): start-up, load-free.
-    startup_cpu = time.process_time()
+    startup_cpu = time.process_time() - cpu_origin
     start = time.perf_counter()
     info: dict = {}
     with tqdm(total=env.max_steps, desc="search", disable=not progress, leave=False) as bar:
