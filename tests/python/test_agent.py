@@ -8,24 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from detection_helpers import detection_at
 from igv import native_core
 from igv.core.motion import MAX_FORWARD, MAX_TURN
 from igv.core.observation import CameraConfig, Observation
 from igv.mapping.state import MapConfig, MapState
-from igv.perception.base import Detection
 from igv.planning.agent import AgentConfig, GoalTracker, IGVAgent
 from igv.planning.control import lookahead_point, steer_towards
-
-
-def _detection(xy, score=0.9, trustworthy=True) -> Detection:
-    return Detection(
-        box=np.array([10.0, 10.0, 20.0, 20.0]),
-        mask=np.zeros((120, 160), dtype=bool),
-        score=score,
-        category="vase",
-        points3d=np.array([[xy[0], xy[1], 0.8]]),
-        trustworthy=trustworthy,
-    )
 
 
 @pytest.fixture()
@@ -59,7 +48,7 @@ def test_lookahead_point_skips_points_closer_than_lookahead():
 
 def test_goal_is_approached_verified_and_stopped(open_maps):
     goals = GoalTracker(open_maps, AgentConfig())
-    goals.observe([_detection((4.0, 2.0))])
+    goals.observe([detection_at((4.0, 2.0))])
     assert goals.goal is not None
     far = goals.act(np.array([1.0, 2.0, 0.0]), seen_now=True)
     assert not far.stop and far.forward > 0  # approach along +x
@@ -72,28 +61,28 @@ def test_goal_is_approached_verified_and_stopped(open_maps):
 def test_goal_that_does_not_hold_up_is_blacklisted(open_maps):
     cfg = AgentConfig()
     goals = GoalTracker(open_maps, cfg)
-    goals.observe([_detection((4.0, 2.0))])
+    goals.observe([detection_at((4.0, 2.0))])
     for _ in range(cfg.verify_frames):
         action = goals.act(np.array([3.5, 2.0, 0.0]), seen_now=False)
         assert not action.stop
     assert goals.goal is None
     assert len(goals.blacklist) == 1
-    goals.observe([_detection((4.1, 2.0))])  # the same place again: ignored
+    goals.observe([detection_at((4.1, 2.0))])  # the same place again: ignored
     assert goals.goal is None
-    goals.observe([_detection((1.0, 1.0))])  # elsewhere: a new goal
+    goals.observe([detection_at((1.0, 1.0))])  # elsewhere: a new goal
     assert goals.goal is not None
 
 
 def test_low_score_detections_do_not_become_goals(open_maps):
     goals = GoalTracker(open_maps, AgentConfig())
-    goals.observe([_detection((4.0, 2.0), score=0.05)])
+    goals.observe([detection_at((4.0, 2.0), score=0.05)])
     assert goals.goal is None
 
 
 def test_trustworthy_detection_replaces_an_untrustworthy_goal(open_maps):
     goals = GoalTracker(open_maps, AgentConfig())
-    goals.observe([_detection((4.0, 2.0), trustworthy=False)])
-    goals.observe([_detection((1.0, 3.0), trustworthy=True)])
+    goals.observe([detection_at((4.0, 2.0), trustworthy=False)])
+    goals.observe([detection_at((1.0, 3.0), trustworthy=True)])
     np.testing.assert_allclose(goals.goal.position, [1.0, 3.0])
 
 
@@ -163,7 +152,7 @@ def test_blocked_forward_move_marks_the_cells_ahead_not_navigable(open_maps):
 def test_goal_without_progress_is_rejected(open_maps):
     cfg = AgentConfig()
     goals = GoalTracker(open_maps, cfg)
-    goals.observe([_detection((5.0, 2.0))])
+    goals.observe([detection_at((5.0, 2.0))])
     pose = np.array([1.0, 2.0, 0.0])  # the robot never gets closer (e.g. blocked by what it cannot see)
     for _ in range(cfg.goal_patience_steps + 2):
         goals.act(pose, seen_now=False)
@@ -172,6 +161,6 @@ def test_goal_without_progress_is_rejected(open_maps):
 
 def test_a_weak_close_range_detection_does_not_confirm_the_goal(open_maps):
     goals = GoalTracker(open_maps, AgentConfig())
-    goals.observe([_detection((4.0, 2.0), score=0.9)])
-    assert not goals.observe([_detection((4.0, 2.0), score=AgentConfig().verify_score - 0.1)])
-    assert goals.observe([_detection((4.0, 2.0), score=AgentConfig().verify_score)])
+    goals.observe([detection_at((4.0, 2.0), score=0.9)])
+    assert not goals.observe([detection_at((4.0, 2.0), score=AgentConfig().verify_score - 0.1)])
+    assert goals.observe([detection_at((4.0, 2.0), score=AgentConfig().verify_score)])

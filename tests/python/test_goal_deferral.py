@@ -6,22 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from detection_helpers import detection_at
 from igv import native_core
 from igv.core.observation import CameraConfig
 from igv.mapping.state import MapConfig, MapState
-from igv.perception.base import Detection
 from igv.planning.agent import AgentConfig, GoalTracker
-
-
-def _detection(xy, score=0.9, trustworthy=True) -> Detection:
-    return Detection(
-        box=np.array([10.0, 10.0, 20.0, 20.0]),
-        mask=np.zeros((120, 160), dtype=bool),
-        score=score,
-        category="vase",
-        points3d=np.array([[xy[0], xy[1], 0.8]]),
-        trustworthy=trustworthy,
-    )
 
 
 def _maps(free: bool) -> MapState:
@@ -39,17 +28,17 @@ def _maps(free: bool) -> MapState:
 @pytest.mark.parametrize("defer", [True, False])
 def test_goal_without_a_path_is_deferred_not_blacklisted(defer):
     goals = GoalTracker(_maps(free=False), AgentConfig(defer_unreachable_goals=defer))
-    goals.observe([_detection((4.0, 2.0))])
+    goals.observe([detection_at((4.0, 2.0))])
     assert goals.goal is not None
     goals.act(np.array([1.0, 2.0, 0.0]), seen_now=True)
     assert goals.goal is None  # the planner takes over this step either way
     if defer:
         assert goals.blacklist == [] and goals.deferred == 1
-        goals.observe([_detection((4.05, 2.0))])  # seen again: a goal again
+        goals.observe([detection_at((4.05, 2.0))])  # seen again: a goal again
         assert goals.goal is not None
     else:
         assert len(goals.blacklist) == 1
-        goals.observe([_detection((4.05, 2.0))])
+        goals.observe([detection_at((4.05, 2.0))])
         assert goals.goal is None
 
 
@@ -62,18 +51,18 @@ def _reject_by_verification(goals: GoalTracker, cfg: AgentConfig) -> None:
 def test_confident_detection_reopens_a_rejected_spot_a_bounded_number_of_times():
     cfg = AgentConfig(reopen_rejected=1)
     goals = GoalTracker(_maps(free=True), cfg)
-    goals.observe([_detection((4.0, 2.0))])
+    goals.observe([detection_at((4.0, 2.0))])
     _reject_by_verification(goals, cfg)
     assert len(goals.blacklist) == 1
     # Neither a weak nor an untrustworthy detection re-opens it.
-    goals.observe([_detection((4.1, 2.0), score=cfg.verify_score - 0.05)])
-    goals.observe([_detection((4.1, 2.0), score=0.95, trustworthy=False)])
+    goals.observe([detection_at((4.1, 2.0), score=cfg.verify_score - 0.05)])
+    goals.observe([detection_at((4.1, 2.0), score=0.95, trustworthy=False)])
     assert goals.goal is None and len(goals.blacklist) == 1
     # A trustworthy one at verification confidence does, once.
-    goals.observe([_detection((4.1, 2.0), score=cfg.verify_score)])
+    goals.observe([detection_at((4.1, 2.0), score=cfg.verify_score)])
     assert goals.goal is not None and goals.blacklist == []
     _reject_by_verification(goals, cfg)
-    goals.observe([_detection((4.0, 2.0), score=0.99)])
+    goals.observe([detection_at((4.0, 2.0), score=0.99)])
     assert goals.goal is None and len(goals.blacklist) == 1  # the budget of re-openings is spent
 
 
@@ -81,7 +70,7 @@ def test_default_keeps_rejected_spots_closed():
     cfg = AgentConfig()
     assert cfg.reopen_rejected == 0 and cfg.defer_unreachable_goals is False
     goals = GoalTracker(_maps(free=True), cfg)
-    goals.observe([_detection((4.0, 2.0))])
+    goals.observe([detection_at((4.0, 2.0))])
     _reject_by_verification(goals, cfg)
-    goals.observe([_detection((4.0, 2.0), score=0.99)])
+    goals.observe([detection_at((4.0, 2.0), score=0.99)])
     assert goals.goal is None
