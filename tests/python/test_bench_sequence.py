@@ -188,6 +188,32 @@ def test_resume_skips_finished_sequences_and_reruns_a_partial_one_without_duplic
     assert [r["sequence_index"] for r in rerun] == [1, 2, 3]
 
 
+def test_compare_reruns_a_later_search_with_the_prior_each_method_had(run, tmp_path):
+    """igv compare on search 2 of the sequence: the updated method is rerun with graphs/<seq>/1.json (the
+    others with the prior of T), and every rerun reproduces the record the sequence wrote."""
+    from igv.bench.compare import compare_episode
+
+    stored = [e.to_dict() for e in load_episodes(run / EPISODES_FILE)]
+    second = next(e for e in stored if e["info"]["sequence_index"] == 2)
+    result = compare_episode(run, second["episode_id"], figure=tmp_path / "c.png", progress=False)
+    assert sorted(r.method for r in result.runs) == sorted(METHODS)
+    assert all(r.reproduced for r in result.runs), [
+        (r.method, r.record["steps"], r.stored["steps"]) for r in result.runs
+    ]
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+def test_compare_refuses_a_search_that_started_where_the_last_one_ended(run, tmp_path):
+    from igv.bench.compare import compare_episode
+
+    out = tmp_path / "last"
+    shutil.copytree(run / "priors", out / "priors")
+    run_bench(_config(methods=["igv-rrt"], sequence_start="last", max_steps=15), out, progress=False)
+    second = next(e.to_dict() for e in load_episodes(out / EPISODES_FILE) if e.info["sequence_index"] == 2)
+    with pytest.raises(BenchError, match="cannot be rerun alone"):
+        compare_episode(out, second["episode_id"], progress=False)
+
+
 def test_last_start_begins_where_the_previous_search_ended(run, tmp_path):
     out = tmp_path / "last"
     shutil.copytree(run / "priors", out / "priors")

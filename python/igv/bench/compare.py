@@ -1,5 +1,8 @@
 """``igv compare DIR --episode ID``: every method's path on one benchmark episode, in one picture.
 
+ID may be a search of an ``igv bench --sequence`` run (its episode id, e.g. ``...-q3-4`` for search 4): each
+method is rerun with the prior it searched with (see ``_with_sequence_prior``).
+
 The benchmark stores metrics, not trajectories (they would add ~10 kB per pair), so this reruns the
 episode's pairs with the run's own settings and prior scene graphs. Pairs are deterministic, so a rerun
 must reproduce the stored record; one that does not is flagged, because it means the code changed since
@@ -89,6 +92,7 @@ def compare_episode(
     runs = []
     tasks = [t for t in make_tasks(config, out, [episode]) if t.method in methods]
     for task in tqdm(tasks, desc=f"rerun {episode_id}", disable=not progress):
+        task = _with_sequence_prior(config, out, episode, task)
         if not Path(task.prior_path).exists():
             raise FileNotFoundError(f"prior {task.prior_path} missing: the run never built it")
         task = dataclasses.replace(task, embed_cache=None)  # leave the run's embedding caches alone
@@ -98,6 +102,31 @@ def compare_episode(
         runs.append(MethodRun(task.method, record, stored.get(task.key)))
     path = episode_figure_grid(config, episode, runs, Path(figure)) if figure is not None else None
     return Comparison(episode, runs, path)
+
+
+def _with_sequence_prior(config: BenchConfig, out: Path, episode: dict[str, Any], task):
+    """A search of an ``igv bench --sequence`` run is rerun with the prior it had: an updating method's
+    search i with the graph its searches 1..i-1 left (``OUT/graphs/<sequence>/<i-1>.json``, written by the
+    run), every other method with the prior of T. Its survey is left out: it never changes a search
+    (``igv.bench.sequence``), so the path is the run's. Only seeded starts can be rerun alone: with
+    ``--sequence-start last`` search i starts where search i-1 of the same method ended."""
+    from igv.bench.methods import get_method
+    from igv.bench.sequence import graphs_dir
+
+    info = episode.get("info", {})
+    if config.sequence is None or "sequence_index" not in info:
+        return task
+    index = int(info["sequence_index"])
+    if config.sequence_start != "seeded" and index > 1:
+        raise BenchError(
+            f"episode {episode['episode_id']!r} is search {index} of a sequence run with "
+            f"--sequence-start {config.sequence_start}: it starts where search {index - 1} ended, so it "
+            "cannot be rerun alone (rerun the sequence with igv bench)"
+        )
+    if not get_method(task.method).updates_prior:
+        return task
+    graph = graphs_dir(out, info["sequence_id"], task.method) / f"{index - 1}.json"
+    return dataclasses.replace(task, prior_path=str(graph))
 
 
 def episode_figure_grid(
