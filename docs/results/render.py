@@ -113,7 +113,8 @@ def render_block(name: str) -> str:
     before_path, after_path, methods = BLOCKS[name]
     before, after = load(HERE / before_path), load(HERE / after_path)
     lines = [
-        f"Before: `docs/results/{before_path}`; after: `docs/results/{after_path}`; paired on the same episodes.",
+        f"Before: `docs/results/{before_path}`; after: `docs/results/{after_path}`; "
+        "paired on the same episodes.",
         "",
         "| Method | N | before SR / SPL | after SR / SPL | dSR (p) | McNemar b / c | dSPL (p) |",
         "|---|---:|---|---|---|---|---|",
@@ -277,8 +278,8 @@ def render_move_block(name: str) -> str:
         f"From `docs/results/{MOVE_BLOCKS[name]}`: of the {cases['searches']} searches at index >= 2, "
         f"{cases['at_T']} had a target instance where it was at T (the prior of T right for it), "
         f"{cases['earlier']} had one only where an earlier change had put it (an earlier search may have "
-        f"seen it there) and {cases['just_before']} had every target instance moved by the change just before "
-        "them (every earlier sighting stale)."
+        f"seen it there) and {cases['just_before']} had every target instance moved by the change just "
+        "before them (every earlier sighting stale)."
     )
 
 
@@ -360,34 +361,22 @@ def markers(name: str) -> tuple[str, str]:
     return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
 
 
-ALL_BLOCKS = (
-    *BLOCKS,
-    *SIZE_BLOCKS,
-    *SUMMARY_BLOCKS,
-    *SEQUENCE_BLOCKS,
-    *MOVE_BLOCKS,
-    *ROOM_BLOCKS,
-    *CAUSE_BLOCKS,
-    *PRIOR_KNOWLEDGE_BLOCKS,
+# Each kind of block: its names and the function that renders one of them.
+RENDERERS = (
+    (BLOCKS, render_block),
+    (SIZE_BLOCKS, render_size_block),
+    (SUMMARY_BLOCKS, render_summary_block),
+    (SEQUENCE_BLOCKS, render_sequence_block),
+    (MOVE_BLOCKS, render_move_block),
+    (ROOM_BLOCKS, render_room_block),
+    (CAUSE_BLOCKS, render_cause_block),
+    (PRIOR_KNOWLEDGE_BLOCKS, render_prior_knowledge_block),
 )
+ALL_BLOCKS = tuple(name for blocks, _ in RENDERERS for name in blocks)
 
 
 def render_any(name: str) -> str:
-    if name in SIZE_BLOCKS:
-        return render_size_block(name)
-    if name in SUMMARY_BLOCKS:
-        return render_summary_block(name)
-    if name in SEQUENCE_BLOCKS:
-        return render_sequence_block(name)
-    if name in MOVE_BLOCKS:
-        return render_move_block(name)
-    if name in ROOM_BLOCKS:
-        return render_room_block(name)
-    if name in CAUSE_BLOCKS:
-        return render_cause_block(name)
-    if name in PRIOR_KNOWLEDGE_BLOCKS:
-        return render_prior_knowledge_block(name)
-    return render_block(name)
+    return next(render(name) for blocks, render in RENDERERS if name in blocks)
 
 
 def rewrite(text: str) -> str:
