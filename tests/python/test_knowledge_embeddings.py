@@ -496,7 +496,19 @@ def test_make_embedder_names(tmp_path):
 # ---------------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def int8_minilm(onnx_dir):
-    return MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)  # int8 is the default precision
+    """The default embedder, int8 where this CPU's export passed its agreement check. Where the check
+    refused the export (another CPU's int8 kernels can round differently), the contract is the fp32
+    fallback with the refusal recorded, which is asserted before the int8 tests skip."""
+    from igv.knowledge.onnx_quant import int8_export_name
+
+    embedder = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)  # int8 is the default precision
+    if embedder.precision != "int8":
+        assert embedder.precision == "fp32"
+        (fp32_folder,) = [p for p in onnx_dir.iterdir() if p.is_dir() and "-int8-" not in p.name]
+        marker = onnx_dir / (int8_export_name(fp32_folder) + ".refused")
+        assert marker.is_file(), f"int8 fell back to fp32 without a recorded refusal in {onnx_dir}"
+        pytest.skip(f"int8 export refused by its agreement check on this CPU: {marker.read_text().strip()}")
+    return embedder
 
 
 def test_int8_is_the_default_and_agrees_with_fp32_on_held_out_captions(int8_minilm, onnx_minilm):
@@ -524,7 +536,7 @@ def test_int8_keeps_the_token_ids_and_serves_short_and_long_strings_by_fp32(int8
     np.testing.assert_array_equal(fresh.embed(outside), onnx_minilm.embed(outside))
 
 
-def test_int8_vector_does_not_depend_on_what_was_embedded_before(onnx_dir):
+def test_int8_vector_does_not_depend_on_what_was_embedded_before(int8_minilm, onnx_dir):
     texts = _captions(12, seed=9)
     first = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
     second = MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir)
@@ -616,7 +628,7 @@ def test_int8_export_refuses_a_recipe_that_fails_the_check(onnx_dir, tmp_path, m
     assert "refused earlier" in capsys.readouterr().err
 
 
-def test_onnx_precision_choice(onnx_dir, monkeypatch):
+def test_onnx_precision_choice(int8_minilm, onnx_dir, monkeypatch):
     monkeypatch.delenv(emb.PRECISION_ENV, raising=False)
     assert MiniLMEmbedder(backend="onnx", onnx_dir=onnx_dir).precision == "int8"
     monkeypatch.setenv(emb.PRECISION_ENV, "fp32")
