@@ -1,4 +1,5 @@
-"""Renders the before/after tables of docs/results.md from the committed benchmark records.
+"""Renders the before/after tables of docs/results.md (and README.md's search results) from the committed
+benchmark records.
 
     .venv/bin/python docs/results/render.py            # print the blocks
     .venv/bin/python docs/results/render.py --write    # rewrite the marked blocks of docs/results.md
@@ -171,6 +172,7 @@ SUMMARY_BLOCKS = {
     # name -> (summary.json of `igv report`, level): every method's SR / SPL and the paired tests.
     "large-dev-heldout": ("large_dev_heldout/summary.json", "1"),
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
+    "gibson-final": ("gibson_final/summary.json", "1"),
 }
 
 
@@ -185,26 +187,37 @@ def render_summary_block(name: str) -> str:
         "| Method | N | SR [95% CI] | SPL [95% CI] | dSR (p) | McNemar b / c, p | dSPL (p) |",
         "|---|---:|---|---|---|---|---|",
     ]
+    small = False
     for method, stats in entry["methods"].items():
         sr, spl = stats["sr"], stats["spl"]
-        cells = [
-            method,
-            str(stats["n"]),
-            f"{100 * sr['mean']:.1f} [{100 * sr['lo']:.1f}, {100 * sr['hi']:.1f}]",
-            f"{100 * spl['mean']:.1f} [{100 * spl['lo']:.1f}, {100 * spl['hi']:.1f}]",
-        ]
+        cells = [method, str(stats["n"]), _with_interval(sr), _with_interval(spl)]
         paired = entry["paired"].get(method)
         if paired is None:
             cells += ["", "", ""]
         else:
             su, sp, mc = paired["success"], paired["spl"], paired["mcnemar"]
-            cells += [
-                f"{100 * su['mean_diff']:+.1f} ({su['p_value']:.3f})",
-                f"{mc['b']} / {mc['c']}, {mc['p_value']:.3f}",
-                f"{100 * sp['mean_diff']:+.1f} ({sp['p_value']:.3f})",
-            ]
+            cells += [_paired_diff(su), f"{mc['b']} / {mc['c']}, {mc['p_value']:.3f}", _paired_diff(sp)]
+        small = small or stats["n"] < MIN_PAIRS
         lines.append("| " + " | ".join(cells) + " |")
+    if small:
+        lines += [
+            "",
+            f"(n < {MIN_PAIRS}): too few episodes for a bootstrap interval or p; McNemar's exact p holds.",
+        ]
     return "\n".join(lines)
+
+
+def _with_interval(stat: dict) -> str:
+    """Mean with its bootstrap interval, or the small-sample flag in its place (as ``igv report``)."""
+    if stat["n"] < MIN_PAIRS:
+        return f"{100 * stat['mean']:.1f} (n < {MIN_PAIRS})"
+    return f"{100 * stat['mean']:.1f} [{100 * stat['lo']:.1f}, {100 * stat['hi']:.1f}]"
+
+
+def _paired_diff(stat: dict) -> str:
+    if stat["n"] < MIN_PAIRS:
+        return f"{100 * stat['mean_diff']:+.1f} (n < {MIN_PAIRS})"
+    return f"{100 * stat['mean_diff']:+.1f} ({stat['p_value']:.3f})"
 
 
 SEQUENCE_BLOCKS = {
@@ -357,8 +370,256 @@ def render_prior_knowledge_block(name: str) -> str:
     return "\n".join(lines)
 
 
+BUDGET_BLOCKS = {
+    # name -> JSON written by docs/results/budget.py (reruns of a benchmark folder's pairs, measured)
+    "large-dev-budget": "large_dev_budget.json",
+}
+BUDGET_MODES = ("local", "global_fallback", "escape", "goal", "spin")
+
+
+def render_budget_block(name: str) -> str:
+    """Where the step budget goes: per method and outcome, what the reruns' traces and maps show."""
+    path = BUDGET_BLOCKS[name]
+    data = json.loads((HERE / path).read_text(encoding="utf-8"))
+    limit = (
+        f" **Limited to {data['limit']} pairs (`--limit`): a check of the script.**" if data["limit"] else ""
+    )
+    lines = [
+        f"From `docs/results/{path}`, written by `{data['command']}` (commit `{data['code']['commit'][:7]}`, "
+        f"text vectors {data['embedder']['precision'] or data['embedder']['backend']}): every pair of "
+        f"{', '.join(data['methods'])} in `{data['run']}` whose record failed by `{data['cause']}`, and for "
+        f"contrast its successes, rerun and measured from the agent's trace and maps and the simulator's "
+        f"ground truth; medians over the pairs, other cells count pairs.{limit}",
+        "",
+        "| Method | outcome | N | reproduced | steps | revisit steps | start distance m (min-max) | "
+        "entered target room | target in view | detector fired on it | true target rejected "
+        "(at verification / no path or progress) |",
+        "|---|---|---:|---:|---:|---:|---|---:|---:|---:|---|",
+    ]
+    groups = [(m, o, a) for m, per in data["aggregates"].items() for o, a in per.items()]
+    for method, outcome, a in groups:
+        g = a["geodesic_distance"]
+        room = "n/a" if a["entered_target_room"] is None else a["entered_target_room"]
+        lines.append(
+            f"| {method} | {outcome} | {a['n']} | {a['reproduced']} | {a['median_steps']:.0f} | "
+            f"{a['median_revisit_steps']:.0f} | {g['min']:.1f}-{g['max']:.1f} | {room} | "
+            f"{a['target_in_view']} | {a['detected_target']} | {a['rejected_target']} "
+            f"({a['rejected_at_verification']} / {a['rejected_without_path_or_progress']}) |"
+        )
+    lines += [
+        "",
+        "| Method | outcome | unexplored IGM mass off the floor | ... in visited rooms | best mode off the "
+        "floor at the end | its distance to the floor m | best mode still after the spin | tree box / "
+        "navigable area | steps " + " / ".join(m.replace("_", " ") for m in BUDGET_MODES) + " % |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for method, outcome, a in groups:
+        total = sum(a["mode_steps"].values()) or 1
+        shares = " / ".join(f"{100 * a['mode_steps'].get(m, 0) / total:.0f}" for m in BUDGET_MODES)
+        lines.append(
+            f"| {method} | {outcome} | {_percent(a['median_unexplored_off_floor'])} | "
+            f"{_percent(a['median_unexplored_in_visited_rooms'])} | {a['mode_off_floor_at_end']} | "
+            f"{_number(a['median_mode_to_floor_m'], 2)} | {a['mode_still_after_spin']} | "
+            f"{_number(a['median_tree_box_over_navigable'], 2)} | {shares} |"
+        )
+    lines += _planner_table(data, groups)
+    lines += ["", _budget_terms(data), "", _verification_sentence(data)]
+    gating = _gating_sentence(data)
+    if gating:
+        lines += ["", gating]
+    return "\n".join(lines)
+
+
+def _planner_table(data: dict, groups: list[tuple]) -> list[str]:
+    """How the local planner's sub-goals were decided (eq. 10), per method and outcome."""
+    if "planner" not in data:  # written before the planner was measured
+        return []
+    lag, near = data["thresholds"]["mode_lag_cycles"], data["thresholds"]["near_mode_m"]
+    lines = [
+        "",
+        "| Method | outcome | gating | planning cycles | chosen sub-goal gated | decided by D alone | "
+        f"best mode as {lag} cycles earlier | sub-goal within {near:g} m of the mode | sub-goal to mode m | "
+        "tree nodes explored |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for method, outcome, a in groups:
+        p, settings = a.get("planner"), data["planner"].get(method)
+        if p is None or settings is None:
+            continue
+        lines.append(
+            f"| {method} | {outcome} | {'on' if settings['use_gating'] else 'off'} | "
+            f"{p['planning_cycles']:.0f} | {_percent(p['gated_share'])} | "
+            f"{_percent(p['distance_only_share'])} | {_percent(p['stuck_mode_share'])} | "
+            f"{_percent(p['subgoal_near_mode_share'])} | {_number(p['median_subgoal_to_mode_m'], 2)} | "
+            f"{_percent(p['median_tree_explored'])} |"
+        )
+    return lines if len(lines) > 3 else []
+
+
+def _gating_sentence(data: dict) -> str:
+    """Gated against ungated methods, from the medians of ``by_gating`` (empty when one side is absent)."""
+    if "by_gating" not in data:
+        return ""
+    gated, ungated = data["by_gating"]["gated"], data["by_gating"]["ungated"]
+    outcomes = [o for o in ("failure", "success") if o in gated and o in ungated]
+    if not outcomes:
+        names = [", ".join(s["methods"]) or "none" for s in (gated, ungated)]
+        return (
+            "Gated and ungated planners are not compared here: no outcome has reruns of both (gating on: "
+            f"{names[0]}; off: {names[1]})."
+        )
+    lag = data["thresholds"]["mode_lag_cycles"]
+
+    def side(s: dict, gating: bool) -> str:
+        gated = f" (gated {_percent(s['gated_share'])})" if gating else ""
+        return (
+            f"D alone in {_percent(s['distance_only_share'])} of the planning cycles{gated}, the mode as "
+            f"{lag} cycles earlier in {_percent(s['stuck_mode_share'])}, the sub-goal "
+            f"{_number(s['median_subgoal_to_mode_m'], 2)} m from it ({s['n']} pair{'s' * (s['n'] != 1)})"
+        )
+
+    parts = [
+        f"in {o}s, with gating on ({', '.join(gated['methods'])}) {side(gated[o], True)}; with it off "
+        f"({', '.join(ungated['methods'])}) {side(ungated[o], False)}"
+        for o in outcomes
+    ]
+    return "Medians over the pairs: " + "; ".join(parts) + "."
+
+
+def _percent(value: float | None) -> str:
+    return "" if value is None else f"{100 * value:.0f} %"
+
+
+def _number(value: float | None, digits: int) -> str:
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+def _budget_terms(data: dict) -> str:
+    t = data["thresholds"]
+    return (
+        f"A revisit step is one within {t['revisit_radius_m']:g} m of a position the robot held more than "
+        f"{t['revisit_gap_steps']} steps earlier; the target is every instance of the category at t, "
+        f"detected or rejected when a detection or blacklist entry lies within {t['near_target_m']:g} m of "
+        "one; *off the floor* is not navigable in the world at t (ground truth: furniture, walls and the "
+        "robot radius around them); the best mode is the IGM's best unexplored mode, the target of D(v) "
+        "in eq. 10, read after every step (*still*: it never moved after the initial spin); the tree box "
+        "is the bounding box of the planner tree at the end." + _planner_terms(data)
+    )
+
+
+def _planner_terms(data: dict) -> str:
+    if "planner" not in data:
+        return ""
+    t = data["thresholds"]
+    return (
+        " A planning cycle is a step the planner decided in its local mode (the chosen sub-goal and its "
+        "eq. 10 terms are that step's plan); *gated*: the sub-goal lies in M_exp with gating on, so its "
+        "utility is the distance term alone; *decided by D alone*: gated, or each gain term the planner "
+        "uses (λ_e Ê, λ_s Ŝ) is zero at the sub-goal; the mode columns compare the best unexplored mode "
+        f"with the one {t['mode_lag_cycles']} planning cycles earlier (the same cell) and the sub-goal's "
+        f"distance to it ({t['near_mode_m']:g} m); *tree nodes explored*: the share of the tree's nodes in "
+        "M_exp. Shares are per pair, then the median over the pairs."
+    )
+
+
+def _verification_sentence(data: dict) -> str:
+    """The rejections of a true target in failures, by kind, with what the camera saw at verification."""
+    failed = [p for p in data["pairs"] if p["outcome"] == "failure"]
+    rejected = [(p, j) for p in failed for j in p["rejections"] if j["true_target"]]
+    at_verify = [j for _, j in rejected if j["kind"] == "verification"]
+    scores = [s for j in at_verify for s in j["target_scores_in_run"]]
+    pixels = [j["target_pixels"] for j in at_verify]
+    cut = sum(j["target_cut_by_border"] for j in at_verify)
+    agent = data["agent"]
+    text = (
+        f"In the failures, {len(rejected)} blacklist entries lay on a true target, in "
+        f"{len({p['key'] for p, _ in rejected})} of {len(failed)} pairs: {len(at_verify)} at verification "
+        f"(the robot within approach_radius = {agent['approach_radius']:g} m of it) and "
+        f"{len(rejected) - len(at_verify)} farther (no path, or no progress for goal_patience_steps = "
+        f"{agent['goal_patience_steps']})."
+    )
+    if at_verify:
+        text += (
+            f" At the verifications the target showed {min(pixels)}-{max(pixels)} pixels, cut by the "
+            f"image border in {cut}; the detector's scores on it during the approach ranged "
+            + (f"{min(scores):.2f}-{max(scores):.2f}" if scores else "nowhere (no detection on it)")
+            + f", against verify_score = {agent['verify_score']:g}."
+        )
+    return text
+
+
 def markers(name: str) -> tuple[str, str]:
     return (f"<!-- results:{name}:begin (docs/results/render.py) -->", f"<!-- results:{name}:end -->")
+
+
+# README.md's "Results at a glance" search rows: (label, summary.json of `igv report`, what ran), level 1.
+README_MD = HERE.parents[1] / "README.md"
+GLANCE_ROWS = (
+    (
+        "search, the dev protocol (2-3 rooms): 300 episodes at relocation 1.0",
+        "protocol_tr0/summary.json",
+        "straight tree edges, the IGV rows rerun at relocation 1.0 (before rays visibility and the escape)",
+    ),
+    (
+        "search, large homes (4-10 rooms, houses_large_dev seed 1): 60 episodes at relocation 1.0",
+        "large_dev_heldout_escape/summary.json",
+        "the IGV rows with the escape fix (fp32 text vectors)",
+    ),
+    (
+        "search, 16 Gibson floors (real scans) at relocation 1.0",
+        "gibson_final/summary.json",
+        "the current defaults",
+    ),
+)
+
+
+def _glance_cell(path: str, note: str) -> str:
+    """The reference's SR (interval) and SPL, vlfm with the paired p, the best other method, the oracle."""
+    summary = json.loads((HERE / path).read_text(encoding="utf-8"))
+    entry = summary["levels"]["1"]
+    methods, paired = entry["methods"], entry["paired"]
+    ref = summary["reference"]
+
+    def sr_spl(m: str) -> str:
+        return f"{100 * methods[m]['sr']['mean']:.1f} % / {100 * methods[m]['spl']['mean']:.1f} %"
+
+    sr = methods[ref]["sr"]
+    interval = (
+        ""
+        if sr.get("lo") is None or sr["n"] < MIN_PAIRS
+        else f" [{100 * sr['lo']:.1f}, {100 * sr['hi']:.1f}]"
+    )
+    others = [m for m in methods if m not in (ref, "oracle")]
+    best = max(others, key=lambda m: (methods[m]["sr"]["mean"], methods[m]["spl"]["mean"]))
+    parts = [
+        f"{note}: {ref} SR {100 * sr['mean']:.1f} %{interval}, SPL {100 * methods[ref]['spl']['mean']:.1f} %"
+    ]
+    if "vlfm" in methods:
+        p = paired["vlfm"]
+        test = (
+            f"n = {p['success']['n']} < {MIN_PAIRS}, no p"
+            if p["success"]["n"] < MIN_PAIRS
+            else f"SR p {_p(p['success']['p_value'])}, SPL p {_p(p['spl']['p_value'])}"
+        )
+        parts.append(f"vlfm {sr_spl('vlfm')} ({test})")
+    if best != "vlfm":
+        parts.append(f"best other: {best} {sr_spl(best)}")
+    commit = json.loads((HERE / path).parent.joinpath("config.json").read_text(encoding="utf-8"))["code"]
+    parts.append(f"oracle {sr_spl('oracle')} (`docs/results/{path}`, commit `{commit['commit'][:7]}`)")
+    return "; ".join(parts)
+
+
+def _p(p: float) -> str:
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
+README_BLOCKS = {"glance": GLANCE_ROWS}
+
+
+def render_glance_block(name: str) -> str:
+    lines = ["| what | figure |", "| --- | --- |"]
+    lines += [f"| {label} | {_glance_cell(path, note)} |" for label, path, note in README_BLOCKS[name]]
+    return "\n".join(lines)
 
 
 # Each kind of block: its names and the function that renders one of them.
@@ -371,19 +632,27 @@ RENDERERS = (
     (ROOM_BLOCKS, render_room_block),
     (CAUSE_BLOCKS, render_cause_block),
     (PRIOR_KNOWLEDGE_BLOCKS, render_prior_knowledge_block),
+    (BUDGET_BLOCKS, render_budget_block),
 )
 ALL_BLOCKS = tuple(name for blocks, _ in RENDERERS for name in blocks)
 
 
+def documents() -> tuple[tuple[Path, tuple[str, ...]], ...]:
+    """The documents and the blocks each holds (README's rows are rendered by the same script)."""
+    return ((RESULTS_MD, ALL_BLOCKS), (README_MD, tuple(README_BLOCKS)))
+
+
 def render_any(name: str) -> str:
+    if name in README_BLOCKS:
+        return render_glance_block(name)
     return next(render(name) for blocks, render in RENDERERS if name in blocks)
 
 
-def rewrite(text: str) -> str:
-    for name in ALL_BLOCKS:
+def rewrite(text: str, names: tuple[str, ...], document: Path) -> str:
+    for name in names:
         begin, end = markers(name)
         if begin not in text or end not in text:
-            raise SystemExit(f"{RESULTS_MD}: block {name!r} has no markers {begin!r} ... {end!r}")
+            raise SystemExit(f"{document}: block {name!r} has no markers {begin!r} ... {end!r}")
         head, rest = text.split(begin, 1)
         _, tail = rest.split(end, 1)
         text = f"{head}{begin}\n{render_any(name)}\n{end}{tail}"
@@ -396,18 +665,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args(argv)
     if not (args.write or args.check):
-        for name in ALL_BLOCKS:
-            print(f"## {name}\n{render_any(name)}\n")
+        for _, names in documents():
+            for name in names:
+                print(f"## {name}\n{render_any(name)}\n")
         return 0
-    text = RESULTS_MD.read_text(encoding="utf-8")
-    new = rewrite(text)
-    if args.check:
-        if new != text:
-            print(f"{RESULTS_MD} is stale: run docs/results/render.py --write", file=sys.stderr)
-            return 1
-        return 0
-    RESULTS_MD.write_text(new, encoding="utf-8")
-    return 0
+    stale = False
+    for document, names in documents():
+        text = document.read_text(encoding="utf-8")
+        new = rewrite(text, names, document)
+        if args.check and new != text:
+            print(f"{document} is stale: run docs/results/render.py --write", file=sys.stderr)
+            stale = True
+        elif not args.check:
+            document.write_text(new, encoding="utf-8")
+    return 1 if stale else 0
 
 
 if __name__ == "__main__":

@@ -1,7 +1,11 @@
 """docs/results.md's rendered tables agree with the committed benchmark records they come from."""
 
 import importlib.util
+import json
 from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "results"
 
@@ -25,6 +29,23 @@ def test_a_stale_table_is_detected(tmp_path, monkeypatch):
     stale.write_text(text.replace(begin, begin + "\n| igv-rrt | 40 | 99.9 / 99.9 |", 1), encoding="utf-8")
     monkeypatch.setattr(render, "RESULTS_MD", stale)
     assert render.main(["--check"]) == 1
+
+
+def test_a_stale_readme_result_is_detected_and_rewritten(tmp_path, monkeypatch):
+    render = _render_module()
+    readme, results = tmp_path / "README.md", tmp_path / "results.md"
+    text = render.README_MD.read_text(encoding="utf-8")
+    begin, _ = render.markers("glance")
+    readme.write_text(text.replace(begin, begin + "\n| search | igv-rrt SR 99.9 % |", 1), encoding="utf-8")
+    results.write_text(render.RESULTS_MD.read_text(encoding="utf-8"), encoding="utf-8")
+    monkeypatch.setattr(render, "README_MD", readme)
+    monkeypatch.setattr(render, "RESULTS_MD", results)
+    assert render.main(["--check"]) == 1
+    assert render.main(["--write"]) == 0 and readme.read_text(encoding="utf-8") == text
+    # The rows carry the summaries' numbers: igv-rrt's SR on the Gibson floors, recomputed here.
+    gibson = json.loads((DOCS / "gibson_final" / "summary.json").read_text(encoding="utf-8"))
+    sr = 100 * gibson["levels"]["1"]["methods"]["igv-rrt"]["sr"]["mean"]
+    assert f"igv-rrt SR {sr:.1f} %" in render.render_any("glance")
 
 
 def _search(seq: str, index: int, targets: list[int], moved: list[int]) -> dict:
@@ -52,3 +73,146 @@ def test_target_move_cases_by_hand():
         "earlier": 1,
         "just_before": 1,
     }
+
+
+def _budget_module():
+    spec = importlib.util.spec_from_file_location("results_budget", DOCS / "budget.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_revisit_steps_count_only_returns_more_than_30_steps_later():
+    budget = _budget_module()
+    still = np.zeros((31, 2))  # steps 0..30 at one spot: step 30 is exactly 30 steps after step 0
+    assert budget.revisit_steps(still) == 0
+    assert budget.revisit_steps(np.zeros((32, 2))) == 1  # step 31 is 31 steps after step 0
+    # Out along x at 0.1 m per step (no revisit: 31 steps apart is 3.1 m), back to x = 0.2 for three
+    # steps (each within 0.5 m of step 2), then 0.6 m beside that spot (0.63 m from x = 0: none).
+    out = np.stack([0.1 * np.arange(40), np.zeros(40)], axis=1)
+    back = np.array([[0.2, 0.0]] * 3 + [[0.2, 0.6]])
+    assert budget.revisit_steps(np.concatenate([out, back])) == 3
+
+
+def test_rejection_kind_is_read_from_the_robot_distance_and_the_goal_run():
+    from igv.planning.agent import AgentConfig, AgentTrace
+    from igv.sim.world import Instance
+
+    budget = _budget_module()
+    config = AgentConfig()  # approach_radius 0.8 m, goal_patience_steps 40
+    modes = ["local"] * 5 + ["goal"] * 5 + ["local"] + ["goal"] * 45 + ["local"]
+    agent = SimpleNamespace(config=config, trace=AgentTrace(modes=modes))
+    log = budget.StepLog([7])
+    log.pixels, log.border = [0] * len(modes), [False] * len(modes)
+    log.pixels[10], log.border[10] = 25, True
+    phone = Instance(7, "CellPhone", np.array([[3.0, 0.0, 0.8, 0.1, 0.1, 0.02, 0.0]]))
+    near, far = np.array([3.0, 0.3]), np.array([5.0, 0.0])
+
+    def kind(step, goal, robot):
+        entry = {"step": step, "position": goal, "robot": robot}
+        return budget.rejection(entry, agent, log, [phone], on_target=[(8, 0.45), (2, 0.9)])
+
+    verified = kind(10, near, near + [0.0, 0.7])
+    assert (verified["kind"], verified["true_target"], verified["goal_run_steps"]) == (
+        "verification",
+        True,
+        5,
+    )
+    assert verified["target_scores_in_run"] == [0.45]  # the detection of step 2 came before the run
+    assert (verified["target_pixels"], verified["target_cut_by_border"]) == (25, True)
+    assert kind(10, far, far + [0.0, 0.9])["kind"] == "no_path"  # 5 goal steps cannot be a stall
+    late = kind(56, far, far + [0.0, 0.9])
+    assert (late["kind"], late["true_target"]) == ("no_path_or_no_progress", False)  # 2 m from the phone
+
+
+def test_budget_block_names_the_rejections_of_failures_only():
+    render = _render_module()
+
+    def pair(key, outcome, rejections):
+        return {"key": key, "outcome": outcome, "rejections": rejections}
+
+    verify = {"true_target": True, "kind": "verification", "target_pixels": 25}
+    verify |= {"target_cut_by_border": True, "target_scores_in_run": [0.39, 0.47]}
+    data = {
+        "agent": {"approach_radius": 0.8, "goal_patience_steps": 40, "verify_score": 0.6},
+        "pairs": [
+            pair("a", "failure", [verify, {"true_target": False, "kind": "verification"}]),
+            pair("b", "failure", [{"true_target": True, "kind": "no_path"}]),
+            pair("c", "failure", []),
+            pair("d", "success", [{"true_target": True, "kind": "no_path"}]),
+        ],
+    }
+    text = render._verification_sentence(data)
+    assert "2 blacklist entries lay on a true target, in 2 of 3 pairs: 1 at verification" in text
+    assert "and 1 farther" in text
+    assert "25-25 pixels, cut by the image border in 1" in text
+    assert "ranged 0.39-0.47, against verify_score = 0.6." in text
+
+
+def test_stuck_mode_share_compares_each_cycle_with_the_one_lag_cycles_earlier():
+    budget = _budget_module()
+    a, b = (1.0, 2.0), (4.0, 2.0)
+    # lag 2, cycles 2..6 against 0..4: a=a yes, b≠a, a=a yes, None vs b no, None vs a no -> 2 of 5
+    assert budget.same_mode_share([a, a, a, b, a, None, None], lag=2) == 0.4
+    assert budget.same_mode_share([None, None, None], lag=1) == 0.0  # no mode is never "the same"
+    assert budget.same_mode_share([a, a], lag=2) is None  # no cycle has one 2 cycles earlier
+    assert budget.same_mode_share([a, (1.005, 2.0)], lag=1) == 1.0  # within MODE_SAME (0.01 m): one cell
+    assert budget.same_mode_share([a, (1.05, 2.0)], lag=1) == 0.0
+
+
+def _cycle(sub_goal, mode, gated=False, entropy=0.0, semantic=0.0):
+    return {"sub_goal": sub_goal, "mode": mode, "gated": gated, "entropy": entropy, "semantic": semantic}
+
+
+def test_distance_only_counts_only_the_gain_terms_the_planner_uses():
+    budget = _budget_module()
+    full = {"use_entropy": True, "use_semantic": True, "lambda_e": 0.3, "lambda_s": 0.5}
+    no_s = full | {"use_semantic": False}  # igm+explored: S^ is computed but not in U
+    assert budget.distance_only(_cycle((0, 0), None, gated=True, entropy=0.9), full)
+    assert not budget.distance_only(_cycle((0, 0), None, entropy=0.2), full)
+    assert not budget.distance_only(_cycle((0, 0), None, semantic=0.2), full)
+    assert budget.distance_only(_cycle((0, 0), None, semantic=0.2), no_s)
+    assert budget.distance_only(_cycle((0, 0), None, semantic=0.2), full | {"lambda_s": 0.0})
+    assert budget.distance_only(_cycle((0, 0), None), full)
+
+
+def test_planner_cycles_by_hand():
+    budget = _budget_module()
+    settings = {"use_entropy": True, "use_semantic": True, "lambda_e": 0.3, "lambda_s": 0.5}
+    mode = (0.0, 0.0)
+    cycles = [
+        _cycle((3.0, 4.0), mode, entropy=0.5),  # 5 m from the mode
+        _cycle((1.0, 0.0), mode, gated=True),  # 1 m: near, gated
+        _cycle((0.0, 1.5), mode),  # 1.5 m: near (<=), no gain: D alone
+        _cycle((2.0, 0.0), None, semantic=0.1),  # no mode: no distance, not near
+    ]
+    for c in cycles:
+        c |= {"valid_subgoals": 10, "tree_explored": 0.5}
+    out = budget.planner_cycles(cycles, settings)
+    assert out["planning_cycles"] == 4
+    assert out["gated_share"] == 0.25
+    assert out["distance_only_share"] == 0.5
+    assert out["subgoal_near_mode_share"] == 0.5  # 2 of the 4 cycles, the one without a mode counted
+    assert out["median_subgoal_to_mode_m"] == 1.5  # median of 5, 1, 1.5
+    assert out["stuck_mode_share"] is None  # 4 cycles < MODE_LAG + 1
+    assert budget.planner_cycles(cycles, None) is None  # not an IGV-RRT policy
+
+
+def test_gating_sentence_compares_only_outcomes_both_sides_have():
+    render = _render_module()
+    side = {"n": 2, "distance_only_share": 0.5, "gated_share": 0.25, "stuck_mode_share": 0.9}
+    side |= {"median_subgoal_to_mode_m": 3.0}
+    data = {
+        "thresholds": {"mode_lag_cycles": 20},
+        "by_gating": {
+            "gated": {"methods": ["igv-rrt"], "failure": side, "success": side},
+            "ungated": {"methods": ["igm+vlm"], "failure": side | {"n": 1, "distance_only_share": 0.1}},
+        },
+    }
+    text = render._gating_sentence(data)
+    assert "in failures, with gating on (igv-rrt) D alone in 50 % of the planning cycles (gated 25 %)" in text
+    assert "with it off (igm+vlm) D alone in 10 % of the planning cycles, the mode as 20 cycles" in text
+    assert "(1 pair)" in text and "(2 pairs)" in text
+    assert "successes" not in text  # no ungated success to compare with
+    data["by_gating"]["ungated"] = {"methods": []}
+    assert "not compared here" in render._gating_sentence(data)
