@@ -10,11 +10,16 @@ import numpy as np
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "results"
 
 
-def _render_module():
-    spec = importlib.util.spec_from_file_location("results_render", DOCS / "render.py")
+def _docs_script(name: str):
+    """A script of docs/results/ (not a package) loaded as a module."""
+    spec = importlib.util.spec_from_file_location(f"results_{name}", DOCS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _render_module():
+    return _docs_script("render")
 
 
 def test_results_md_tables_are_the_rendered_records():
@@ -76,10 +81,7 @@ def test_target_move_cases_by_hand():
 
 
 def _budget_module():
-    spec = importlib.util.spec_from_file_location("results_budget", DOCS / "budget.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _docs_script("budget")
 
 
 def test_revisit_steps_count_only_returns_more_than_30_steps_later():
