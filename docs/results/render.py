@@ -63,6 +63,16 @@ BLOCKS = {
         "large_dev_heldout_enclosed/results.jsonl.gz",
         ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
     ),
+    "large-dev-stop": (
+        "large_dev_after_escape/results.jsonl.gz",
+        "large_dev_stop/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored"),
+    ),
+    "large-dev-heldout-stop": (
+        "large_dev_heldout_escape/results.jsonl.gz",
+        "large_dev_heldout_stop/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
+    ),
     "large-dev-heldout-escape-igv": (
         "large_dev_heldout/results.jsonl.gz",
         "large_dev_heldout_escape/results.jsonl.gz",

@@ -74,3 +74,22 @@ def test_default_keeps_rejected_spots_closed():
     _reject_by_verification(goals, cfg)
     goals.observe([detection_at((4.0, 2.0), score=0.99)])
     assert goals.goal is None
+
+
+@pytest.mark.parametrize(
+    ("stop_radius", "x", "facing", "stops"),
+    [
+        (None, 3.1, 0.0, False),  # 0.9 m from the goal: outside approach_radius, so it closes in
+        (0.95, 3.1, 0.0, True),  # within stop_radius, facing it and seeing it: STOP at once
+        (0.95, 3.1, 0.5, False),  # within reach but 29 degrees off: turn to face it first
+        (0.95, 2.9, 0.0, False),  # 1.1 m: beyond stop_radius
+        (None, 3.3, 0.0, True),  # 0.7 m: inside approach_radius, the default STOP
+    ],
+)
+def test_a_confirmed_goal_within_stop_radius_ends_the_search(stop_radius, x, facing, stops):
+    goals = GoalTracker(_maps(free=True), AgentConfig(stop_radius=stop_radius))
+    goals.observe([detection_at((4.0, 2.0))])
+    action = goals.act(np.array([x, 2.0, facing]), seen_now=True)
+    assert action.stop == stops
+    # Not seen in this frame: never a STOP from afar, whatever the radius.
+    assert not goals.act(np.array([x, 2.0, facing]), seen_now=False).stop
