@@ -73,6 +73,11 @@ BLOCKS = {
         "large_dev_heldout_stop/results.jsonl.gz",
         ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
     ),
+    "gibson-stop": (
+        "gibson_final/results.jsonl.gz",
+        "gibson_stop/results.jsonl.gz",
+        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
+    ),
     "large-dev-heldout-escape-igv": (
         "large_dev_heldout/results.jsonl.gz",
         "large_dev_heldout_escape/results.jsonl.gz",
