@@ -84,6 +84,7 @@ def test_default_keeps_rejected_spots_closed():
         (0.95, 3.1, 0.5, False),  # within reach but 29 degrees off: turn to face it first
         (0.95, 2.9, 0.0, False),  # 1.1 m: beyond stop_radius
         (None, 3.3, 0.0, True),  # 0.7 m: inside approach_radius, the default STOP
+        (0.5, 3.3, 0.0, True),  # a radius below approach_radius does not undo the default STOP
     ],
 )
 def test_a_confirmed_goal_within_stop_radius_ends_the_search(stop_radius, x, facing, stops):

@@ -47,8 +47,9 @@ class AgentConfig(BaseModel):
         None,
         gt=0,
         description="STOP as soon as the goal is seen and confirmed (verify_score) this close to its centre, "
-        "facing it, instead of closing in to approach_radius first (None: approach_radius). Closing in can "
-        "lose an object on furniture behind the furniture's edge; keep it within the task's success distance",
+        "facing it, instead of closing in to approach_radius first (None, or less: approach_radius). "
+        "Closing in can lose an object on furniture behind the furniture's edge; keep it within the task's "
+        "success distance",
     )
     verify_frames: int = Field(3, ge=1, description="frames facing a goal without seeing it -> blacklist")
     goal_match_radius: float = Field(0.6, gt=0, description="a detection within this of the goal confirms it")
@@ -191,14 +192,12 @@ class GoalTracker:
             self.reject()  # no progress for too long: unreachable from here, or a phantom
             return Action(turn=MAX_TURN)
         facing = abs(wrap_angle(math.atan2(*(goal.position - pose[:2])[::-1]) - pose[2]))
-        stop_radius = self.config.stop_radius or self.config.approach_radius
+        stop_radius = max(self.config.stop_radius or 0.0, self.config.approach_radius)
         if seen_now and distance <= stop_radius and facing <= math.radians(15.0):
             return STOP  # confirmed in view within reach: closing in further could only lose it
         if distance <= self.config.approach_radius:
             if facing > math.radians(15.0):
                 return steer_towards(pose, goal.position, allow_forward=False)
-            if seen_now:
-                return STOP
             goal.unseen_frames += 1
             if goal.unseen_frames >= self.config.verify_frames:
                 self.reject()
