@@ -27,13 +27,15 @@ import dataclasses
 import json
 import os
 import shlex
-import subprocess
 import sys
 import time
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
+
+from igv.bench.store import _code_version
+from igv.planning.agent import _cell_centres
 
 HERE = Path(__file__).resolve().parent
 CAUSES = ("budget", "stuck", "wrong_stop")
@@ -178,10 +180,8 @@ def visited_rooms(world_t, positions: np.ndarray) -> list[str]:
 
 
 def cell_centres(grid) -> np.ndarray:
-    """(H*W, 2) world centres of a Grid2D's cells, row-major."""
-    xs = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
-    ys = grid.origin_y + (np.arange(grid.height) + 0.5) * grid.resolution
-    return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    """(H*W, 2) world centres of a Grid2D's cells, row-major (the agent's own table of them)."""
+    return _cell_centres(grid).reshape(-1, 2)
 
 
 def world_layer_on(grid, world, layer: np.ndarray) -> np.ndarray:
@@ -523,24 +523,6 @@ def _range(values: list[float]) -> dict:
 
 
 # --- provenance and the command line -------------------------------------------------------------------
-def code_version() -> dict:
-    """The commit of the checkout the installed ``igv`` runs from, and whether tracked files differ."""
-    import igv
-
-    root = Path(igv.__file__).resolve().parents[2]
-
-    def git(*args: str) -> str:
-        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout
-
-    try:
-        return {
-            "commit": git("rev-parse", "HEAD").strip(),
-            "dirty": bool(git("status", "--porcelain", "-uno")),
-        }
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-
-
 def embedder_info(task) -> dict:
     """The text embedder the pairs ran with (this process's, ``igv.bench.worker``)."""
     from igv.bench.worker import get_embedder
@@ -612,7 +594,7 @@ def main(argv: list[str]) -> int:
         )
     result = {
         "command": shlex.join([".venv/bin/python", "docs/results/budget.py", *argv]),
-        "code": code_version(),
+        "code": _code_version(),
         "embedder": embedder,
         "run": str(args.run),
         "methods": methods,

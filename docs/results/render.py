@@ -26,63 +26,30 @@ from igv.bench.stats import MIN_PAIRS, mcnemar_exact, paired_bootstrap
 
 HERE = Path(__file__).resolve().parent
 RESULTS_MD = HERE.parent / "results.md"
+RECORDS = "results.jsonl.gz"
+IGV_RRT = ("igv-rrt",)
+IGV3 = ("igv-rrt", "igm+vlm", "igm+explored")  # the rows the eq. 10 terms separate
+IGV4 = (*IGV3, "igm-only")  # every Table II row
+
+
+def _pair(before: str, after: str, methods: tuple[str, ...]) -> tuple[str, str, tuple[str, ...]]:
+    """A BLOCKS entry from two run folders under docs/results/ (their results.jsonl.gz)."""
+    return (f"{before}/{RECORDS}", f"{after}/{RECORDS}", methods)
+
+
 # name -> (before records, after records, methods to show): paths relative to docs/results/.
 BLOCKS = {
-    "large-dev": (
-        "large_dev_before/results.jsonl.gz",
-        "large_dev_after/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored", "vlfm"),
-    ),
-    "large-dev-visibility": (
-        "large_dev_after_sector/results.jsonl.gz",
-        "large_dev_after/results.jsonl.gz",
-        ("igv-rrt",),
-    ),
-    "dev-visibility": (
-        "dev_after_sector/results.jsonl.gz",
-        "dev_after/results.jsonl.gz",
-        ("igv-rrt",),
-    ),
-    "dev-before-after": (
-        "protocol_tr0/igv_rows_results.jsonl.gz",
-        "dev_after/results.jsonl.gz",
-        ("igv-rrt",),
-    ),
-    "large-dev-escape": (
-        "large_dev_after/results.jsonl.gz",
-        "large_dev_after_escape/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored"),
-    ),
-    "large-dev-enclosed": (
-        "large_dev_after_escape/results.jsonl.gz",
-        "large_dev_enclosed/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored"),
-    ),
-    "large-dev-heldout-enclosed": (
-        "large_dev_heldout_escape/results.jsonl.gz",
-        "large_dev_heldout_enclosed/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
-    ),
-    "large-dev-stop": (
-        "large_dev_after_escape/results.jsonl.gz",
-        "large_dev_stop/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored"),
-    ),
-    "large-dev-heldout-stop": (
-        "large_dev_heldout_escape/results.jsonl.gz",
-        "large_dev_heldout_stop/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
-    ),
-    "gibson-stop": (
-        "gibson_final/results.jsonl.gz",
-        "gibson_stop/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
-    ),
-    "large-dev-heldout-escape-igv": (
-        "large_dev_heldout/results.jsonl.gz",
-        "large_dev_heldout_escape/results.jsonl.gz",
-        ("igv-rrt", "igm+vlm", "igm+explored", "igm-only"),
-    ),
+    "large-dev": _pair("large_dev_before", "large_dev_after", ("igv-rrt", "igm+vlm", "igm+explored", "vlfm")),
+    "large-dev-visibility": _pair("large_dev_after_sector", "large_dev_after", IGV_RRT),
+    "dev-visibility": _pair("dev_after_sector", "dev_after", IGV_RRT),
+    "dev-before-after": ("protocol_tr0/igv_rows_results.jsonl.gz", "dev_after/results.jsonl.gz", IGV_RRT),
+    "large-dev-escape": _pair("large_dev_after", "large_dev_after_escape", IGV3),
+    "large-dev-enclosed": _pair("large_dev_after_escape", "large_dev_enclosed", IGV3),
+    "large-dev-heldout-enclosed": _pair("large_dev_heldout_escape", "large_dev_heldout_enclosed", IGV4),
+    "large-dev-stop": _pair("large_dev_after_escape", "large_dev_stop", IGV3),
+    "large-dev-heldout-stop": _pair("large_dev_heldout_escape", "large_dev_heldout_stop", IGV4),
+    "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
+    "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
