@@ -12,6 +12,7 @@
 
 #include "igv/sim/box_camera.hpp"
 #include "igv/sim/box_world.hpp"
+#include "igv/sim/frame_stats.hpp"
 #include "numpy_checks.hpp"
 
 namespace py = pybind11;
@@ -145,6 +146,25 @@ py::array_t<bool> line_of_sight_many(const BoxWorld& world, const ArrayArg<doubl
   return out;
 }
 
+py::tuple instance_stats(const ArrayArg<std::int32_t>& instance_arg,
+                         const ArrayArg<std::int32_t>& category_arg, const ArrayArg<float>& depth_arg) {
+  const CArray<std::int32_t> instance = to_array(instance_arg, "instance");
+  const CArray<std::int32_t> category = to_array(category_arg, "category");
+  const CArray<float> depth = to_array(depth_arg, "depth");
+  require_shape(instance, "instance", {-1, -1}, "(H, W) int32");
+  require_shape(category, "category", {instance.shape(0), instance.shape(1)}, "(H, W) int32 like instance");
+  require_shape(depth, "depth", {instance.shape(0), instance.shape(1)}, "(H, W) float32 like instance");
+  igv::sim::InstanceStats s;
+  {
+    py::gil_scoped_release release;
+    s = igv::sim::instance_stats(instance.data(), category.data(), depth.data(),
+                                 static_cast<std::size_t>(instance.size()));
+  }
+  const auto k = static_cast<py::ssize_t>(s.ids.size());
+  return py::make_tuple(owned_array(std::move(s.ids), {k}), owned_array(std::move(s.categories), {k}),
+                        owned_array(std::move(s.pixels), {k}), owned_array(std::move(s.median_depth), {k}));
+}
+
 void bind_world(py::module_& m) {
   py::class_<BoxWorld>(m, "BoxWorld",
                        "Oriented boxes (z-up world, floor z = 0) with a 2D grid for fast ray casting.")
@@ -199,4 +219,10 @@ void bind_world(py::module_& m) {
 
 }  // namespace
 
-void init_sim(py::module_& m) { bind_world(m); }
+void init_sim(py::module_& m) {
+  bind_world(m);
+  m.def("instance_stats", &instance_stats, py::arg("instance"), py::arg("category"), py::arg("depth"),
+        "(H, W) instance int32 (-1 = none), category int32, depth float32 -> (ids int32 (K,) ascending, "
+        "category at each id's first pixel int32 (K,), pixel counts int64 (K,), median finite depth "
+        "float32 (K,), NaN when none), one entry per id >= 0 present.");
+}

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from igv import native_core
 from igv.core.observation import CameraConfig
 from igv.knowledge.categories import normalise_category
 from igv.sim.camera import Camera, default_palette
@@ -78,6 +79,45 @@ def test_visible_instances_count_pixels_and_skip_structure(world, shoot):
         assert v.pixels == np.count_nonzero(mask)
         assert v.distance == pytest.approx(float(np.median(obs.depth[mask])))
     assert [v.pixels for v in seen] == sorted((v.pixels for v in seen), reverse=True)
+
+
+def _numpy_instance_stats(instance, category, depth):
+    """The reference: np.unique for ids, first pixels and counts, np.median of each id's finite depths."""
+    inst = instance.ravel()
+    valid = inst >= 0
+    ids, first, counts = np.unique(inst[valid], return_index=True, return_counts=True)
+    d = depth.ravel()[valid]
+    medians = []
+    for iid in ids:
+        finite = d[(inst[valid] == iid) & np.isfinite(d)]
+        medians.append(np.median(finite) if len(finite) else np.float32("nan"))
+    return ids, category.ravel()[valid][first], counts, np.asarray(medians, dtype=np.float32)
+
+
+@pytest.mark.parametrize("id_range", [8, 10_000, 2_000_000_000])  # dense table and sorted-id paths
+def test_native_instance_stats_match_numpy(id_range):
+    rng = np.random.default_rng(id_range)
+    core = native_core().sim
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(1, 30, 2))
+        pool = rng.integers(-1, id_range, int(rng.integers(1, 12)))
+        instance = rng.choice(pool, (h, w)).astype(np.int32)
+        category = rng.integers(0, 40, (h, w)).astype(np.int32)
+        depth = rng.uniform(0.1, 5.0, (h, w)).astype(np.float32)
+        depth = np.round(depth, 1) if rng.random() < 0.5 else depth  # ties at the median
+        depth[rng.random((h, w)) < 0.2] = np.nan  # no return
+        want = _numpy_instance_stats(instance, category, depth)
+        got = core.instance_stats(instance, category, depth)
+        for name, a, b in zip(("ids", "categories", "pixels", "medians"), want, got, strict=True):
+            np.testing.assert_array_equal(b, a, err_msg=name)  # exact: the same float32 arithmetic
+
+
+def test_native_instance_stats_rejects_mismatched_layers():
+    core = native_core().sim
+    with pytest.raises(ValueError, match="depth must be"):
+        core.instance_stats(
+            np.zeros((4, 5), np.int32), np.zeros((4, 5), np.int32), np.zeros((5, 4), np.float32)
+        )
 
 
 def test_confusion_table_is_symmetric_and_normalised():

@@ -1,3 +1,3 @@
 igv_add_module(sim
-  SOURCES box_world.cpp box_camera.cpp
+  SOURCES box_world.cpp box_camera.cpp frame_stats.cpp
   LIBS igv::mapping Eigen3::Eigen)

@@ -17,23 +17,28 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
+from types import MappingProxyType
 
 # Names whose mechanical CamelCase split is wrong or unnatural. Keys are compared case-sensitively on the
 # raw name, before any splitting.
-CATEGORY_EXCEPTIONS: dict[str, str] = {
-    "TVStand": "tv stand",
-    "TV": "tv",
-    "CD": "cd",
-    "ArmChair": "armchair",
-    "CounterTop": "countertop",
-    "BasketBall": "basketball",
-    "KeyChain": "keychain",
-    "TableTopDecor": "tabletop decor",
-    "Desktop": "desktop computer",  # ProcTHOR's "Desktop" is a desktop computer, not a desk surface
-    "LivingRoom": "living room",
-}
+CATEGORY_EXCEPTIONS: Mapping[str, str] = MappingProxyType(
+    {
+        "TVStand": "tv stand",
+        "TV": "tv",
+        "CD": "cd",
+        "ArmChair": "armchair",
+        "CounterTop": "countertop",
+        "BasketBall": "basketball",
+        "KeyChain": "keychain",
+        "TableTopDecor": "tabletop decor",
+        "Desktop": "desktop computer",  # ProcTHOR's "Desktop" is a desktop computer, not a desk surface
+        "LivingRoom": "living room",
+    }
+)  # read-only: normalise_category caches its results
 
 _ACRONYM_BOUNDARY = re.compile(r"(?<=[A-Z])(?=[A-Z][a-z])")  # "TVStand" -> "TV|Stand"
 _LOWER_UPPER_BOUNDARY = re.compile(r"(?<=[a-z])(?=[A-Z])")  # "HousePlant" -> "House|Plant"
@@ -53,6 +58,12 @@ def normalise_category(name: str) -> str:
     stripped = name.strip()
     if not stripped:
         raise ValueError(f"category name must be non-empty, got {name!r}")
+    return _normalised(stripped)
+
+
+@lru_cache(maxsize=4096)
+def _normalised(stripped: str) -> str:
+    # Cached: the simulated perception names every visible instance on every step.
     if stripped in CATEGORY_EXCEPTIONS:
         return CATEGORY_EXCEPTIONS[stripped]
     words = []

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from igv import native_core
 from igv.knowledge.categories import normalise_category
 from igv.sim.observation import SimObservation
 from igv.sim.world import STRUCTURE_CATEGORIES, World
@@ -55,17 +56,15 @@ def visible_instances(
     Categories come from the category layer (an index into ``world.categories``), so a world whose
     objects were relocated still names them correctly.
     """
-    inst = obs.instance.ravel()
-    valid = inst >= 0
-    ids, first, counts = np.unique(inst[valid], return_index=True, return_counts=True)
-    if len(ids) == 0:
-        return []
-    category_ids = obs.category.ravel()[valid][first]
-    depth = obs.depth.ravel()[valid]
-    order = np.argsort(inst[valid], kind="stable")
-    groups = np.split(depth[order], np.cumsum(counts)[:-1])
+    # One native pass per frame (ids, first-pixel category, counts, median finite depth): this runs for
+    # the detector and the captioner on every step.
+    ids, category_ids, counts, medians = native_core().sim.instance_stats(
+        obs.instance, obs.category, obs.depth
+    )
     result = []
-    for iid, cid, count, d in zip(ids, category_ids, counts, groups, strict=True):
+    for iid, cid, count, distance in zip(
+        ids.tolist(), category_ids.tolist(), counts.tolist(), medians.tolist(), strict=True
+    ):
         if not 0 <= cid < len(world.categories):
             raise ValueError(
                 f"obs.category id {cid} is outside world.categories (0..{len(world.categories) - 1})"
@@ -73,9 +72,7 @@ def visible_instances(
         category = world.categories[cid]
         if not include_structure and category in STRUCTURE_CATEGORIES:
             continue
-        finite = d[np.isfinite(d)]
-        distance = float(np.median(finite)) if len(finite) else float("nan")
-        result.append(VisibleInstance(int(iid), category, int(count), distance))
+        result.append(VisibleInstance(iid, category, count, distance))
     result.sort(key=lambda v: (-v.pixels, v.instance_id))
     return result
 
