@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -12,6 +13,7 @@
 
 #include "igv/sim/box_camera.hpp"
 #include "igv/sim/box_world.hpp"
+#include "igv/sim/frame_rgb.hpp"
 #include "igv/sim/frame_stats.hpp"
 #include "numpy_checks.hpp"
 
@@ -165,6 +167,37 @@ py::tuple instance_stats(const ArrayArg<std::int32_t>& instance_arg,
                         owned_array(std::move(s.pixels), {k}), owned_array(std::move(s.median_depth), {k}));
 }
 
+py::array_t<std::uint8_t> shade_by_category(const ArrayArg<std::int32_t>& category_arg,
+                                            const ArrayArg<float>& depth_arg,
+                                            const ArrayArg<float>& table_arg, double max_depth) {
+  const CArray<std::int32_t> category = to_array(category_arg, "category");
+  const CArray<float> depth = to_array(depth_arg, "depth");
+  const CArray<float> table = to_array(table_arg, "table");
+  require_shape(category, "category", {-1, -1}, "(H, W) int32");
+  require_shape(depth, "depth", {category.shape(0), category.shape(1)}, "(H, W) float32 like category");
+  require_shape(table, "table", {-1, 3}, "(K + 1, 3) float32: K category colours, then the background");
+  if (table.shape(0) < 1) throw std::invalid_argument("table needs at least the background row");
+  if (!(max_depth > 0.0))
+    throw std::invalid_argument("max_depth must be > 0, got " + std::to_string(max_depth));
+  const auto background = static_cast<std::int32_t>(table.shape(0) - 1);
+  const std::int32_t* c = category.data();
+  const float* d = depth.data();
+  const auto n = static_cast<std::size_t>(category.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c[i] >= background && std::isfinite(d[i])) {  // a pixel that would be coloured
+      throw std::invalid_argument("palette has " + std::to_string(background) + " colours but category id " +
+                                  std::to_string(c[i]) + " is drawn");
+    }
+  }
+  py::array_t<std::uint8_t> rgb({category.shape(0), category.shape(1), py::ssize_t{3}});
+  std::uint8_t* out = rgb.mutable_data();
+  {
+    py::gil_scoped_release release;
+    igv::sim::shade_by_category(c, d, n, table.data(), background, max_depth, out);
+  }
+  return rgb;
+}
+
 void bind_world(py::module_& m) {
   py::class_<BoxWorld>(m, "BoxWorld",
                        "Oriented boxes (z-up world, floor z = 0) with a 2D grid for fast ray casting.")
@@ -225,4 +258,9 @@ void init_sim(py::module_& m) {
         "(H, W) instance int32 (-1 = none), category int32, depth float32 -> (ids int32 (K,) ascending, "
         "category at each id's first pixel int32 (K,), pixel counts int64 (K,), median finite depth "
         "float32 (K,), NaN when none), one entry per id >= 0 present.");
+  m.def("shade_by_category", &shade_by_category, py::arg("category"), py::arg("depth"), py::arg("table"),
+        py::arg("max_depth"),
+        "(H, W) category int32 and depth float32, a (K + 1, 3) float32 colour table (background last) -> "
+        "(H, W, 3) uint8: each pixel its category's colour times 1 - 0.6 * clip(depth, 0, max_depth) / "
+        "max_depth; background colour where the category is < 0 or the depth is not finite.");
 }

@@ -279,6 +279,32 @@ def test_render_rgb_colours_by_category_and_darkens_with_distance() -> None:
         render_rgb(np.array([[2]], np.int32), np.array([[1.0]], np.float32), palette)
 
 
+def _numpy_render_rgb(category, depth, palette, max_depth):
+    """The reference, in numpy float32: colour gather, linear shade, + 0.5, truncation to uint8."""
+    valid = (category >= 0) & np.isfinite(depth)
+    table = np.vstack([palette, np.asarray(BACKGROUND_RGB)[None, :]]).astype(np.float32)
+    shade = np.where(valid, 1.0 - (0.6 / max_depth) * np.clip(depth, 0.0, max_depth), 1.0).astype(np.float32)
+    rgb = table[np.where(valid, category, len(palette))] * shade[..., None]
+    return (rgb + np.float32(0.5)).astype(np.uint8)
+
+
+@pytest.mark.parametrize("max_depth", [5.0, 4.7, 0.3])
+def test_render_rgb_matches_numpy_reference(max_depth) -> None:
+    rng = np.random.default_rng(7)
+    palette = default_palette(30, seed=2)
+    category = rng.integers(-1, 30, (37, 53)).astype(np.int32)
+    depth = rng.uniform(-0.5, 6.0, category.shape).astype(np.float32)
+    depth[rng.random(category.shape) < 0.1] = np.nan
+    got = render_rgb(category, depth, palette, max_depth=max_depth)
+    # float32 arithmetic on both sides; a last-bit difference can move one channel by 1 at a .5 boundary
+    want = _numpy_render_rgb(category, depth, palette, max_depth).astype(np.int16)
+    assert np.abs(got.astype(np.int16) - want).max() <= 1
+    assert np.mean(got == want) > 0.999
+    # an id beyond the palette is refused only where it would be drawn (no return there: background)
+    category[0, 0], depth[0, 0] = 99, np.nan
+    render_rgb(category, depth, palette, max_depth=max_depth)
+
+
 def test_default_palette_is_seeded_and_distinct() -> None:
     a, b = default_palette(12, seed=3), default_palette(12, seed=3)
     np.testing.assert_array_equal(a, b)

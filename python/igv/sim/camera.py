@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from igv import native_core
 from igv.core.observation import CameraConfig
 from igv.sim.observation import SimObservation
 
@@ -114,16 +115,6 @@ def render_rgb(
         raise ValueError(f"palette must be (K, 3) RGB, got shape {palette.shape}")
     if not max_depth > 0.0:
         raise ValueError(f"max_depth must be > 0, got {max_depth}")
-    valid = (category >= 0) & np.isfinite(depth)
-    top = int(category[valid].max()) if valid.any() else -1
-    if top >= len(palette):
-        raise ValueError(f"palette has {len(palette)} colours but category ids go up to {top}")
-    # One gather from a palette with the background appended as its last row, one multiply:
-    # this runs every simulator step, so it avoids per-channel np.where passes.
+    # One native pass (this runs every simulator step); it names any category id without a colour.
     table = np.vstack([palette, np.asarray(BACKGROUND_RGB)[None, :]]).astype(np.float32)
-    index = np.where(valid, category, len(palette))
-    shade = np.where(valid, 1.0 - (0.6 / max_depth) * np.clip(depth, 0.0, max_depth), 1.0).astype(np.float32)
-    rgb = table[index]
-    rgb *= shade[..., None]
-    rgb += 0.5
-    return rgb.astype(np.uint8)
+    return native_core().sim.shade_by_category(category.astype(np.int32, copy=False), depth, table, max_depth)
