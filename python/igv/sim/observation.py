@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from igv import native_core
 from igv.core.observation import Observation
 
 __all__ = ["GROUND_TRUTH_LAYERS", "SimObservation"]
@@ -21,6 +23,13 @@ class SimObservation(Observation):
 
     instance: np.ndarray
     category: np.ndarray
+
+    @cached_property
+    def instance_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(ids ascending, category at each id's first pixel, pixel counts, median finite depth or NaN) of
+        the instances in the frame, computed once per frame: the simulated detector and captioner both
+        read it every step. The layers are not to be changed after it is first read."""
+        return native_core().sim.instance_stats(self.instance, self.category, self.depth)
 
 
 # The layers a simulated backend validates before reading them (igv.perception.base.check_observation).

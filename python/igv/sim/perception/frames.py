@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from igv import native_core
 from igv.knowledge.categories import normalise_category
 from igv.sim.observation import SimObservation
 from igv.sim.world import STRUCTURE_CATEGORIES, World
@@ -56,11 +55,7 @@ def visible_instances(
     Categories come from the category layer (an index into ``world.categories``), so a world whose
     objects were relocated still names them correctly.
     """
-    # One native pass per frame (ids, first-pixel category, counts, median finite depth): this runs for
-    # the detector and the captioner on every step.
-    ids, category_ids, counts, medians = native_core().sim.instance_stats(
-        obs.instance, obs.category, obs.depth
-    )
+    ids, category_ids, counts, medians = obs.instance_table
     result = []
     for iid, cid, count, distance in zip(
         ids.tolist(), category_ids.tolist(), counts.tolist(), medians.tolist(), strict=True
