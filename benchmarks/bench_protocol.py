@@ -36,22 +36,27 @@ PROTOCOL_PRIORS = 100  # one prior tour per dev house
 TARGET_MIN = 35.0
 
 
-def run_slice(count: int, workers: int, out: Path) -> None:
-    from igv.bench.methods import available_methods
-    from igv.bench.runner import run_bench
+def slice_config(count: int, workers: int):
+    """The ``igv bench`` config of the slice: the protocol's first ``count`` episodes, its 8 pair methods."""
+    from igv.bench.methods import parse_methods
     from igv.bench.tasks import BenchConfig
 
-    if not DEV_HOUSES.is_file():
-        raise SystemExit(f"{DEV_HOUSES} is missing: the protocol's houses come from ../shared/data")
-    config = BenchConfig(
+    return BenchConfig(
         houses=str(DEV_HOUSES),
         count=[count],
         relocation=[1.0],
         episode_seed=0,
-        methods=[m.name for m in available_methods()],
+        methods=parse_methods("all"),  # the pair methods (an updating method needs --sequence)
         workers=workers,
     )
-    run_bench(config, out, progress=True)
+
+
+def run_slice(count: int, workers: int, out: Path) -> None:
+    from igv.bench.runner import run_bench
+
+    if not DEV_HOUSES.is_file():
+        raise SystemExit(f"{DEV_HOUSES} is missing: the protocol's houses come from ../shared/data")
+    run_bench(slice_config(count, workers), out, progress=True)
 
 
 def _time(stamp: str) -> datetime:

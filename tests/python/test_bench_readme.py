@@ -94,3 +94,15 @@ def test_spread_is_the_median_with_interpolated_percentiles() -> None:
     assert s == {"median": 3.0, "p10": 1.4, "p90": 4.6, "min": 1.0, "max": 5.0, "n": 5}
     with pytest.raises(ValueError):
         emit.spread([])
+
+
+def test_protocol_slice_runs_the_eight_pair_methods() -> None:
+    """bench_protocol's own slice is a config the runner accepts: every pair method of ``--methods all``
+    (igv-rrt-updated needs a sequence and once made the slice refuse to start)."""
+    from igv.bench.methods import get_method
+
+    protocol = _load("bench_protocol")
+    config = protocol.slice_config(3, 2)
+    assert len(config.methods) == 8 and "igv-rrt" in config.methods and "oracle" in config.methods
+    assert not any(get_method(m).updates_prior for m in config.methods)
+    assert config.relocation == [1.0] and config.count == [3] and config.workers == 2
