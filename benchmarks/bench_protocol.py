@@ -1,5 +1,6 @@
 """Cost of the dev protocol (issue 17: 300 episodes x 8 methods = 2,400 pairs in <= 35 min with 2 workers),
-measured on a slice of it and projected to the whole.
+measured on a slice of it and projected to the whole, or read off a finished run of the whole protocol
+(``--from-run``: with 2,400 pairs and 100 prior tours the projection below is the wall time itself).
 
 Runs ``igv bench`` on the first ``--count`` episodes of the protocol (houses_dev, relocation 1.0, seed 0,
 every method, 2 workers; priors built in the run, as a new user's first run builds them) and times it.
@@ -136,10 +137,15 @@ def main() -> None:
     minutes = result["projected_2400_pairs_min"]
     result.setdefault("command", command_line(sys.argv))
     result.setdefault("machine", machine())
+    whole = result["pairs"] == PROTOCOL_PAIRS and result["priors"] == PROTOCOL_PRIORS  # projection = wall
+    how = (
+        "measured"
+        if whole
+        else f"projected from {result['pairs']} pairs and {result['priors']} prior tours measured"
+    )
     result["readme"] = [
         readme_row(
-            f"dev protocol, 2,400 pairs with {result['workers']} workers (projected from "
-            f"{result['pairs']} pairs and {result['priors']} prior tours measured: "
+            f"dev protocol, 2,400 pairs with {result['workers']} workers ({how}: "
             f"{result['pairs_per_min']:g} pairs/min)",
             minutes,
             "min",

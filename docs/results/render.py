@@ -50,6 +50,8 @@ BLOCKS = {
     "large-dev-heldout-stop": _pair("large_dev_heldout_escape", "large_dev_heldout_stop", IGV4),
     "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
+    # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
+    "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
@@ -155,6 +157,7 @@ SUMMARY_BLOCKS = {
     "large-dev-heldout": ("large_dev_heldout/summary.json", "1"),
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
     "gibson-final": ("gibson_final/summary.json", "1"),
+    "protocol-final": ("protocol_final/summary.json", "1"),
 }
 
 
@@ -539,8 +542,8 @@ README_MD = HERE.parents[1] / "README.md"
 GLANCE_ROWS = (
     (
         "search, the dev protocol (2-3 rooms): 300 episodes at relocation 1.0",
-        "protocol_tr0/summary.json",
-        "straight tree edges, the IGV rows rerun at relocation 1.0 (before rays visibility and the escape)",
+        "protocol_final/summary.json",
+        "the current defaults, all 8 methods",
     ),
     (
         "search, large homes (4-10 rooms, houses_large_dev seed 1): 60 episodes at relocation 1.0",

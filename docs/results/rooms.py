@@ -25,11 +25,9 @@ METHODS = ("igv-rrt", "igm+vlm", "igm+explored", "igm-only", "vlfm", "frontier")
 # Room-count bins (the large houses have few houses per count, so neighbouring counts are pooled).
 BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
 # (records file, houses file, methods taken from it); a method comes from the first source that has it for
-# a scale, so the small houses' IGV rows are the rerun with the straight-edge default (protocol_tr0) and
-# their baselines the protocol's (their code does not use the tree).
+# a scale. The small houses: the dev protocol rerun at the final defaults (all 8 methods, one commit).
 SOURCES = (
-    ("protocol_tr0/igv_rows_results.jsonl.gz", "houses_dev.jsonl.gz"),
-    ("protocol/results.jsonl.gz", "houses_dev.jsonl.gz"),
+    ("protocol_final/results.jsonl.gz", "houses_dev.jsonl.gz"),
     ("large_dev_heldout_escape/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
 )
 
