@@ -103,6 +103,7 @@ def test_protocol_slice_runs_the_eight_pair_methods() -> None:
 
     protocol = _load("bench_protocol")
     config = protocol.slice_config(3, 2)
-    assert len(config.methods) == 8 and "igv-rrt" in config.methods and "oracle" in config.methods
+    protocol = {"random", "oracle", "frontier", "vlfm", "igm-only", "igm+explored", "igm+vlm", "igv-rrt"}
+    assert protocol <= set(config.methods)  # (other tests may register more methods in this process)
     assert not any(get_method(m).updates_prior for m in config.methods)
     assert config.relocation == [1.0] and config.count == [3] and config.workers == 2
