@@ -101,9 +101,8 @@ def test_protocol_slice_runs_the_eight_pair_methods() -> None:
     (igv-rrt-updated needs a sequence and once made the slice refuse to start)."""
     from igv.bench.methods import get_method
 
-    protocol = _load("bench_protocol")
-    config = protocol.slice_config(3, 2)
-    protocol = {"random", "oracle", "frontier", "vlfm", "igm-only", "igm+explored", "igm+vlm", "igv-rrt"}
-    assert protocol <= set(config.methods)  # (other tests may register more methods in this process)
+    config = _load("bench_protocol").slice_config(3, 2)
+    eight = {"random", "oracle", "frontier", "vlfm", "igm-only", "igm+explored", "igm+vlm", "igv-rrt"}
+    assert eight <= set(config.methods)  # (other tests may register more methods in this process)
     assert not any(get_method(m).updates_prior for m in config.methods)
     assert config.relocation == [1.0] and config.count == [3] and config.workers == 2
