@@ -30,6 +30,7 @@ RECORDS = "results.jsonl.gz"
 IGV_RRT = ("igv-rrt",)
 IGV3 = ("igv-rrt", "igm+vlm", "igm+explored")  # the rows the eq. 10 terms separate
 IGV4 = (*IGV3, "igm-only")  # every Table II row
+TRAIN_ROWS = ("igv-rrt", "igm+explored", "igm-only")  # the mapping ablations on train houses
 
 
 def _pair(before: str, after: str, methods: tuple[str, ...]) -> tuple[str, str, tuple[str, ...]]:
@@ -50,6 +51,10 @@ BLOCKS = {
     "large-dev-heldout-stop": _pair("large_dev_heldout_escape", "large_dev_heldout_stop", IGV4),
     "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
+    # which change of the final defaults costs the E-only rows in small houses: train houses, mapping ablations
+    "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
+    "train-reach": _pair("train_rays", "train_reach", TRAIN_ROWS),
+    "train-visibility-reach": _pair("train_rays", "train_both", TRAIN_ROWS),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
     "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4),
 }
