@@ -55,6 +55,9 @@ BLOCKS = {
     "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
     "train-reach": _pair("train_rays", "train_reach", TRAIN_ROWS),
     "train-visibility-reach": _pair("train_rays", "train_both", TRAIN_ROWS),
+    "large-dev-escape-sector": _pair(
+        "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
+    ),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
     "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4),
 }
