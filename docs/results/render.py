@@ -55,6 +55,8 @@ BLOCKS = {
     "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
     "train-reach": _pair("train_rays", "train_reach", TRAIN_ROWS),
     "train-visibility-reach": _pair("train_rays", "train_both", TRAIN_ROWS),
+    "train-min-valid-30": _pair("train_rays", "train_min_valid_30", TRAIN_ROWS),
+    "train-min-gain": _pair("train_rays", "train_min_gain_001", TRAIN_ROWS),
     "large-dev-escape-sector": _pair(
         "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
     ),
