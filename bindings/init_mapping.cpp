@@ -125,8 +125,10 @@ CArray<float> layer_metric_depth(const py::array& depth) {
 // Visibility model by name: "rays" (the default: cells the camera's rays reach) or "sector" (the previous
 // model, kept for the prior-building tour); empty_column_range applies to "sector" only.
 WedgeOptions layer_wedge_options(double z_min, double z_max, const std::string& visibility = "rays",
-                                 double empty_column_range = std::numeric_limits<double>::infinity()) {
+                                 double empty_column_range = std::numeric_limits<double>::infinity(),
+                                 double probe_height = 0.0) {
   WedgeOptions options{z_min, z_max};
+  options.probe_height = probe_height;
   if (visibility == "sector") {
     options.visibility = igv::mapping::Visibility::Sector;
   } else if (visibility != "rays") {
@@ -184,13 +186,14 @@ void bind_explored_mask(py::module_& m) {
   py::class_<ExploredMask>(m, "ExploredMask",
                            "M_exp (eq. 10): cells seen inside the FOV, unoccluded, within explore_range.")
       .def(py::init([](const Grid2D& grid, double explore_range, double z_min, double z_max,
-                       const std::string& visibility, double empty_range) {
+                       const std::string& visibility, double empty_range, double probe_height) {
              return ExploredMask(grid, explore_range,
-                                 layer_wedge_options(z_min, z_max, visibility, empty_range));
+                                 layer_wedge_options(z_min, z_max, visibility, empty_range, probe_height));
            }),
            py::arg("grid"), py::arg("explore_range") = 3.0, py::arg("obstacle_z_min") = 0.1,
            py::arg("obstacle_z_max") = 2.0, py::arg("visibility") = "rays",
            py::arg("empty_column_range") = std::numeric_limits<double>::infinity(),
+           py::arg("probe_height") = 0.0,
            "visibility: 'rays' (cells the camera's rays reach) or 'sector' (the previous FOV-sector model; "
            "empty_column_range: the reach of an image column without returns); see visible_wedge.hpp.")
       .def_property_readonly("grid", &ExploredMask::grid)
@@ -256,12 +259,14 @@ void bind_vlm_score_map(py::module_& m) {
   py::class_<VlmScoreMap>(m, "VlmScoreMap",
                           "VLM score map (eqs. 7-9): per-cell confidence C_t and score V_t.")
       .def(py::init([](const Grid2D& grid, double z_min, double z_max, const std::string& visibility,
-                       double empty_range) {
-             return VlmScoreMap(grid, layer_wedge_options(z_min, z_max, visibility, empty_range));
+                       double empty_range, double probe_height) {
+             return VlmScoreMap(grid,
+                                layer_wedge_options(z_min, z_max, visibility, empty_range, probe_height));
            }),
            py::arg("grid"), py::arg("obstacle_z_min") = 0.1, py::arg("obstacle_z_max") = 2.0,
            py::arg("visibility") = "rays",
-           py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
+           py::arg("empty_column_range") = std::numeric_limits<double>::infinity(),
+           py::arg("probe_height") = 0.0)
       .def_property_readonly("grid", &VlmScoreMap::grid)
       .def(
           "update",
@@ -394,17 +399,21 @@ void bind_visible_wedge(py::module_& m) {
       "by ExploredMask and VlmScoreMap.")
       .def(py::init([](const Grid2D& grid, const py::array& depth, const ArrayArg<double>& pose, double hfov,
                        double range_limit, double z_min, double z_max, const std::string& visibility,
-                       double empty_range) {
+                       double empty_range, double probe_height) {
              const CArray<float> metres = layer_metric_depth(depth);
              const DepthView view = layer_depth(metres);
              const CameraPose camera = layer_pose(pose);
-             const WedgeOptions options = layer_wedge_options(z_min, z_max, visibility, empty_range);
+             const WedgeOptions options =
+                 layer_wedge_options(z_min, z_max, visibility, empty_range, probe_height);
              py::gil_scoped_release release;
              return VisibleWedge(grid, view, camera, hfov, range_limit, options);
            }),
            py::arg("grid"), py::arg("depth"), py::arg("pose"), py::arg("hfov"), py::arg("range_limit"),
            py::arg("obstacle_z_min") = 0.1, py::arg("obstacle_z_max") = 2.0, py::arg("visibility") = "rays",
-           py::arg("empty_column_range") = std::numeric_limits<double>::infinity())
+           py::arg("empty_column_range") = std::numeric_limits<double>::infinity(),
+           py::arg("probe_height") = 0.0,
+           "probe_height > 0 ('rays' only): a cell is seen when a target that tall standing in it would have "
+           "been in view (visible_wedge.hpp).")
       .def_property_readonly("grid", &VisibleWedge::grid)
       .def_property_readonly("range_limit", &VisibleWedge::range_limit)
       .def_property_readonly(

@@ -259,6 +259,54 @@ def test_low_box_hides_the_floor_only_as_far_as_the_ray_over_its_top() -> None:
     np.testing.assert_array_equal(seen, ref.visible_wedge(grid, depth, pose, camera.hfov, 5.0)[0])
 
 
+def test_probe_height_sees_where_a_target_that_tall_would_have_been_in_view() -> None:
+    """explore_probe_height h: a cell counts as seen when its point h above the floor is reached. Behind the
+    0.5 m box 1.8 m ahead the shadow then ends where the ray over the box's top edge comes down to h,
+    x1 (H - h) / (H - 0.5), and near the camera the view starts where the lowest image row reaches h,
+    (H - h) f / (H_img / 2); both within a pixel row's span of that height. The floor test still counts
+    too; h = 0 is the floor test alone."""
+    camera = CameraConfig()
+    grid = mapping.Grid2D(-1.0, -3.0, 0.05, 140, 120)
+    x0 = 0.012
+    pose = np.array([x0, 0.025, camera.mount_height, 0.0, 0.0])
+    box = np.array([[x0 + 1.8, -1.0, 0.0, x0 + 1.82, 1.0, 0.5]])
+    depth = floor_depth(pose, camera.width, camera.height, box, camera.hfov)
+    cam_h, f = camera.mount_height, ref.focal_length(camera.width, camera.hfov)
+    probe = 0.3
+    shadow_end = x0 + 1.82 * (cam_h - probe) / (cam_h - 0.5)
+    nearest = x0 + (cam_h - probe) * f / (camera.height / 2)
+    pixel = (shadow_end**2 + (cam_h - probe) ** 2) / (cam_h - probe) / f  # the row's span at height h
+    row = grid.world_to_cell(np.array([[0.0, 0.025]]))[0, 0]
+    centres_x = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    seen = mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0, probe_height=probe).mask()
+    floor_seen = mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0).mask()
+    assert not seen[row, (centres_x > 1.9) & (centres_x < shadow_end - 1.2 * pixel)].any()
+    # A ray without a return proves nothing, so the probe reaches as far as the floor behind it lies within
+    # the 5 m range: x0 + 5 (H - h) / H; the floor test keeps seeing the floor beyond the floor's shadow.
+    probe_reach = x0 + 5.0 * (cam_h - probe) / cam_h
+    beyond = (centres_x > shadow_end + 1.2 * pixel) & (centres_x < probe_reach - 0.1)
+    assert seen[row, beyond].all()
+    assert not floor_seen[row, beyond].any()  # the floor there is still hidden
+    assert (seen >= floor_seen).all()  # the probe only adds cells
+    assert not seen[row, (centres_x > 0.0) & (centres_x < nearest - 0.05)].any()
+    assert seen[row, (centres_x > nearest + 0.05) & (centres_x < 1.75)].all()
+    np.testing.assert_array_equal(
+        mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0, probe_height=0.0).mask(), floor_seen
+    )
+    with pytest.raises(ValueError, match="probe_height applies to visibility 'rays' only"):
+        mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0, visibility="sector", probe_height=0.3)
+    with pytest.raises(ValueError, match="probe_height must be finite"):
+        mapping.VisibleWedge(grid, depth, pose, camera.hfov, 5.0, probe_height=2.5)
+
+
+def test_map_state_passes_the_probe_height_to_its_layers() -> None:
+    options = MapState.__new__(MapState)
+    options.config, options.camera = MapConfig(explore_probe_height=0.25), CameraConfig()
+    assert MapState.layer_options(options)["probe_height"] == 0.25
+    options.config = MapConfig()
+    assert "probe_height" not in MapState.layer_options(options)  # the default keeps the floor test
+
+
 def test_the_floor_below_the_image_is_not_seen() -> None:
     """A level camera at 0.88 m sees the floor from where its lowest image row meets it, 0.88 f / (H / 2)."""
     camera = CameraConfig()

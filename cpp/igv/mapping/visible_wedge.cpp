@@ -1,6 +1,7 @@
 #include "igv/mapping/visible_wedge.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -28,6 +29,14 @@ void WedgeOptions::validate() const {
   if (visibility == Visibility::Rays && std::isfinite(empty_column_range)) {
     throw std::invalid_argument("empty_column_range applies to visibility 'sector' only, got " +
                                 std::to_string(empty_column_range) + " m with visibility 'rays'");
+  }
+  if (!std::isfinite(probe_height) || probe_height < 0.0 || !(probe_height < obstacle_z_max)) {
+    throw std::invalid_argument("probe_height must be finite, >= 0 and below obstacle_z_max " +
+                                std::to_string(obstacle_z_max) + " m, got " + std::to_string(probe_height));
+  }
+  if (visibility == Visibility::Sector && probe_height != 0.0) {
+    throw std::invalid_argument("probe_height applies to visibility 'rays' only, got " +
+                                std::to_string(probe_height) + " m with visibility 'sector'");
   }
 }
 
@@ -81,8 +90,13 @@ bool VisibleWedge::in_sector(double dx, double dy, double& forward, double& left
 }
 
 bool VisibleWedge::floor_reached(double dx, double dy) const {
-  // The floor point below the cell centre in camera coordinates (x right, y down, z forward = z-buffer).
-  const double dz = -pose_.z;
+  return point_reached(dx, dy, 0.0) || (probe_height_ > 0.0 && point_reached(dx, dy, probe_height_));
+}
+
+bool VisibleWedge::point_reached(double dx, double dy, double height) const {
+  // The cell centre's point at `height` above the floor in camera coordinates (x right, y down, z forward
+  // = z-buffer).
+  const double dz = height - pose_.z;
   const double z = dx * axes_.forward.x() + dy * axes_.forward.y() + dz * axes_.forward.z();
   if (!(z > 0.0)) return false;  // behind the image plane
   const double x = dx * axes_.right.x() + dy * axes_.right.y() + dz * axes_.right.z();
@@ -92,6 +106,14 @@ bool VisibleWedge::floor_reached(double dx, double dy) const {
   if (!(u >= 0.0 && u < camera_.width() && v >= 0.0 && v < camera_.height())) return false;  // off the image
   const auto row = static_cast<std::size_t>(v);
   const std::size_t pixel = row * camera_.width() + static_cast<std::size_t>(u);
+  if (height > 0.0) {
+    // A target that tall there would have been in view: the pixel's centre ray crossed the probe plane
+    // (within a cell) before its return. A pixel without a return proves nothing (NaN is also the blind
+    // zone), so the probe reaches only as far as what lies behind it is within the sensor's range.
+    const double d = depth_[pixel];
+    return d > 0.0 && std::isfinite(d) && std::isfinite(probe_depth_[row]) &&
+           d >= probe_depth_[row] - grid_.resolution();
+  }
   // A floor return no nearer than the floor point by more than the pixel's floor span plus a cell.
   return floor_pixel_[pixel] != 0 && depth_[pixel] >= z - row_tolerance_[row] - grid_.resolution();
 }
@@ -118,6 +140,15 @@ void VisibleWedge::mark_cells(const DepthView& depth, const WedgeOptions& option
   for (int v = 0; v < height; ++v) {
     const double upper = floor_depth(v), lower = floor_depth(v + 1.0);
     if (std::isfinite(upper) && std::isfinite(lower)) row_tolerance_[v] = upper - lower;
+  }
+  probe_height_ = options.probe_height;
+  probe_depth_.assign(static_cast<std::size_t>(height), std::numeric_limits<double>::infinity());
+  if (probe_height_ > 0.0) {
+    for (int v = 0; v < height; ++v) {  // the row's centre ray (right is horizontal: no column term)
+      const double ray_z = (v + 0.5 - 0.5 * height) / camera_.focal() * axes_.down.z() + axes_.forward.z();
+      const double t = (probe_height_ - pose_.z) / ray_z;  // along a unit-forward ray, as the depth
+      if (t > 0.0 && std::isfinite(t)) probe_depth_[v] = t;
+    }
   }
   const Eigen::Vector3d origin = pose_.origin();
   double forward = 0.0, left = 0.0;

@@ -62,8 +62,14 @@ struct WedgeOptions {
   Visibility visibility = Visibility::Rays;
   // Sector only: the range (m) of an image column without any valid return (+inf: open).
   double empty_column_range = std::numeric_limits<double>::infinity();
+  // Rays only: h > 0 adds a second point to test (a), h above the cell's floor: whether a target h tall
+  // standing in the cell would have been in view. It is reached when it projects into a pixel whose centre
+  // ray crosses the plane z = h no farther than its return (any return: what the ray hits behind the point
+  // does not matter). 0: the floor point alone.
+  double probe_height = 0.0;
   // Throws std::invalid_argument unless the band is finite with z_min < z_max, empty_column_range >= 0,
-  // and empty_column_range is left infinite for Visibility::Rays (it has no meaning there).
+  // empty_column_range is left infinite for Visibility::Rays (it has no meaning there), and probe_height is
+  // finite, >= 0 and below obstacle_z_max (and 0 for Visibility::Sector).
   void validate() const;
   bool in_band(double z) const { return z >= obstacle_z_min && z <= obstacle_z_max; }
 };
@@ -111,7 +117,8 @@ class VisibleWedge {
   bool row_span(double dy, int& col_lo, int& col_hi) const;
   CellBox sector_box() const;
   bool in_sector(double dx, double dy, double& forward, double& left) const;
-  bool floor_reached(double dx, double dy) const;
+  bool floor_reached(double dx, double dy) const;  // test (a): the floor point, or the probe point
+  bool point_reached(double dx, double dy, double height) const;
   void mark_cells(const DepthView& depth, const WedgeOptions& options);
   void mark_sector(const DepthView& depth, const WedgeOptions& options);
   int column_of(double forward, double left) const;
@@ -127,6 +134,8 @@ class VisibleWedge {
   CellBox box_;
   std::vector<std::uint8_t> floor_pixel_;  // per pixel: 1 when its return is a floor return
   std::vector<double> row_tolerance_;      // per image row: the depth span of the floor it covers (m)
+  double probe_height_ = 0.0;              // WedgeOptions::probe_height
+  std::vector<double> probe_depth_;        // per image row: where its centre ray crosses z = probe_height
   const float* depth_ = nullptr;           // the frame, while mark_cells() runs
   std::vector<std::uint8_t> seen_;         // over box_, row-major
 };

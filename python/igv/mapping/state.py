@@ -63,6 +63,17 @@ class MapConfig(BaseModel):
         "the inside of an obstacle whose face was seen, where no target can be "
         "(ExploredMask.close_enclosed)",
     )
+    # Issue 15: under 'rays' the floor behind furniture (and under the camera's vertical field of view)
+    # is never reached by a floor ray, so its IGM mass stayed unexplored and the E-only rows kept coming
+    # back for it (docs/results.md, the train ablations). M_exp's definition asks whether a *target* there
+    # would have been seen; a target has a height. Opt-in until the evaluation shows a gain.
+    explore_probe_height: float = Field(
+        0.0,
+        ge=0.0,
+        lt=2.0,
+        description="'rays' only: a cell counts as seen when a target this tall (m) standing in it would have "
+        "been in view (its point at this height reached by the camera's rays); 0 = the floor point itself",
+    )
     vlm_range: float = Field(5.0, gt=0, description="VLM-SM update reach (m)")
     bump_radius: float = Field(
         0.12, gt=0, description="obstacle disc assumed where a forward move was blocked"
@@ -159,6 +170,8 @@ class MapState:
         ``ExploredMask`` / ``VlmScoreMap`` / ``VisibleWedge`` (for layers that must match these)."""
         z_lo, z_hi = self.config.occlusion_band
         options = {"obstacle_z_min": z_lo, "obstacle_z_max": z_hi, "visibility": self.config.visibility}
+        if self.config.explore_probe_height > 0.0:
+            options["probe_height"] = self.config.explore_probe_height
         if self.config.visibility == "sector":
             # The previous model: an image column without any return is open only up to the blind zone
             # (NaN also means "closer than min_depth", and a wall there must not be looked through).
