@@ -51,7 +51,7 @@ BLOCKS = {
     "large-dev-heldout-stop": _pair("large_dev_heldout_escape", "large_dev_heldout_stop", IGV4),
     "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
-    # which change of the final defaults costs the E-only rows in small houses: train houses, mapping ablations
+    # what of the final defaults costs the E-only rows in small houses: mapping ablations on train houses
     "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
     "train-reach": _pair("train_rays", "train_reach", TRAIN_ROWS),
     "train-visibility-reach": _pair("train_rays", "train_both", TRAIN_ROWS),

@@ -71,8 +71,9 @@ class MapConfig(BaseModel):
         0.0,
         ge=0.0,
         lt=2.0,
-        description="'rays' only: a cell counts as seen when a target this tall (m) standing in it would have "
-        "been in view (its point at this height reached by the camera's rays); 0 = the floor point itself",
+        description="'rays' only: a cell also counts as seen when a target this tall (m) standing in it "
+        "would have been in view (its point at this height reached by the camera's rays); 0 = the floor "
+        "point alone",
     )
     vlm_range: float = Field(5.0, gt=0, description="VLM-SM update reach (m)")
     bump_radius: float = Field(
