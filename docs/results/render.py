@@ -57,6 +57,8 @@ BLOCKS = {
     "train-visibility-reach": _pair("train_rays", "train_both", TRAIN_ROWS),
     "train-min-valid-30": _pair("train_rays", "train_min_valid_30", TRAIN_ROWS),
     "train-min-gain": _pair("train_rays", "train_min_gain_001", TRAIN_ROWS),
+    "train-probe": _pair("train_rays", "train_probe25", TRAIN_ROWS),
+    "large-dev-probe": _pair("large_dev_after_escape", "large_dev_probe25", IGV3),
     "large-dev-escape-sector": _pair(
         "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
     ),
