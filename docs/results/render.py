@@ -170,6 +170,8 @@ SUMMARY_BLOCKS = {
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
     "gibson-final": ("gibson_final/summary.json", "1"),
     "protocol-final": ("protocol_final/summary.json", "1"),
+    "large-protocol": ("large_protocol/summary.json", "1"),
+    "large-protocol-r0": ("large_protocol/summary.json", "0"),
 }
 
 
@@ -558,9 +560,9 @@ GLANCE_ROWS = (
         "the current defaults, all 8 methods",
     ),
     (
-        "search, large homes (4-10 rooms, houses_large_dev seed 1): 60 episodes at relocation 1.0",
-        "large_dev_heldout_escape/summary.json",
-        "the IGV rows with the escape fix (fp32 text vectors)",
+        "search, large homes (4-10 rooms, houses_large_dev): 200 episodes at relocation 1.0",
+        "large_protocol/summary.json",
+        "the current defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
         "search, 16 Gibson floors (real scans) at relocation 1.0",
