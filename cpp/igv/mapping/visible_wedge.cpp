@@ -142,8 +142,8 @@ void VisibleWedge::mark_cells(const DepthView& depth, const WedgeOptions& option
     if (std::isfinite(upper) && std::isfinite(lower)) row_tolerance_[v] = upper - lower;
   }
   probe_height_ = options.probe_height;
-  probe_depth_.assign(static_cast<std::size_t>(height), std::numeric_limits<double>::infinity());
-  if (probe_height_ > 0.0) {
+  if (probe_height_ > 0.0) {  // (the table is read only when a probe is set)
+    probe_depth_.assign(static_cast<std::size_t>(height), std::numeric_limits<double>::infinity());
     for (int v = 0; v < height; ++v) {  // the row's centre ray (right is horizontal: no column term)
       const double ray_z = (v + 0.5 - 0.5 * height) / camera_.focal() * axes_.down.z() + axes_.forward.z();
       const double t = (probe_height_ - pose_.z) / ray_z;  // along a unit-forward ray, as the depth
