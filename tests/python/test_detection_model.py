@@ -68,3 +68,19 @@ def test_a_search_explores_only_as_far_as_its_target_is_detected():
     assert maps_for_target(MapConfig(), "Vase", camera).explore_range == 3.0
     fixed = MapConfig(explore_range_by_target=False)
     assert maps_for_target(fixed, "RemoteControl", camera).explore_range == 3.0
+
+
+def test_a_search_probes_the_explored_mask_at_its_targets_middle():
+    from igv.core.observation import CameraConfig
+    from igv.mapping.state import MapConfig
+    from igv.perception.detection_model import PROBE_FRACTION
+    from igv.runs.agent import maps_for_target
+
+    camera = CameraConfig()
+    by_target = MapConfig(explore_probe_by_target=True, explore_probe_height=0.2)
+    plant = maps_for_target(by_target, "HousePlant", camera)
+    # sizes.py: a house plant is 0.61 m tall midway between its smallest and largest, so its middle 0.305 m
+    assert plant.explore_probe_height == pytest.approx(PROBE_FRACTION * 0.61)
+    assert maps_for_target(by_target, "Book", camera).explore_probe_height == pytest.approx(0.02)
+    assert maps_for_target(by_target, "NoSuchThing", camera).explore_probe_height == 0.2  # unknown size
+    assert maps_for_target(MapConfig(), "HousePlant", camera).explore_probe_height == 0.0  # off by default

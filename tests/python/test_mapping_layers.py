@@ -122,19 +122,25 @@ def test_obstacle_band_matches_reference(options: dict) -> None:
     np.testing.assert_allclose(native.confidence(), conf, atol=1e-6)
 
 
+@pytest.mark.parametrize("probe", [0.0, 0.3])
 @pytest.mark.parametrize("seed", [12, 13, 14])
-def test_visible_wedge_matches_reference(seed: int) -> None:
+def test_visible_wedge_matches_reference(seed: int, probe: float) -> None:
     rng = np.random.default_rng(seed)
     grid = make_grid()
+    added = 0
     for _ in range(4):
         depth, pose = random_frame(rng, 96, 72)
-        wedge = mapping.VisibleWedge(grid, depth, pose, HFOV, 4.0)
-        expected, _ = ref.visible_wedge(grid, depth, pose, HFOV, 4.0)
+        wedge = mapping.VisibleWedge(grid, depth, pose, HFOV, 4.0, probe_height=probe)
+        expected, _ = ref.visible_wedge(grid, depth, pose, HFOV, 4.0, probe_height=probe)
+        floor_only, _ = ref.visible_wedge(grid, depth, pose, HFOV, 4.0)
+        assert not (floor_only & ~expected).any()  # the probe only adds cells
+        added += int((expected & ~floor_only).sum())
         np.testing.assert_array_equal(wedge.mask(), expected.astype(np.uint8))
         r0, r1, c0, c1 = wedge.bounding_box
         outside = np.ones(grid.shape, bool)
         outside[r0 : r1 + 1, c0 : c1 + 1] = False
         assert not expected[outside].any()  # the box holds every cell the frame can change
+    assert (added > 0) == (probe > 0.0)  # the probe's cells are compared, not only the floor test's
 
 
 @pytest.mark.parametrize("seed", [6, 7])

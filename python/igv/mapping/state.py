@@ -75,6 +75,12 @@ class MapConfig(BaseModel):
         "would have been in view (its point at this height reached by the camera's rays); 0 = the floor "
         "point alone",
     )
+    explore_probe_by_target: bool = Field(
+        False,
+        description="set explore_probe_height from the target: PROBE_FRACTION of its category's typical "
+        "height (igv.perception.detection_model.target_probe_height), so a cell counts as seen when the "
+        "target's middle would have been in view; categories of unknown size keep explore_probe_height",
+    )
     vlm_range: float = Field(5.0, gt=0, description="VLM-SM update reach (m)")
     bump_radius: float = Field(
         0.12, gt=0, description="obstacle disc assumed where a forward move was blocked"

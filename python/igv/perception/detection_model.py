@@ -125,3 +125,18 @@ def target_explore_range(category: str, model: DetectionModel, cap: float) -> fl
     if extent is None:
         return cap
     return min(cap, model.detection_range(extent))
+
+
+# The share of a target's height whose point must be in view (M_exp's probe, MapConfig.explore_probe_height):
+# its middle, so that at least about half of it shows above whatever stands in front of it.
+PROBE_FRACTION = 0.5
+
+
+def target_probe_height(category: str, default: float) -> float:
+    """The probe height (m) of M_exp for ``category``: ``PROBE_FRACTION`` of its typical height, so a
+    cell counts as seen when a target standing there would have shown its middle (a vase ~0.09 m, a
+    house plant ~0.3 m, a book ~0.02 m); ``default`` for a category of unknown size."""
+    extent = typical_extent(category)
+    if extent is None:
+        return default
+    return PROBE_FRACTION * float(extent[2])

@@ -91,16 +91,20 @@ def agent_from_prior(
 def maps_for_target(maps: MapConfig, target: str, camera: CameraConfig) -> MapConfig:
     """The map settings of a search for ``target``: M_exp reaches only as far as the detector finds the
     target (``MapConfig.explore_range_by_target``; the detector's curve at its defaults, the simulated
-    detector's, docs/config.md)."""
-    if not maps.explore_range_by_target:
-        return maps
-    from igv.perception.detection_model import DetectionModel, target_explore_range
+    detector's, docs/config.md) and probes at the target's middle (``explore_probe_by_target``)."""
+    from igv.perception.detection_model import DetectionModel, target_explore_range, target_probe_height
 
-    model = DetectionModel(
-        hfov_deg=camera.hfov_deg, aspect=camera.height / camera.width, camera_height=camera.mount_height
-    )
-    reach = target_explore_range(target, model, cap=maps.explore_range)
-    return maps if reach == maps.explore_range else maps.model_copy(update={"explore_range": reach})
+    update = {}
+    if maps.explore_range_by_target:
+        model = DetectionModel(
+            hfov_deg=camera.hfov_deg, aspect=camera.height / camera.width, camera_height=camera.mount_height
+        )
+        update["explore_range"] = target_explore_range(target, model, cap=maps.explore_range)
+    if maps.explore_probe_by_target:
+        update["explore_probe_height"] = target_probe_height(target, default=maps.explore_probe_height)
+    if all(getattr(maps, k) == v for k, v in update.items()):
+        return maps
+    return maps.model_copy(update=update)
 
 
 class RobotAgentFactory:

@@ -115,13 +115,16 @@ def visible_wedge(
     range_limit: float,
     obstacle_z_min: float = DEFAULT_OBSTACLE_Z_MIN,
     obstacle_z_max: float = DEFAULT_OBSTACLE_Z_MAX,
+    probe_height: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(seen (H, W) bool, theta_rel (H, W) radians) over the whole map (visible_wedge.hpp).
 
     A cell is seen when its centre is in the FOV sector (horizontal distance <= range_limit, |left| <=
     forward tan(hfov/2), or the camera's own cell) and either (a) its floor point projects into a pixel whose
     return is a floor return (z < obstacle_z_min) no nearer than the floor point's depth minus the pixel
-    row's floor span and one cell, or (b) a return with z <= obstacle_z_max lands in it.
+    row's floor span and one cell, or (a') with ``probe_height`` h > 0, its point h above the floor
+    projects into a pixel with a return no nearer than where that row's centre ray crosses z = h minus one
+    cell, or (b) a return with z <= obstacle_z_max lands in it.
     """
     x, y, z, yaw, _ = _pose5(pose)
     height, width = depth.shape
@@ -135,16 +138,19 @@ def visible_wedge(
     )
     # (a) the floor point below each cell centre, in camera coordinates.
     axis_f, axis_r, axis_d = camera_axes(pose)
-    dz = -z
-    zc = dx * axis_f[0] + dy * axis_f[1] + dz * axis_f[2]
-    xc = dx * axis_r[0] + dy * axis_r[1] + dz * axis_r[2]
-    yc = dx * axis_d[0] + dy * axis_d[1] + dz * axis_d[2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = 0.5 * width + f * xc / zc
-        v = 0.5 * height + f * yc / zc
-    in_image = (zc > 0.0) & (u >= 0.0) & (u < width) & (v >= 0.0) & (v < height)
-    ui = np.where(in_image, u, 0).astype(int)
-    vi = np.where(in_image, v, 0).astype(int)
+
+    def project(point_height: float):
+        dz = point_height - z
+        zc = dx * axis_f[0] + dy * axis_f[1] + dz * axis_f[2]
+        xc = dx * axis_r[0] + dy * axis_r[1] + dz * axis_r[2]
+        yc = dx * axis_d[0] + dy * axis_d[1] + dz * axis_d[2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = 0.5 * width + f * xc / zc
+            v = 0.5 * height + f * yc / zc
+        in_image = (zc > 0.0) & (u >= 0.0) & (u < width) & (v >= 0.0) & (v < height)
+        return zc, in_image, np.where(in_image, v, 0).astype(int), np.where(in_image, u, 0).astype(int)
+
+    zc, in_image, vi, ui = project(0.0)
     points = back_project(depth, pose, hfov)
     with np.errstate(invalid="ignore"):
         floor_pixel = points[..., 2] < obstacle_z_min
@@ -152,6 +158,22 @@ def visible_wedge(
     pixel_depth = depth.astype(np.float64)[vi, ui]
     with np.errstate(invalid="ignore"):
         reached = in_image & floor_pixel[vi, ui] & (pixel_depth >= zc - tolerance[vi] - grid.resolution)
+    if probe_height > 0.0:
+        # (a') the row's centre ray (unit forward component) crosses z = h at t; the return must lie beyond.
+        ray_z = (np.arange(height) + 0.5 - 0.5 * height) / f * axis_d[2] + axis_f[2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (probe_height - z) / ray_z
+        crossing = np.where((t > 0.0) & np.isfinite(t), t, np.inf)
+        _, in_image_h, vh, uh = project(probe_height)
+        d = depth.astype(np.float64)[vh, uh]
+        with np.errstate(invalid="ignore"):
+            reached |= (
+                in_image_h
+                & (d > 0.0)
+                & np.isfinite(d)
+                & np.isfinite(crossing[vh])
+                & (d >= crossing[vh] - grid.resolution)
+            )
     # (b) the cells returns land in.
     landed = np.zeros((grid.height, grid.width), dtype=bool)
     with np.errstate(invalid="ignore"):
