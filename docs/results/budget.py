@@ -57,6 +57,9 @@ DEFINITIONS = {
     "entered_target_room": "a trajectory position lies in the room polygon of a target instance "
     "(null: the world has no rooms)",
     "target_in_view": "some step's ground-truth instance layer has a pixel of a target instance",
+    "explored_before_view": "a target instance's cell (its box centre) entered M_exp at a step before "
+    "any pixel of that instance had been in view: eq. 10's gate suppresses a place whose object the "
+    "camera never showed (the issue's first candidate)",
     "detected_target": f"a trace detection's centroid within {NEAR_TARGET:g} m of a target footprint",
     "rejected_target": f"a blacklist entry within {NEAR_TARGET:g} m of a target footprint",
     "rejection_kind": "the robot's distance to the rejected position at the step the blacklist grew: "
@@ -86,10 +89,15 @@ DEFINITIONS = {
 # --- what a rerun is measured from ---------------------------------------------------------------------
 class StepLog:
     """``run_episode``'s ``on_step`` hook: per step, the target's pixels in the ground-truth instance
-    layer, the IGM's best unexplored mode and the blacklist entries added (with the robot's pose)."""
+    layer, the IGM's best unexplored mode and the blacklist entries added (with the robot's pose); per
+    target instance, whether its cell entered M_exp before the instance was in view."""
 
-    def __init__(self, target_ids: list[int]) -> None:
+    def __init__(self, target_ids: list[int], target_xy: np.ndarray | None = None) -> None:
         self.target_ids = np.asarray(target_ids, dtype=np.int64)
+        self.target_xy = None if target_xy is None else np.ascontiguousarray(target_xy, dtype=np.float64)
+        self.target_seen = np.zeros(len(self.target_ids), dtype=bool)
+        self.explored_before_view: list[dict] = []  # one entry per such target instance
+        self._explored = np.zeros(len(self.target_ids), dtype=bool)
         self.pixels: list[int] = []
         self.border: list[bool] = []  # a target pixel on the image border (the object is cut)
         self.modes: list[tuple[float, float] | None] = []
@@ -102,6 +110,8 @@ class StepLog:
         self.pixels.append(int(hit.sum()))
         edge = hit[0].any() or hit[-1].any() or hit[:, 0].any() or hit[:, -1].any()
         self.border.append(bool(edge))
+        if self.target_xy is not None and len(self.target_ids):
+            self._track_explored(step, obs, agent, hit)
         mode = agent.maps.igm.best_unexplored_mode()
         self.modes.append(None if mode is None else (float(mode[0]), float(mode[1])))
         blacklist = agent.goals.blacklist
@@ -112,6 +122,19 @@ class StepLog:
         plan = getattr(agent.policy, "last_plan", None)
         if plan is not None and agent.trace.modes and agent.trace.modes[-1] == "local":
             self.cycles.append(plan_cycle(step, plan, agent, self.modes[-1]))
+
+
+    def _track_explored(self, step: int, obs, agent, hit: np.ndarray) -> None:
+        """Marks the targets in view this step, then records each target whose cell is newly in M_exp
+        while it has never been in view (with the robot's distance to it)."""
+        self.target_seen |= np.isin(self.target_ids, np.unique(obs.instance[hit]))
+        explored = np.asarray(agent.maps.explored.contains(self.target_xy), dtype=bool)
+        for i in np.flatnonzero(explored & ~self._explored & ~self.target_seen):
+            distance = float(np.linalg.norm(self.target_xy[i] - obs.pose[:2]))
+            self.explored_before_view.append(
+                {"step": step, "instance": int(self.target_ids[i]), "robot_distance": round(distance, 3)}
+            )
+        self._explored |= explored
 
 
 def plan_cycle(step: int, plan, agent, mode) -> dict:
@@ -138,7 +161,7 @@ def rerun(task, world_t) -> tuple[dict, object, StepLog, float]:
     from igv.runs.episode import load_prior
 
     targets = world_t.instances_of(task.episode["object_category"])
-    log = StepLog([t.id for t in targets])
+    log = StepLog([t.id for t in targets], np.array([t.position for t in targets]).reshape(-1, 2))
     start = time.perf_counter()
     body, agent = run_search_body(task, load_prior(Path(task.prior_path)), start, on_step=log)
     return body, agent, log, time.perf_counter() - start
@@ -209,6 +232,7 @@ def contact(agent, log: StepLog, world_t, targets) -> dict:
         "target_rooms": rooms,
         "entered_target_room": None if rooms is None else bool(set(rooms) & set(visited)),
         "target_in_view": bool(seen),
+        "explored_before_view": log.explored_before_view,
         "first_view_step": seen[0] if seen else None,
         "max_target_pixels": max(log.pixels, default=0),
         "detected_target": bool(on_target),
@@ -463,6 +487,7 @@ def summary(rows: list[dict]) -> dict:
         "geodesic_distance": _range([r["geodesic_distance"] for r in rows]),
         "entered_target_room": count("entered_target_room"),
         "target_in_view": count("target_in_view"),
+        "explored_before_view": sum(bool(r.get("explored_before_view")) for r in rows),
         "detected_target": count("detected_target"),
         "rejected_target": rejected(REJECTION_KINDS),
         "rejected_at_verification": rejected(("verification",)),

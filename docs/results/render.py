@@ -59,6 +59,8 @@ BLOCKS = {
     "train-min-gain": _pair("train_rays", "train_min_gain_001", TRAIN_ROWS),
     "train-probe": _pair("train_rays", "train_probe25", TRAIN_ROWS),
     "large-dev-probe": _pair("large_dev_after_escape", "large_dev_probe25", IGV3),
+    "train-probe-by-target": _pair("train_rays", "train_ptarget", TRAIN_ROWS),
+    "large-dev-probe-by-target": _pair("large_dev_after_escape", "large_dev_ptarget", IGV3),
     "large-dev-escape-sector": _pair(
         "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
     ),
@@ -396,6 +398,11 @@ def render_budget_block(name: str) -> str:
         "|---|---|---:|---:|---:|---:|---|---:|---:|---:|---|",
     ]
     groups = [(m, o, a) for m, per in data["aggregates"].items() for o, a in per.items()]
+    # written before the measure existed: the column is left out
+    before_view = all("explored_before_view" in a for _, _, a in groups)
+    if before_view:
+        lines[-2] = lines[-2][:-1] + "| target's cell in M_exp before it was in view |"
+        lines[-1] += "---:|"
     for method, outcome, a in groups:
         g = a["geodesic_distance"]
         room = "n/a" if a["entered_target_room"] is None else a["entered_target_room"]
@@ -404,6 +411,7 @@ def render_budget_block(name: str) -> str:
             f"{a['median_revisit_steps']:.0f} | {g['min']:.1f}-{g['max']:.1f} | {room} | "
             f"{a['target_in_view']} | {a['detected_target']} | {a['rejected_target']} "
             f"({a['rejected_at_verification']} / {a['rejected_without_path_or_progress']}) |"
+            + (f" {a['explored_before_view']} |" if before_view else "")
         )
     lines += [
         "",

@@ -218,3 +218,21 @@ def test_gating_sentence_compares_only_outcomes_both_sides_have():
     assert "successes" not in text  # no ungated success to compare with
     data["by_gating"]["ungated"] = {"methods": []}
     assert "not compared here" in render._gating_sentence(data)
+
+
+def test_budget_records_a_target_cell_explored_before_it_was_in_view():
+    """Hand-made steps: target 9's cell enters M_exp at step 0, before any pixel of it is in view
+    (recorded once, with the robot's distance 3 m); target 7 is in view at step 0 and explored at step 1
+    (not recorded); target 8 shows at step 0 and is never explored."""
+    budget = _docs_script("budget")
+    log = budget.StepLog([7, 9, 8], np.array([[1.0, 0.0], [3.0, 0.0], [0.0, 2.0]]))
+    explored_at = {0: [False, True, False], 1: [True, True, False], 2: [True, True, False]}
+    shown_at = {0: [7, 8], 1: [9], 2: []}
+    for step in range(3):
+        instance = np.zeros((4, 5), dtype=np.int32)
+        instance.flat[: len(shown_at[step])] = shown_at[step]
+        obs = SimpleNamespace(instance=instance, pose=np.array([0.0, 0.0, 0.0]))
+        maps = SimpleNamespace(explored=SimpleNamespace(contains=lambda xy, s=step: np.array(explored_at[s])))
+        log._track_explored(step, obs, SimpleNamespace(maps=maps), np.isin(instance, log.target_ids))
+    assert log.explored_before_view == [{"step": 0, "instance": 9, "robot_distance": 3.0}]
+    assert log.target_seen.tolist() == [True, True, True]
