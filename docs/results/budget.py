@@ -57,6 +57,7 @@ DEFINITIONS = {
     "entered_target_room": "a trajectory position lies in the room polygon of a target instance "
     "(null: the world has no rooms)",
     "target_in_view": "some step's ground-truth instance layer has a pixel of a target instance",
+    "target_cell_explored": "some target instance's cell (its box centre) is in M_exp by the end",
     "explored_before_view": "a target instance's cell (its box centre) entered M_exp at a step before "
     "any pixel of that instance had been in view: eq. 10's gate suppresses a place whose object the "
     "camera never showed (the issue's first candidate)",
@@ -97,7 +98,7 @@ class StepLog:
         self.target_xy = None if target_xy is None else np.ascontiguousarray(target_xy, dtype=np.float64)
         self.target_seen = np.zeros(len(self.target_ids), dtype=bool)
         self.explored_before_view: list[dict] = []  # one entry per such target instance
-        self._explored = np.zeros(len(self.target_ids), dtype=bool)
+        self.target_cell_explored = np.zeros(len(self.target_ids), dtype=bool)  # by the step logged last
         self.pixels: list[int] = []
         self.border: list[bool] = []  # a target pixel on the image border (the object is cut)
         self.modes: list[tuple[float, float] | None] = []
@@ -129,12 +130,12 @@ class StepLog:
         while it has never been in view (with the robot's distance to it)."""
         self.target_seen |= np.isin(self.target_ids, np.unique(obs.instance[hit]))
         explored = np.asarray(agent.maps.explored.contains(self.target_xy), dtype=bool)
-        for i in np.flatnonzero(explored & ~self._explored & ~self.target_seen):
+        for i in np.flatnonzero(explored & ~self.target_cell_explored & ~self.target_seen):
             distance = float(np.linalg.norm(self.target_xy[i] - obs.pose[:2]))
             self.explored_before_view.append(
                 {"step": step, "instance": int(self.target_ids[i]), "robot_distance": round(distance, 3)}
             )
-        self._explored |= explored
+        self.target_cell_explored |= explored
 
 
 def plan_cycle(step: int, plan, agent, mode) -> dict:
@@ -233,6 +234,7 @@ def contact(agent, log: StepLog, world_t, targets) -> dict:
         "entered_target_room": None if rooms is None else bool(set(rooms) & set(visited)),
         "target_in_view": bool(seen),
         "explored_before_view": log.explored_before_view,
+        "target_cell_explored": bool(log.target_cell_explored.any()),
         "first_view_step": seen[0] if seen else None,
         "max_target_pixels": max(log.pixels, default=0),
         "detected_target": bool(on_target),
@@ -488,6 +490,7 @@ def summary(rows: list[dict]) -> dict:
         "entered_target_room": count("entered_target_room"),
         "target_in_view": count("target_in_view"),
         "explored_before_view": sum(bool(r.get("explored_before_view")) for r in rows),
+        "target_cell_explored": sum(bool(r.get("target_cell_explored")) for r in rows),
         "detected_target": count("detected_target"),
         "rejected_target": rejected(REJECTION_KINDS),
         "rejected_at_verification": rejected(("verification",)),

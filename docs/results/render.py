@@ -374,6 +374,8 @@ def render_prior_knowledge_block(name: str) -> str:
 BUDGET_BLOCKS = {
     # name -> JSON written by docs/results/budget.py (reruns of a benchmark folder's pairs, measured)
     "large-dev-budget": "large_dev_budget.json",
+    "large-protocol-budget": "large_protocol_budget.json",
+    "gibson-budget": "gibson_budget.json",
 }
 BUDGET_MODES = ("local", "global_fallback", "escape", "goal", "spin")
 
@@ -401,8 +403,8 @@ def render_budget_block(name: str) -> str:
     # written before the measure existed: the column is left out
     before_view = all("explored_before_view" in a for _, _, a in groups)
     if before_view:
-        lines[-2] = lines[-2][:-1] + "| target's cell in M_exp before it was in view |"
-        lines[-1] += "---:|"
+        lines[-2] = lines[-2][:-1] + "| target's cell in M_exp (before it was in view) |"
+        lines[-1] += "---|"
     for method, outcome, a in groups:
         g = a["geodesic_distance"]
         room = "n/a" if a["entered_target_room"] is None else a["entered_target_room"]
@@ -411,7 +413,7 @@ def render_budget_block(name: str) -> str:
             f"{a['median_revisit_steps']:.0f} | {g['min']:.1f}-{g['max']:.1f} | {room} | "
             f"{a['target_in_view']} | {a['detected_target']} | {a['rejected_target']} "
             f"({a['rejected_at_verification']} / {a['rejected_without_path_or_progress']}) |"
-            + (f" {a['explored_before_view']} |" if before_view else "")
+            + (f" {a['target_cell_explored']} ({a['explored_before_view']}) |" if before_view else "")
         )
     lines += [
         "",

@@ -236,3 +236,4 @@ def test_budget_records_a_target_cell_explored_before_it_was_in_view():
         log._track_explored(step, obs, SimpleNamespace(maps=maps), np.isin(instance, log.target_ids))
     assert log.explored_before_view == [{"step": 0, "instance": 9, "robot_distance": 3.0}]
     assert log.target_seen.tolist() == [True, True, True]
+    assert log.target_cell_explored.tolist() == [True, True, False]
