@@ -124,7 +124,6 @@ class StepLog:
         if plan is not None and agent.trace.modes and agent.trace.modes[-1] == "local":
             self.cycles.append(plan_cycle(step, plan, agent, self.modes[-1]))
 
-
     def _track_explored(self, step: int, obs, agent, hit: np.ndarray) -> None:
         """Marks the targets in view this step, then records each target whose cell is newly in M_exp
         while it has never been in view (with the robot's distance to it)."""
