@@ -50,6 +50,8 @@ BLOCKS = {
     "large-dev-stop": _pair("large_dev_after_escape", "large_dev_stop", IGV3),
     "large-dev-heldout-stop": _pair("large_dev_heldout_escape", "large_dev_heldout_stop", IGV4),
     "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
+    "gibson-defer": _pair("gibson_final", "gibson_defer", (*IGV4, "vlfm")),
+    "large-dev-defer": _pair("large_dev_after_escape", "large_dev_defer", IGV3),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
     # what of the final defaults costs the E-only rows in small houses: mapping ablations on train houses
     "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
