@@ -4,7 +4,6 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <cmath>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -177,23 +176,12 @@ py::array_t<std::uint8_t> shade_by_category(const ArrayArg<std::int32_t>& catego
   require_shape(depth, "depth", {category.shape(0), category.shape(1)}, "(H, W) float32 like category");
   require_shape(table, "table", {-1, 3}, "(K + 1, 3) float32: K category colours, then the background");
   if (table.shape(0) < 1) throw std::invalid_argument("table needs at least the background row");
-  if (!(max_depth > 0.0))
-    throw std::invalid_argument("max_depth must be > 0, got " + std::to_string(max_depth));
-  const auto background = static_cast<std::int32_t>(table.shape(0) - 1);
-  const std::int32_t* c = category.data();
-  const float* d = depth.data();
-  const auto n = static_cast<std::size_t>(category.size());
-  for (std::size_t i = 0; i < n; ++i) {
-    if (c[i] >= background && std::isfinite(d[i])) {  // a pixel that would be coloured
-      throw std::invalid_argument("palette has " + std::to_string(background) + " colours but category id " +
-                                  std::to_string(c[i]) + " is drawn");
-    }
-  }
   py::array_t<std::uint8_t> rgb({category.shape(0), category.shape(1), py::ssize_t{3}});
   std::uint8_t* out = rgb.mutable_data();
   {
     py::gil_scoped_release release;
-    igv::sim::shade_by_category(c, d, n, table.data(), background, max_depth, out);
+    igv::sim::shade_by_category(category.data(), depth.data(), static_cast<std::size_t>(category.size()),
+                                table.data(), static_cast<std::int32_t>(table.shape(0) - 1), max_depth, out);
   }
   return rgb;
 }

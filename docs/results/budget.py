@@ -112,7 +112,8 @@ class StepLog:
         edge = hit[0].any() or hit[-1].any() or hit[:, 0].any() or hit[:, -1].any()
         self.border.append(bool(edge))
         if self.target_xy is not None and len(self.target_ids):
-            self._track_explored(step, obs, agent, hit)
+            explored = np.asarray(agent.maps.explored.contains(self.target_xy), dtype=bool)
+            self.track_explored(step, obs.pose, obs.instance[hit], explored)
         mode = agent.maps.igm.best_unexplored_mode()
         self.modes.append(None if mode is None else (float(mode[0]), float(mode[1])))
         blacklist = agent.goals.blacklist
@@ -124,13 +125,12 @@ class StepLog:
         if plan is not None and agent.trace.modes and agent.trace.modes[-1] == "local":
             self.cycles.append(plan_cycle(step, plan, agent, self.modes[-1]))
 
-    def _track_explored(self, step: int, obs, agent, hit: np.ndarray) -> None:
-        """Marks the targets in view this step, then records each target whose cell is newly in M_exp
-        while it has never been in view (with the robot's distance to it)."""
-        self.target_seen |= np.isin(self.target_ids, np.unique(obs.instance[hit]))
-        explored = np.asarray(agent.maps.explored.contains(self.target_xy), dtype=bool)
+    def track_explored(self, step: int, pose, shown_ids: np.ndarray, explored: np.ndarray) -> None:
+        """Marks the targets whose ids the frame shows, then records each target whose cell is newly in
+        M_exp (``explored``, per target) while it has never been in view (with the robot's distance)."""
+        self.target_seen |= np.isin(self.target_ids, shown_ids)
         for i in np.flatnonzero(explored & ~self.target_cell_explored & ~self.target_seen):
-            distance = float(np.linalg.norm(self.target_xy[i] - obs.pose[:2]))
+            distance = float(np.linalg.norm(self.target_xy[i] - np.asarray(pose)[:2]))
             self.explored_before_view.append(
                 {"step": step, "instance": int(self.target_ids[i]), "robot_distance": round(distance, 3)}
             )

@@ -396,17 +396,17 @@ def render_budget_block(name: str) -> str:
         f"contrast its successes, rerun and measured from the agent's trace and maps and the simulator's "
         f"ground truth; medians over the pairs, other cells count pairs.{limit}",
         "",
-        "| Method | outcome | N | reproduced | steps | revisit steps | start distance m (min-max) | "
-        "entered target room | target in view | detector fired on it | true target rejected "
-        "(at verification / no path or progress) |",
-        "|---|---|---:|---:|---:|---:|---|---:|---:|---:|---|",
     ]
     groups = [(m, o, a) for m, per in data["aggregates"].items() for o, a in per.items()]
     # written before the measure existed: the column is left out
     before_view = all("explored_before_view" in a for _, _, a in groups)
-    if before_view:
-        lines[-2] = lines[-2][:-1] + "| target's cell in M_exp (before it was in view) |"
-        lines[-1] += "---|"
+    extra = " target's cell in M_exp (before it was in view) |" if before_view else ""
+    lines += [
+        "| Method | outcome | N | reproduced | steps | revisit steps | start distance m (min-max) | "
+        "entered target room | target in view | detector fired on it | true target rejected "
+        "(at verification / no path or progress) |" + extra,
+        "|---|---|---:|---:|---:|---:|---|---:|---:|---:|---|" + ("---|" if before_view else ""),
+    ]
     for method, outcome, a in groups:
         g = a["geodesic_distance"]
         room = "n/a" if a["entered_target_room"] is None else a["entered_target_room"]
@@ -438,7 +438,20 @@ def render_budget_block(name: str) -> str:
     gating = _gating_sentence(data)
     if gating:
         lines += ["", gating]
+    if before_view:
+        lines += ["", _before_view_sentence([a for _, _, a in groups])]
     return "\n".join(lines)
+
+
+def _before_view_sentence(aggregates: list[dict]) -> str:
+    """The M_exp-before-view totals over every rerun of a budget block."""
+    total = {k: sum(a[k] for a in aggregates) for k in ("n", "reproduced", "explored_before_view")}
+    explored = sum(a["target_cell_explored"] for a in aggregates)
+    return (
+        f"Over all {total['n']} reruns ({total['reproduced']} reproduced their records): a target's cell "
+        f"entered M_exp before that target was in view in {total['explored_before_view']}; some target's "
+        f"cell was in M_exp by the end in {explored}."
+    )
 
 
 def _planner_table(data: dict, groups: list[tuple]) -> list[str]:

@@ -229,11 +229,7 @@ def test_budget_records_a_target_cell_explored_before_it_was_in_view():
     explored_at = {0: [False, True, False], 1: [True, True, False], 2: [True, True, False]}
     shown_at = {0: [7, 8], 1: [9], 2: []}
     for step in range(3):
-        instance = np.zeros((4, 5), dtype=np.int32)
-        instance.flat[: len(shown_at[step])] = shown_at[step]
-        obs = SimpleNamespace(instance=instance, pose=np.array([0.0, 0.0, 0.0]))
-        maps = SimpleNamespace(explored=SimpleNamespace(contains=lambda xy, s=step: np.array(explored_at[s])))
-        log._track_explored(step, obs, SimpleNamespace(maps=maps), np.isin(instance, log.target_ids))
+        log.track_explored(step, np.zeros(3), np.array(shown_at[step]), np.array(explored_at[step]))
     assert log.explored_before_view == [{"step": 0, "instance": 9, "robot_distance": 3.0}]
     assert log.target_seen.tolist() == [True, True, True]
     assert log.target_cell_explored.tolist() == [True, True, False]

@@ -90,32 +90,37 @@ bool VisibleWedge::in_sector(double dx, double dy, double& forward, double& left
 }
 
 bool VisibleWedge::floor_reached(double dx, double dy) const {
-  return point_reached(dx, dy, 0.0) || (probe_height_ > 0.0 && point_reached(dx, dy, probe_height_));
+  std::size_t row = 0, pixel = 0;
+  double z = 0.0;
+  // A floor return no nearer than the floor point by more than the pixel's floor span plus a cell.
+  if (project(dx, dy, 0.0, row, pixel, z) && floor_pixel_[pixel] != 0 &&
+      depth_[pixel] >= z - row_tolerance_[row] - grid_.resolution()) {
+    return true;
+  }
+  if (!(probe_height_ > 0.0) || !project(dx, dy, probe_height_, row, pixel, z)) return false;
+  // A target probe_height_ tall there would have been in view: the pixel's centre ray crossed the probe
+  // plane (within a cell) before its return. A pixel without a return proves nothing (NaN is also the
+  // blind zone), so the probe reaches only as far as what lies behind it is within the sensor's range.
+  const double d = depth_[pixel];
+  return d > 0.0 && std::isfinite(d) && std::isfinite(probe_depth_[row]) &&
+         d >= probe_depth_[row] - grid_.resolution();
 }
 
-bool VisibleWedge::point_reached(double dx, double dy, double height) const {
+bool VisibleWedge::project(double dx, double dy, double height, std::size_t& row, std::size_t& pixel,
+                           double& z) const {
   // The cell centre's point at `height` above the floor in camera coordinates (x right, y down, z forward
   // = z-buffer).
   const double dz = height - pose_.z;
-  const double z = dx * axes_.forward.x() + dy * axes_.forward.y() + dz * axes_.forward.z();
+  z = dx * axes_.forward.x() + dy * axes_.forward.y() + dz * axes_.forward.z();
   if (!(z > 0.0)) return false;  // behind the image plane
   const double x = dx * axes_.right.x() + dy * axes_.right.y() + dz * axes_.right.z();
   const double y = dx * axes_.down.x() + dy * axes_.down.y() + dz * axes_.down.z();
   const double u = 0.5 * camera_.width() + camera_.focal() * x / z;
   const double v = 0.5 * camera_.height() + camera_.focal() * y / z;
   if (!(u >= 0.0 && u < camera_.width() && v >= 0.0 && v < camera_.height())) return false;  // off the image
-  const auto row = static_cast<std::size_t>(v);
-  const std::size_t pixel = row * camera_.width() + static_cast<std::size_t>(u);
-  if (height > 0.0) {
-    // A target that tall there would have been in view: the pixel's centre ray crossed the probe plane
-    // (within a cell) before its return. A pixel without a return proves nothing (NaN is also the blind
-    // zone), so the probe reaches only as far as what lies behind it is within the sensor's range.
-    const double d = depth_[pixel];
-    return d > 0.0 && std::isfinite(d) && std::isfinite(probe_depth_[row]) &&
-           d >= probe_depth_[row] - grid_.resolution();
-  }
-  // A floor return no nearer than the floor point by more than the pixel's floor span plus a cell.
-  return floor_pixel_[pixel] != 0 && depth_[pixel] >= z - row_tolerance_[row] - grid_.resolution();
+  row = static_cast<std::size_t>(v);
+  pixel = row * camera_.width() + static_cast<std::size_t>(u);
+  return true;
 }
 
 void VisibleWedge::mark_cells(const DepthView& depth, const WedgeOptions& options) {

@@ -118,7 +118,9 @@ class VisibleWedge {
   CellBox sector_box() const;
   bool in_sector(double dx, double dy, double& forward, double& left) const;
   bool floor_reached(double dx, double dy) const;  // test (a): the floor point, or the probe point
-  bool point_reached(double dx, double dy, double height) const;
+  // The pixel (and its row) the cell centre's point `height` above the floor projects into, and its
+  // z-buffer depth z; false when it lies behind the camera or off the image.
+  bool project(double dx, double dy, double height, std::size_t& row, std::size_t& pixel, double& z) const;
   void mark_cells(const DepthView& depth, const WedgeOptions& options);
   void mark_sector(const DepthView& depth, const WedgeOptions& options);
   int column_of(double forward, double left) const;

@@ -2,11 +2,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace igv::sim {
 
 void shade_by_category(const std::int32_t* category, const float* depth, std::size_t n, const float* table,
                        std::int32_t background, double max_depth, std::uint8_t* rgb) {
+  if (!(max_depth > 0.0))
+    throw std::invalid_argument("max_depth must be > 0, got " + std::to_string(max_depth));
+  for (std::size_t i = 0; i < n; ++i) {                          // before any pixel is written
+    if (category[i] >= background && std::isfinite(depth[i])) {  // a pixel that would be coloured
+      throw std::invalid_argument("palette has " + std::to_string(background) + " colours but category id " +
+                                  std::to_string(category[i]) + " is drawn");
+    }
+  }
   // Both constants rounded to float32 once, as numpy rounds a Python float meeting a float32 array.
   const float slope = static_cast<float>(0.6 / max_depth);  // to 40 % at max_depth
   const float far = static_cast<float>(max_depth);
