@@ -66,9 +66,9 @@ def test_confident_detection_reopens_a_rejected_spot_a_bounded_number_of_times()
     assert goals.goal is None and len(goals.blacklist) == 1  # the budget of re-openings is spent
 
 
-def test_default_keeps_rejected_spots_closed():
+def test_default_defers_pathless_goals_and_keeps_rejected_spots_closed():
     cfg = AgentConfig()
-    assert cfg.reopen_rejected == 0 and cfg.defer_unreachable_goals is False
+    assert cfg.reopen_rejected == 0 and cfg.defer_unreachable_goals is True
     goals = GoalTracker(_maps(free=True), cfg)
     goals.observe([detection_at((4.0, 2.0))])
     _reject_by_verification(goals, cfg)

@@ -63,10 +63,10 @@ class AgentConfig(BaseModel):
     approach_replan_steps: int = Field(4, ge=1)
     goal_patience_steps: int = Field(40, ge=1, description="steps without getting 0.1 m closer -> reject")
     defer_unreachable_goals: bool = Field(
-        False,
+        True,
         description="a goal the map knows no path to yet is dropped without blacklisting (a missing path "
-        "is not evidence against the detection; the next detection re-creates it). Off by default: on 16 "
-        "large-house dev episodes it removed 3 such rejections of the true target and changed no outcome",
+        "is not evidence against the detection; the next detection re-creates it). False: such a goal is "
+        "blacklisted like a refuted one. On by default since session 10 (docs/results.md, 'defer')",
     )
     reopen_rejected: int = Field(
         0,
