@@ -32,6 +32,38 @@ def target_instances(world: World, category: str) -> list[Instance]:
     return world.instances_of(category)
 
 
+# Where "seeing the object" is tested, in the box's own frame: fractions of its half extents (x, y) and
+# the height (z: 0 the centre, 1 just under the top face). The centre; the middle of the top face, which
+# shows above the front edge of the furniture an object stands on; and the top face's four quarter points
+# and the four side faces at mid-height, so that an occluder thinner than the object (a chair leg, a
+# one-cell wall post of a scanned floor plan) cannot hide a box whose other half is in plain view.
+SIGHT_POINTS = np.array(
+    [
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 1.0),
+        (0.5, 0.5, 1.0),
+        (-0.5, 0.5, 1.0),
+        (0.5, -0.5, 1.0),
+        (-0.5, -0.5, 1.0),
+        (0.9, 0.0, 0.0),
+        (-0.9, 0.0, 0.0),
+        (0.0, 0.9, 0.0),
+        (0.0, -0.9, 0.0),
+    ]
+)
+TOP_INSET = 0.01  # metres below the top face (a point on the face itself would only touch it)
+
+
+def sight_points(box: np.ndarray) -> np.ndarray:
+    """(K, 3) world points of a box (cx, cy, cz, sx, sy, sz, yaw) that success tests for line of sight."""
+    cx, cy, cz, sx, sy, sz, yaw = box
+    local_x = SIGHT_POINTS[:, 0] * 0.5 * sx
+    local_y = SIGHT_POINTS[:, 1] * 0.5 * sy
+    c, s = np.cos(yaw), np.sin(yaw)
+    z = cz + SIGHT_POINTS[:, 2] * (0.5 * sz - TOP_INSET)
+    return np.column_stack([cx + c * local_x - s * local_y, cy + s * local_x + c * local_y, z])
+
+
 def success_mask(
     world: World,
     targets: list[Instance],
@@ -49,12 +81,9 @@ def success_mask(
             continue
         eyes = np.ascontiguousarray(np.column_stack([points[idx], np.full(len(idx), eye_height)]))
         ignore = np.full(len(idx), target.id, dtype=np.int32)
-        # Seeing the object means seeing its centre or, for an object standing on furniture whose
-        # front edge hides its lower half, the middle of its top face (1 cm below the top).
-        box = target.boxes[0]
         visible = np.zeros(len(idx), dtype=bool)
-        for z in (box[2], box[2] + 0.5 * box[5] - 0.01):
-            aim = np.ascontiguousarray(np.broadcast_to([box[0], box[1], z], eyes.shape))
+        for aim_point in sight_points(target.boxes[0]):
+            aim = np.ascontiguousarray(np.broadcast_to(aim_point, eyes.shape))
             visible |= np.asarray(world.box_world.line_of_sight_many(eyes, aim, ignore), dtype=bool)
         ok[idx[visible]] = True
     return ok
