@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gzip
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -33,6 +35,9 @@ def test_episodes_are_valid_seeded_and_round_trip(worlds, tmp_path):
     path = save_episodes(episodes, tmp_path / "eps.json")
     loaded = load_episodes(path)
     assert [e.to_dict() for e in loaded] == [e.to_dict() for e in episodes]
+    zipped = tmp_path / "eps.json.gz"  # as docs/results keeps them
+    zipped.write_bytes(gzip.compress(path.read_bytes()))
+    assert [e.to_dict() for e in load_episodes(zipped)] == [e.to_dict() for e in episodes]
     for e in loaded:
         world_T = worlds[0] if e.house == worlds[0].name else worlds[1]
         world_t = apply_relocations(world_T, e.relocations)
@@ -53,6 +58,10 @@ def test_bad_episode_files_are_rejected(tmp_path):
     bad.write_text('{"format": "igv-objectnav-episodes", "version": 1, "episodes": [{"episode_id": "x"}]}')
     with pytest.raises(EpisodeError, match=r"episodes\[0\]: missing field"):
         load_episodes(bad)
+    not_zipped = tmp_path / "plain.json.gz"
+    not_zipped.write_text("{}")
+    with pytest.raises(EpisodeError, match="plain.json.gz: not a gzip file"):
+        load_episodes(not_zipped)
 
 
 def test_cli_episodes_and_render(tmp_path):

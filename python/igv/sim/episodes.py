@@ -8,6 +8,7 @@ reachable at a geodesic distance of at least ``MIN_GEODESIC``. Positions are in 
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import warnings
@@ -349,16 +350,20 @@ def save_episodes(episodes: Sequence[Episode], path: str | Path, houses: str = "
 def load_episodes(path: str | Path) -> list[Episode]:
     """The episodes of an episodes JSON (``save_episodes``); EpisodeError naming the file, the episode
     and the field when it is not one, or holds no episode. Whether the episodes fit their houses is
-    :func:`check_episodes`' job."""
+    :func:`check_episodes`' job. A name ending in ``.gz`` is read through gzip (the committed records
+    under docs/results keep their episodes so)."""
     path = Path(path)
     if path.is_dir():
         raise EpisodeError(f"{path}: a folder, not an episodes JSON file")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        raw = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
+        data = json.loads(raw.decode("utf-8"))
     except json.JSONDecodeError as exc:
         raise EpisodeError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
     except UnicodeDecodeError as exc:
         raise EpisodeError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
+    except (gzip.BadGzipFile, EOFError) as exc:
+        raise EpisodeError(f"{path}: not a gzip file ({exc})") from exc
     if not isinstance(data, dict) or data.get("format") != EPISODES_FORMAT:
         raise EpisodeError(f"{path}: not an {EPISODES_FORMAT} file (field 'format')")
     if data.get("version") != EPISODES_VERSION:
