@@ -31,6 +31,7 @@ IGV_RRT = ("igv-rrt",)
 IGV3 = ("igv-rrt", "igm+vlm", "igm+explored")  # the rows the eq. 10 terms separate
 IGV4 = (*IGV3, "igm-only")  # every Table II row
 TRAIN_ROWS = ("igv-rrt", "igm+explored", "igm-only")  # the mapping ablations on train houses
+EVERY_ROW = (*IGV4, "vlfm", "frontier", "oracle")  # a change of the task's success test moves them all
 
 
 def _pair(before: str, after: str, methods: tuple[str, ...]) -> tuple[str, str, tuple[str, ...]]:
@@ -52,6 +53,9 @@ BLOCKS = {
     "gibson-stop": _pair("gibson_final", "gibson_stop", IGV4),
     "gibson-defer": _pair("gibson_final", "gibson_defer", (*IGV4, "vlfm")),
     "large-dev-defer": _pair("large_dev_after_escape", "large_dev_defer", IGV3),
+    "train-defer": _pair("train_rays", "train_defer", TRAIN_ROWS),
+    # success by sight points instead of two points, on the same 32 Gibson episodes, same code otherwise
+    "gibson-sight": _pair("gibson_32_two_points", "gibson_32", EVERY_ROW),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
     # what of the final defaults costs the E-only rows in small houses: mapping ablations on train houses
     "train-visibility": _pair("train_rays", "train_sector", TRAIN_ROWS),
@@ -173,6 +177,7 @@ SUMMARY_BLOCKS = {
     "large-dev-heldout": ("large_dev_heldout/summary.json", "1"),
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
     "gibson-final": ("gibson_final/summary.json", "1"),
+    "gibson-32": ("gibson_32/summary.json", "1"),
     "protocol-final": ("protocol_final/summary.json", "1"),
     "large-protocol": ("large_protocol/summary.json", "1"),
     "large-protocol-r0": ("large_protocol/summary.json", "0"),
@@ -590,9 +595,9 @@ GLANCE_ROWS = (
         "the current defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
-        "search, 16 Gibson floors (real scans) at relocation 1.0",
-        "gibson_final/summary.json",
-        "the current defaults",
+        "search, 32 episodes on 24 Gibson floors (real scans) at relocation 1.0",
+        "gibson_32/summary.json",
+        "the current defaults, all 8 methods",
     ),
 )
 
