@@ -34,9 +34,12 @@ TRAIN_ROWS = ("igv-rrt", "igm+explored", "igm-only")  # the mapping ablations on
 EVERY_ROW = (*IGV4, "vlfm", "frontier", "oracle")  # a change of the task's success test moves them all
 
 
-def _pair(before: str, after: str, methods: tuple[str, ...]) -> tuple[str, str, tuple[str, ...]]:
-    """A BLOCKS entry from two run folders under docs/results/ (their results.jsonl.gz)."""
-    return (f"{before}/{RECORDS}", f"{after}/{RECORDS}", methods)
+def _pair(
+    before: str, after: str, methods: tuple[str, ...], level: float | None = None
+) -> tuple[str, str, tuple[str, ...], float | None]:
+    """A BLOCKS entry from two run folders under docs/results/ (their results.jsonl.gz), paired at one
+    relocation level (``None``: the files hold one level only)."""
+    return (f"{before}/{RECORDS}", f"{after}/{RECORDS}", methods, level)
 
 
 # name -> (before records, after records, methods to show): paths relative to docs/results/.
@@ -44,7 +47,12 @@ BLOCKS = {
     "large-dev": _pair("large_dev_before", "large_dev_after", ("igv-rrt", "igm+vlm", "igm+explored", "vlfm")),
     "large-dev-visibility": _pair("large_dev_after_sector", "large_dev_after", IGV_RRT),
     "dev-visibility": _pair("dev_after_sector", "dev_after", IGV_RRT),
-    "dev-before-after": ("protocol_tr0/igv_rows_results.jsonl.gz", "dev_after/results.jsonl.gz", IGV_RRT),
+    "dev-before-after": (
+        "protocol_tr0/igv_rows_results.jsonl.gz",
+        "dev_after/results.jsonl.gz",
+        IGV_RRT,
+        None,
+    ),
     "large-dev-escape": _pair("large_dev_after", "large_dev_after_escape", IGV3),
     "large-dev-enclosed": _pair("large_dev_after_escape", "large_dev_enclosed", IGV3),
     "large-dev-heldout-enclosed": _pair("large_dev_heldout_escape", "large_dev_heldout_enclosed", IGV4),
@@ -71,7 +79,7 @@ BLOCKS = {
         "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
     ),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
-    "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4),
+    "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4, None),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
@@ -81,14 +89,20 @@ CAUSE_BLOCKS = {
 CAUSES = ("budget", "stuck", "wrong_stop")
 
 
-def load(path: Path) -> dict[tuple[str, str], dict]:
-    """(episode_id, method) -> record of a results file; the last record of a pair wins (resumed runs)."""
-    records = {}
+def load(path: Path, level: float | None = None) -> dict[tuple[str, str], dict]:
+    """(episode_id, method) -> record of a results file at one relocation level; the last record of a
+    pair wins (resumed runs). Episode ids repeat across levels, so a file holding several levels needs
+    ``level`` (ValueError otherwise: pairs of two levels must never be mixed)."""
+    records: dict[float, dict[tuple[str, str], dict]] = {}
     with gzip.open(path, "rt", encoding="utf-8") as f:
         for line in f:
             r = json.loads(line)
-            records[(r["episode_id"], r["method"])] = r
-    return records
+            records.setdefault(float(r["relocation"]), {})[(r["episode_id"], r["method"])] = r
+    if level is not None:
+        return records.get(float(level), {})
+    if len(records) > 1:
+        raise ValueError(f"{path}: relocation levels {sorted(records)}; name the level to pair on")
+    return next(iter(records.values()), {})
 
 
 def method_row(before: dict, after: dict, method: str) -> str:
@@ -115,8 +129,8 @@ def method_row(before: dict, after: dict, method: str) -> str:
 
 
 def render_block(name: str) -> str:
-    before_path, after_path, methods = BLOCKS[name]
-    before, after = load(HERE / before_path), load(HERE / after_path)
+    before_path, after_path, methods, level = BLOCKS[name]
+    before, after = load(HERE / before_path, level), load(HERE / after_path, level)
     lines = [
         f"Before: `docs/results/{before_path}`; after: `docs/results/{after_path}`; "
         "paired on the same episodes.",
@@ -332,8 +346,8 @@ def render_room_block(name: str) -> str:
 
 def render_cause_block(name: str) -> str:
     """Why the episodes failed, before and after, on the pairs both runs have."""
-    before_path, after_path, methods = BLOCKS[CAUSE_BLOCKS[name]]
-    before, after = load(HERE / before_path), load(HERE / after_path)
+    before_path, after_path, methods, level = BLOCKS[CAUSE_BLOCKS[name]]
+    before, after = load(HERE / before_path, level), load(HERE / after_path, level)
     lines = [
         f"Failure causes (`failure_cause`: budget, stuck, wrong stop) in `docs/results/{before_path}` -> "
         f"`docs/results/{after_path}`, same episodes.",

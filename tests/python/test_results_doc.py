@@ -233,3 +233,27 @@ def test_budget_records_a_target_cell_explored_before_it_was_in_view():
     assert log.explored_before_view == [{"step": 0, "instance": 9, "robot_distance": 3.0}]
     assert log.target_seen.tolist() == [True, True, True]
     assert log.target_cell_explored.tolist() == [True, True, False]
+
+
+def test_pairs_are_taken_at_one_relocation_level(tmp_path):
+    """Episode ids repeat across relocation levels: a two-level file pairs only at a named level."""
+    import gzip
+
+    import pytest
+
+    rows = [
+        {"episode_id": "h-0-0", "method": "igv-rrt", "relocation": 1.0, "success": True},
+        {"episode_id": "h-0-0", "method": "igv-rrt", "relocation": 0.0, "success": False},
+        {"episode_id": "h-0-1", "method": "igv-rrt", "relocation": 1.0, "success": False},
+    ]
+    path = tmp_path / "results.jsonl.gz"
+    with gzip.open(path, "wt", encoding="utf-8") as f:
+        f.writelines(json.dumps(r) + "\n" for r in rows)
+    render = _render_module()
+    with pytest.raises(ValueError, match=r"relocation levels \[0.0, 1.0\]"):
+        render.load(path)
+    at_1 = render.load(path, 1.0)
+    assert (
+        sorted(at_1) == [("h-0-0", "igv-rrt"), ("h-0-1", "igv-rrt")] and at_1[("h-0-0", "igv-rrt")]["success"]
+    )
+    assert list(render.load(path, 0.0).values())[0]["success"] is False
