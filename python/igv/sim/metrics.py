@@ -1,7 +1,8 @@
 """ObjectNav success and efficiency metrics (DESIGN.md, "Simulator and benchmark").
 
 Success: the agent calls STOP within ``SUCCESS_RADIUS`` (2D) of the footprint of a target instance's box
-at time t, and the segment from the camera to the box centre crosses no other box (line of sight).
+at time t, and the segment from the camera to one of the box's sight points (:func:`sight_points`)
+crosses no other box (line of sight).
 The goal region is the set of navigable cells satisfying the same predicate, so that a stop is a success
 exactly when the agent stands in it. SPL = S * l / max(p, l) with l the geodesic distance from the start
 to the goal region and p the path length (Anderson et al. 2018). SoftSPL replaces S by the progress
