@@ -665,6 +665,65 @@ def render_glance_block(name: str) -> str:
     return "\n".join(lines)
 
 
+MARGIN_BLOCKS = {
+    # name -> rows (label, summary.json of `igv report`, level): the full method against vlfm per scale,
+    # and issue 15's margin target (the large-home SR margin at least the small-home one).
+    "scale-margins": (
+        ("small houses (dev protocol)", "protocol_final/summary.json", "1"),
+        ("large houses (houses_large_dev)", "large_protocol/summary.json", "1"),
+        ("Gibson floors", "gibson_32/summary.json", "1"),
+    ),
+}
+
+
+def _interval(stat: dict) -> str:
+    if stat.get("lo") is None or stat["n"] < MIN_PAIRS:
+        return f"{100 * stat['mean_diff']:+.1f} (n < {MIN_PAIRS})"
+    return (
+        f"{100 * stat['mean_diff']:+.1f} [{100 * stat['lo']:+.1f}, {100 * stat['hi']:+.1f}], "
+        f"p {_p(stat['p_value'])}"
+    )
+
+
+def _sr_spl(methods: dict, m: str) -> str:
+    return f"{100 * methods[m]['sr']['mean']:.1f} / {100 * methods[m]['spl']['mean']:.1f}"
+
+
+def render_margin_block(name: str) -> str:
+    lines = [
+        "igv-rrt against vlfm, paired on the same episodes (points; paired bootstrap 95% interval and p; "
+        "McNemar's b / c and exact p), and the best other non-oracle method by SR.",
+        "",
+        "| scale | N | igv-rrt SR / SPL | vlfm SR / SPL | SR margin | McNemar b / c, p | SPL margin "
+        "| best other |",
+        "|---|---:|---|---|---|---|---|---|",
+    ]
+    margins = {}
+    for label, path, level in MARGIN_BLOCKS[name]:
+        entry = json.loads((HERE / path).read_text(encoding="utf-8"))["levels"][level]
+        methods, vs = entry["methods"], entry["paired"]["vlfm"]
+        mc = vs["mcnemar"]
+        best = max(
+            (m for m in methods if m not in ("igv-rrt", "oracle")),
+            key=lambda m: (methods[m]["sr"]["mean"], methods[m]["spl"]["mean"]),
+        )
+        margins[label] = vs["success"]["mean_diff"]
+        ours, theirs = _sr_spl(methods, "igv-rrt"), _sr_spl(methods, "vlfm")
+        lines.append(
+            f"| {label} | {vs['success']['n']} | {ours} | {theirs} | "
+            f"{_interval(vs['success'])} | {mc['b']} / {mc['c']}, {_p(mc['p_value'])} | "
+            f"{_interval(vs['spl'])} | {best} {_sr_spl(methods, best)} |"
+        )
+    (small, large) = (margins[row[0]] for row in MARGIN_BLOCKS[name][:2])
+    verdict = "met" if large >= small else "not met"
+    lines += [
+        "",
+        f"Large-home SR margin {100 * large:+.1f} against the small-home {100 * small:+.1f}: the target "
+        f"(large at least small) is **{verdict}** by the means.",
+    ]
+    return "\n".join(lines)
+
+
 # Each kind of block: its names and the function that renders one of them.
 RENDERERS = (
     (BLOCKS, render_block),
@@ -676,6 +735,7 @@ RENDERERS = (
     (CAUSE_BLOCKS, render_cause_block),
     (PRIOR_KNOWLEDGE_BLOCKS, render_prior_knowledge_block),
     (BUDGET_BLOCKS, render_budget_block),
+    (MARGIN_BLOCKS, render_margin_block),
 )
 ALL_BLOCKS = tuple(name for blocks, _ in RENDERERS for name in blocks)
 
