@@ -62,6 +62,9 @@ BLOCKS = {
     "gibson-defer": _pair("gibson_final", "gibson_defer", (*IGV4, "vlfm")),
     "large-dev-defer": _pair("large_dev_after_escape", "large_dev_defer", IGV3),
     "train-defer": _pair("train_rays", "train_defer", TRAIN_ROWS),
+    # the large protocol before / after deferral and the success test, on its own episodes, per level
+    "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
+    "large-protocol-rerun-r0": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 0.0),
     # success by sight points instead of two points, on the same 32 Gibson episodes, same code otherwise
     "gibson-sight": _pair("gibson_32_two_points", "gibson_32", EVERY_ROW),
     "large-dev-heldout-escape-igv": _pair("large_dev_heldout", "large_dev_heldout_escape", IGV4),
@@ -193,8 +196,8 @@ SUMMARY_BLOCKS = {
     "gibson-final": ("gibson_final/summary.json", "1"),
     "gibson-32": ("gibson_32/summary.json", "1"),
     "protocol-final": ("protocol_final/summary.json", "1"),
-    "large-protocol": ("large_protocol/summary.json", "1"),
-    "large-protocol-r0": ("large_protocol/summary.json", "0"),
+    "large-protocol": ("large_protocol_sight/summary.json", "1"),
+    "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
 }
 
 
@@ -605,7 +608,7 @@ GLANCE_ROWS = (
     ),
     (
         "search, large homes (4-10 rooms, houses_large_dev): 200 episodes at relocation 1.0",
-        "large_protocol/summary.json",
+        "large_protocol_sight/summary.json",
         "the current defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
@@ -670,7 +673,7 @@ MARGIN_BLOCKS = {
     # and issue 15's margin target (the large-home SR margin at least the small-home one).
     "scale-margins": (
         ("small houses (dev protocol)", "protocol_final/summary.json", "1"),
-        ("large houses (houses_large_dev)", "large_protocol/summary.json", "1"),
+        ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
         ("Gibson floors", "gibson_32/summary.json", "1"),
     ),
 }
