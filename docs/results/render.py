@@ -63,6 +63,7 @@ BLOCKS = {
     "large-dev-defer": _pair("large_dev_after_escape", "large_dev_defer", IGV3),
     "train-defer": _pair("train_rays", "train_defer", TRAIN_ROWS),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
+    "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
     "large-protocol-rerun-r0": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 0.0),
     # success by sight points instead of two points, on the same 32 Gibson episodes, same code otherwise
@@ -82,7 +83,7 @@ BLOCKS = {
         "large_dev_after_escape", "large_dev_escape_sector", ("igv-rrt", "igm+explored")
     ),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
-    "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_final/{RECORDS}", IGV4, None),
+    "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_sight/{RECORDS}", IGV4, None),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
@@ -195,7 +196,7 @@ SUMMARY_BLOCKS = {
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
     "gibson-final": ("gibson_final/summary.json", "1"),
     "gibson-32": ("gibson_32/summary.json", "1"),
-    "protocol-final": ("protocol_final/summary.json", "1"),
+    "protocol-final": ("protocol_sight/summary.json", "1"),
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
 }
@@ -603,7 +604,7 @@ README_MD = HERE.parents[1] / "README.md"
 GLANCE_ROWS = (
     (
         "search, the dev protocol (2-3 rooms): 300 episodes at relocation 1.0",
-        "protocol_final/summary.json",
+        "protocol_sight/summary.json",
         "the current defaults, all 8 methods",
     ),
     (
@@ -672,7 +673,7 @@ MARGIN_BLOCKS = {
     # name -> rows (label, summary.json of `igv report`, level): the full method against vlfm per scale,
     # and issue 15's margin target (the large-home SR margin at least the small-home one).
     "scale-margins": (
-        ("small houses (dev protocol)", "protocol_final/summary.json", "1"),
+        ("small houses (dev protocol)", "protocol_sight/summary.json", "1"),
         ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
         ("Gibson floors", "gibson_32/summary.json", "1"),
     ),

@@ -27,7 +27,7 @@ BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
 # (records file, houses file, methods taken from it); a method comes from the first source that has it for
 # a scale. The small houses: the dev protocol rerun at the final defaults (all 8 methods, one commit).
 SOURCES = (
-    ("protocol_final/results.jsonl.gz", "houses_dev.jsonl.gz"),
+    ("protocol_sight/results.jsonl.gz", "houses_dev.jsonl.gz"),
     ("large_protocol_sight/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
 )
 
