@@ -196,6 +196,7 @@ SUMMARY_BLOCKS = {
     "large-dev-heldout-escape": ("large_dev_heldout_escape/summary.json", "1"),
     "gibson-final": ("gibson_final/summary.json", "1"),
     "gibson-32": ("gibson_32/summary.json", "1"),
+    "gibson-96": ("gibson_96/summary.json", "1"),
     "protocol-final": ("protocol_sight/summary.json", "1"),
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
@@ -613,8 +614,8 @@ GLANCE_ROWS = (
         "the current defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
-        "search, 32 episodes on 24 Gibson floors (real scans) at relocation 1.0",
-        "gibson_32/summary.json",
+        "search, 96 episodes on the 25 Gibson train floors (real scans) at relocation 1.0",
+        "gibson_96/summary.json",
         "the current defaults, all 8 methods",
     ),
 )
@@ -675,7 +676,7 @@ MARGIN_BLOCKS = {
     "scale-margins": (
         ("small houses (dev protocol)", "protocol_sight/summary.json", "1"),
         ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
-        ("Gibson floors", "gibson_32/summary.json", "1"),
+        ("Gibson floors", "gibson_96/summary.json", "1"),
     ),
 }
 

@@ -48,7 +48,7 @@ def test_a_stale_readme_result_is_detected_and_rewritten(tmp_path, monkeypatch):
     assert render.main(["--check"]) == 1
     assert render.main(["--write"]) == 0 and readme.read_text(encoding="utf-8") == text
     # The rows carry the summaries' numbers: igv-rrt's SR on the Gibson floors, recomputed here.
-    gibson = json.loads((DOCS / "gibson_32" / "summary.json").read_text(encoding="utf-8"))
+    gibson = json.loads((DOCS / "gibson_96" / "summary.json").read_text(encoding="utf-8"))
     sr = 100 * gibson["levels"]["1"]["methods"]["igv-rrt"]["sr"]["mean"]
     assert f"igv-rrt SR {sr:.1f} %" in render.render_any("glance")
 
