@@ -70,7 +70,12 @@ class RosMaster:
         handle = log.open("w")
         try:
             return subprocess.Popen(
-                [str(IGV), "ros", *args], env=self.env, cwd=REPO, stdout=handle, stderr=subprocess.STDOUT
+                [str(IGV), "ros", *args],
+                env=self.env,
+                cwd=REPO,
+                stdout=handle,
+                stderr=subprocess.STDOUT,
+                preexec_fn=sigint_restored,
             )
         finally:
             handle.close()  # the child keeps its own descriptor
@@ -102,6 +107,14 @@ def ros_env(port: int, home: Path) -> dict[str, str]:
     return env
 
 
+def sigint_restored() -> None:
+    """``preexec_fn`` of every process :func:`stop` may interrupt: a background job of a non-interactive
+    shell (``make test &``, some CI runners) starts with SIGINT ignored, a child inherits that, and a
+    Python child (rosmaster, rospy nodes) then never installs its KeyboardInterrupt handler, so SIGINT
+    would only end it at the kill after ``stop``'s whole timeout."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def stop(process: subprocess.Popen, timeout: float = 120.0) -> None:
     """SIGINT (rospy shuts down cleanly), then SIGKILL if it does not exit.
 
@@ -126,7 +139,11 @@ def start_master(home: Path, startup_timeout: float = 30.0) -> RosMaster:
         env = ros_env(port, home)
         log = (home / f"rosmaster_{port}.log").open("w")
         process = subprocess.Popen(
-            ["rosmaster", "--core", "-p", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT
+            ["rosmaster", "--core", "-p", str(port)],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            preexec_fn=sigint_restored,
         )
         log.close()
         master = RosMaster(env["ROS_MASTER_URI"], port, home, env, process)

@@ -26,7 +26,7 @@ from igv.ros.node import NodeCore, SensorFrame, agent_factory
 from igv.ros.publish import MARKER_NAMESPACES, layer_values, marker_specs
 from igv.runs.episode import make_setup
 from igv.sim.env import make_env
-from ros_fixtures import roscore, stop  # noqa: F401  (roscore is a pytest fixture)
+from ros_fixtures import roscore, sigint_restored, stop  # noqa: F401  (roscore is a pytest fixture)
 
 DT = 0.5
 SIM = {"index": 0, "target": "Book", "relocation": 1.0, "seed": 0}
@@ -459,7 +459,11 @@ def test_node_against_a_real_master(roscore, tmp_path, factory):  # noqa: F811  
     )
     node_log = (tmp_path / "node.log").open("w")
     node = subprocess.Popen(
-        [python, "-c", node_code], env=roscore.env, stdout=node_log, stderr=subprocess.STDOUT
+        [python, "-c", node_code],
+        env=roscore.env,
+        stdout=node_log,
+        stderr=subprocess.STDOUT,
+        preexec_fn=sigint_restored,
     )
     robot = subprocess.Popen(
         [python, "-c", ROBOT, str(DT), str(T0), str(SILENT_UNTIL)],
