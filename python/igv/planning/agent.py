@@ -66,7 +66,8 @@ class AgentConfig(BaseModel):
         True,
         description="a goal the map knows no path to yet is dropped without blacklisting (a missing path "
         "is not evidence against the detection; the next detection re-creates it). False: such a goal is "
-        "blacklisted like a refuted one. On by default since session 10 (docs/results.md, 'defer')",
+        "blacklisted like a refuted one. On by default since commit c70abab (docs/results.md, 'Deferral is "
+        "the default')",
     )
     reopen_rejected: int = Field(
         0,

@@ -30,13 +30,18 @@ def box_top(box: np.ndarray) -> float:
     return float(box[2] + 0.5 * box[5])
 
 
-def box_footprint(box: np.ndarray) -> np.ndarray:
-    """The (4, 2) corners of a box's floor footprint, counter-clockwise."""
+def box_to_world(box: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """(N, 2) world xy of (N, 2) points given in a box's own frame as fractions of its half extents
+    (+-1 on the footprint's edges)."""
     cx, cy, _, sx, sy, _, yaw = box
     c, s = np.cos(yaw), np.sin(yaw)
-    local = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64) * 0.5 * np.array([sx, sy])
-    rot = np.array([[c, -s], [s, c]])
-    return local @ rot.T + np.array([cx, cy])
+    scaled = np.asarray(local, dtype=np.float64) * 0.5 * np.array([sx, sy])
+    return scaled @ np.array([[c, -s], [s, c]]).T + np.array([cx, cy])
+
+
+def box_footprint(box: np.ndarray) -> np.ndarray:
+    """The (4, 2) corners of a box's floor footprint, counter-clockwise."""
+    return box_to_world(box, np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]))
 
 
 def distance_to_footprint(box: np.ndarray, points: np.ndarray) -> np.ndarray:

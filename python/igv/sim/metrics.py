@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from igv.sim.geometry import distance_to_footprint
+from igv.sim.geometry import box_to_world, box_top, distance_to_footprint
 from igv.sim.world import Instance, World
 
 SUCCESS_RADIUS = 1.0  # metres, 2D, to the target box footprint
@@ -57,12 +57,8 @@ TOP_INSET = 0.01  # metres below the top face (a point on the face itself would 
 
 def sight_points(box: np.ndarray) -> np.ndarray:
     """(K, 3) world points of a box (cx, cy, cz, sx, sy, sz, yaw) that success tests for line of sight."""
-    cx, cy, cz, sx, sy, sz, yaw = box
-    local_x = SIGHT_POINTS[:, 0] * 0.5 * sx
-    local_y = SIGHT_POINTS[:, 1] * 0.5 * sy
-    c, s = np.cos(yaw), np.sin(yaw)
-    z = cz + SIGHT_POINTS[:, 2] * (0.5 * sz - TOP_INSET)
-    return np.column_stack([cx + c * local_x - s * local_y, cy + s * local_x + c * local_y, z])
+    z = box[2] + SIGHT_POINTS[:, 2] * (box_top(box) - box[2] - TOP_INSET)
+    return np.column_stack([box_to_world(box, SIGHT_POINTS[:, :2]), z])
 
 
 def success_mask(
@@ -86,6 +82,8 @@ def success_mask(
         for aim_point in sight_points(target.boxes[0]):
             aim = np.ascontiguousarray(np.broadcast_to(aim_point, eyes.shape))
             visible |= np.asarray(world.box_world.line_of_sight_many(eyes, aim, ignore), dtype=bool)
+            if visible.all():
+                break  # every point already sees the object: the other sight points cannot add one
         ok[idx[visible]] = True
     return ok
 
