@@ -83,12 +83,15 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
     env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=steps)
     obs, done = env.reset(), False
     agent.reset()
-    agent_wall, agent_cpu, env_ms, frames = [], [], [], []
+    agent_wall, agent_cpu, env_ms, frames, new_texts = [], [], [], [], []
     grid = agent.maps.grid
+    text_stats = agent.scorer.embedder.stats  # the caption scorer's string cache: what each step embedded
     while not done:
+        computed = text_stats.computed
         w0, c0 = time.perf_counter(), time.process_time()
         action = agent.act(obs)
         w1, c1 = time.perf_counter(), time.process_time()
+        new_texts.append(text_stats.computed - computed)
         frames.append((Observation(obs.rgb, obs.depth, obs.pose, obs.camera, step=obs.step), action, grid))
         obs, done, _ = env.step(action)
         env_ms.append(1e3 * (time.perf_counter() - w1))
@@ -107,11 +110,47 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
             s: round(float(np.median([getattr(t, s) for t in timings])), 3) for s in STAGES
         },
         "mapping_replay_cpu_ms": spread(mapping_cpu),
+        "caption_forwards": caption_split(agent_wall, agent_cpu, new_texts),
         "_mapping_cpu": mapping_cpu,
         "_frames": frames,
         "_v_obs": list(agent.trace.v_obs),
         "_setup": setup,
     }
+
+
+def caption_split(step_wall: list[float], step_cpu: list[float], new_texts: list[int]) -> dict:
+    """The agent step split by whether it ran the text model: a step whose caption views were all cached
+    costs mapping + planning + the cached scoring; one with a new view adds a MiniLM forward per new string
+    (bench_embeddings.py times that forward alone)."""
+    ran = [n > 0 for n in new_texts]
+
+    def part(values: list[float], forward: bool) -> dict | None:
+        picked = [v for v, r in zip(values, ran, strict=True) if r == forward]
+        return spread(picked) if picked else None
+
+    return {
+        "steps_with_forward": sum(ran),
+        "share_with_forward": round(sum(ran) / len(ran), 3),
+        "strings_embedded": int(sum(new_texts)),
+        "cpu_ms_with_forward": part(step_cpu, True),
+        "cpu_ms_without_forward": part(step_cpu, False),
+        "wall_ms_without_forward": part(step_wall, False),
+    }
+
+
+def caption_summary(rows: list[dict]) -> dict:
+    """Over the episodes: the share of steps that ran the text model, and the median (of the episodes'
+    medians, CPU and wall) of the steps that did not."""
+    splits = [r["caption_forwards"] for r in rows]
+    steps = sum(r["steps"] for r in rows)
+    out = {"share_steps_with_text_forward": round(sum(s["steps_with_forward"] for s in splits) / steps, 3)}
+    for clock in ("cpu", "wall"):
+        parts = [s[f"{clock}_ms_without_forward"] for s in splits]
+        medians = [part["median"] for part in parts if part]
+        out[f"agent_step_{clock}_without_forward_median_ms"] = (
+            round(float(np.median(medians)), 3) if medians else None
+        )
+    return out
 
 
 def grid_scaling(small: dict, large_grid_shape: list[int]) -> dict:
@@ -157,6 +196,18 @@ def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list
             met=step_cpu <= TARGET_STEP_CPU_MS,
         )
     ]
+    split = caption_summary(rows)
+    share = split["share_steps_with_text_forward"]
+    if split["agent_step_cpu_without_forward_median_ms"] is not None:
+        out.append(
+            readme_row(
+                f"the same, the steps that embed no new caption view ({100 * (1 - share):.0f} % of them; the "
+                "others add a MiniLM forward per new view)",
+                split["agent_step_wall_without_forward_median_ms"],
+                "ms",
+                cpu=split["agent_step_cpu_without_forward_median_ms"],
+            )
+        )
     if scaling:
         large = scaling["large"]["mapping_replay_cpu_ms"]
         out.append(
@@ -217,10 +268,14 @@ def main() -> None:
             float(np.median([r["agent_step_wall_ms"]["median"] for r in rows])), 3
         ),
         "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
+        **caption_summary(rows),
     }
     print(
         f"agent step median {step_cpu:.2f} ms CPU "
-        f"({'meets' if summary['meets_step_target'] else 'misses'} <= {TARGET_STEP_CPU_MS} ms)"
+        f"({'meets' if summary['meets_step_target'] else 'misses'} <= {TARGET_STEP_CPU_MS} ms); "
+        f"{100 * summary['share_steps_with_text_forward']:.0f} % of the steps embed a new caption view, the "
+        f"others take {summary['agent_step_cpu_without_forward_median_ms']:.2f} ms CPU (median of the "
+        "episodes' medians)"
     )
     if scaling:
         summary["mapping_scaling_houses"] = scaling["houses_ratio"]

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from igv.bench.stats import MIN_PAIRS, mcnemar_exact, paired_bootstrap
+from igv.bench.stats import MIN_PAIRS, margin_difference, mcnemar_exact, paired_bootstrap
 
 HERE = Path(__file__).resolve().parent
 RESULTS_MD = HERE.parent / "results.md"
@@ -721,12 +721,33 @@ def render_margin_block(name: str) -> str:
         )
     (small, large) = (margins[row[0]] for row in MARGIN_BLOCKS[name][:2])
     verdict = "met" if large >= small else "not met"
+    gap = margin_gap(*MARGIN_BLOCKS[name][:2])
     lines += [
         "",
         f"Large-home SR margin {100 * large:+.1f} against the small-home {100 * small:+.1f}: the target "
-        f"(large at least small) is **{verdict}** by the means.",
+        f"(large at least small) is **{verdict}** by the means. The difference of the two margins is "
+        f"{100 * gap.mean_diff:+.1f} points [{100 * gap.lo:+.1f}, {100 * gap.hi:+.1f}], p {gap.p_value:.2f} "
+        f"(bootstrap over each scale's episodes on their own, {gap.n_first} and {gap.n_second}).",
     ]
     return "\n".join(lines)
+
+
+def margin_gap(small_row: tuple, large_row: tuple):
+    """The large-home SR margin (igv-rrt - vlfm, per episode) minus the small-home one, from the records
+    next to each summary (the two sets of episodes are independent: margin_difference)."""
+
+    def per_episode(row: tuple) -> np.ndarray:
+        _, summary, level = row
+        records = load(HERE / Path(summary).parent / "results.jsonl.gz", float(level))
+        episodes = sorted(e for e, m in records if m == "igv-rrt" and (e, "vlfm") in records)
+        return np.array(
+            [
+                float(records[(e, "igv-rrt")]["success"]) - float(records[(e, "vlfm")]["success"])
+                for e in episodes
+            ]
+        )
+
+    return margin_difference(per_episode(small_row), per_episode(large_row))
 
 
 # Each kind of block: its names and the function that renders one of them.

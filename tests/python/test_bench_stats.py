@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from igv.bench.stats import MIN_PAIRS, bootstrap_ci, mcnemar_exact, paired_bootstrap
+from igv.bench.stats import MIN_PAIRS, bootstrap_ci, margin_difference, mcnemar_exact, paired_bootstrap
 
 
 def test_ci_contains_the_mean_and_is_seeded():
@@ -126,3 +126,53 @@ def test_few_pairs_are_flagged_where_the_bootstrap_claims_certainty():
     assert mcnemar_exact(reference, other).p_value == pytest.approx(0.0625)
     assert paired_bootstrap(*_pairs(MIN_PAIRS - 1, 0), resamples=100).small
     assert not paired_bootstrap(*_pairs(MIN_PAIRS, 0), resamples=100).small
+
+
+def test_margin_difference_of_constant_margins_is_exact_with_the_smallest_p():
+    # Every small-home episode gains 0.1, every large-home one 0.3: the margins differ by 0.2 exactly.
+    test = margin_difference(np.full(40, 0.1), np.full(25, 0.3), resamples=999)
+    assert (test.n_first, test.n_second) == (40, 25)
+    assert test.mean_diff == pytest.approx(0.2)
+    assert test.lo == pytest.approx(0.2) and test.hi == pytest.approx(0.2)
+    assert test.p_value == pytest.approx(1 / 1000)
+
+
+def test_margin_difference_of_the_same_sample_is_zero_with_p_one():
+    d = np.array([1.0, 0.0, -1.0, 1.0, 0.0])
+    test = margin_difference(d, d, resamples=500)
+    assert test.mean_diff == 0.0
+    assert test.p_value == 1.0
+    assert test.lo < 0.0 < test.hi
+
+
+def test_margin_difference_matches_a_loop_reference():
+    rng = np.random.default_rng(3)
+    first = rng.choice([-1.0, 0.0, 1.0], size=30, p=[0.1, 0.6, 0.3])
+    second = rng.choice([-1.0, 0.0, 1.0], size=20, p=[0.2, 0.6, 0.2])
+    test = margin_difference(first, second, resamples=400, seed=7)
+    # The reference: each set resampled with its own generator (seed, seed + 1), one resample at a time.
+    ga, gb = np.random.default_rng(7), np.random.default_rng(8)
+    ia = ga.integers(0, first.size, size=(400, first.size))
+    ib = gb.integers(0, second.size, size=(400, second.size))
+    diffs = np.array([second[ib[r]].mean() - first[ia[r]].mean() for r in range(400)])
+    observed = second.mean() - first.mean()
+    assert test.mean_diff == pytest.approx(observed)
+    assert test.lo == pytest.approx(np.percentile(diffs, 2.5))
+    assert test.hi == pytest.approx(np.percentile(diffs, 97.5))
+    extreme = np.sum(np.abs(diffs - observed) >= abs(observed) - 1e-12)
+    assert test.p_value == pytest.approx((extreme + 1) / 401)
+
+
+def test_margin_difference_detects_a_real_gap_but_not_noise():
+    def sample(ones: int, n: int) -> np.ndarray:
+        return np.random.default_rng(n).permutation(np.r_[np.ones(ones), np.zeros(n - ones)])
+
+    small = sample(90, 300)  # a margin of 0.30
+    # 0.80 against 0.30 is far beyond the standard error of the difference (~0.04); 0.32 is within it.
+    assert margin_difference(small, sample(160, 200)).p_value < 0.01
+    assert margin_difference(small, sample(64, 200)).p_value > 0.3
+
+
+def test_margin_difference_refuses_an_empty_sample():
+    with pytest.raises(ValueError, match="non-empty"):
+        margin_difference([], [1.0])

@@ -11,6 +11,10 @@
   mean difference over the searches drawn (sum of d / count; Davison & Hinkley 1997, sec. 3.8, the
   "resample clusters" scheme), p by centring as above. With one search per group it is the paired
   bootstrap.
+* :func:`margin_difference`: whether a paired margin differs between two *independent* sets of
+  episodes (the full method's lead over a baseline in small homes against its lead in large ones): each
+  set's per-episode differences are resampled on their own and the statistic is the difference of the two
+  means; p by centring each set, as above.
 * :func:`mcnemar_exact`: the paired test for a binary outcome (success): only the discordant episodes
   count, b (the reference solves, the other does not) and c (the reverse); under "same success rate" b is
   Binomial(b + c, 1/2), and the two-sided exact p is ``scipy.stats.binomtest(b, b + c, 0.5)`` (McNemar
@@ -133,6 +137,37 @@ def cluster_paired_bootstrap(reference, other, clusters, resamples: int = 10000,
     centred = (sums - counts * observed)[idx].sum(axis=1) / counts[idx].sum(axis=1)
     extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
     return PairedTest(int(d.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1))
+
+
+@dataclass(frozen=True)
+class MarginDifference:
+    n_first: int
+    n_second: int
+    mean_diff: float  # mean of the second set's differences - mean of the first set's
+    lo: float  # 95% percentile interval
+    hi: float
+    p_value: float  # two-sided, "the two margins are equal"
+
+    def to_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+def margin_difference(first, second, resamples: int = 10000, seed: int = 0) -> MarginDifference:
+    """Bootstrap of mean(second) - mean(first) for two independent samples of per-episode differences
+    (each resampled on its own, with its own seeded stream); p of "equal means" by centring both."""
+    a = np.asarray(first, dtype=np.float64).ravel()
+    b = np.asarray(second, dtype=np.float64).ravel()
+    if a.size == 0 or b.size == 0:
+        raise ValueError(f"margin_difference needs two non-empty samples, got {a.size} and {b.size} values")
+    observed = float(b.mean() - a.mean())
+    means_a = _resample_means(a - a.mean(), resamples, seed)
+    means_b = _resample_means(b - b.mean(), resamples, seed + 1)
+    centred = means_b - means_a
+    lo, hi = np.percentile(centred + observed, [2.5, 97.5])
+    extreme = int(np.count_nonzero(np.abs(centred) >= abs(observed) - 1e-12))
+    return MarginDifference(
+        int(a.size), int(b.size), observed, float(lo), float(hi), (extreme + 1) / (resamples + 1)
+    )
 
 
 def _binary(values, name: str) -> np.ndarray:
