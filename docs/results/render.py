@@ -722,17 +722,21 @@ def render_margin_block(name: str) -> str:
             f"{_interval(vs['success'])} | {mc['b']} / {mc['c']}, {_p(mc['p_value'])} | "
             f"{_interval(vs['spl'])} | {best} {_sr_spl(methods, best)} |"
         )
-    (small, large) = (margins[row[0]] for row in MARGIN_BLOCKS[name][:2])
-    verdict = "met" if large >= small else "not met"
-    gap = margin_gap(*MARGIN_BLOCKS[name][:2])
-    lines += [
-        "",
-        f"Large-home SR margin {100 * large:+.1f} against the small-home {100 * small:+.1f}: the target "
-        f"(large at least small) is **{verdict}** by the means. The difference of the two margins is "
-        f"{100 * gap.mean_diff:+.1f} points [{100 * gap.lo:+.1f}, {100 * gap.hi:+.1f}], p {gap.p_value:.2f} "
-        f"(bootstrap over each scale's episodes on their own, {gap.n_first} and {gap.n_second}).",
-    ]
-    return "\n".join(lines)
+    small_row, *others = MARGIN_BLOCKS[name]
+    lines.append("")
+    for large_row in (row for row in others if row[0].startswith("large")):
+        small, large = margins[small_row[0]], margins[large_row[0]]
+        gap = margin_gap(small_row, large_row)
+        verdict = "met" if large >= small else "not met"
+        lines.append(
+            f"{large_row[0].capitalize()}: SR margin {100 * large:+.1f} against the small-home "
+            f"{100 * small:+.1f}, the target (large at least small) **{verdict}** "
+            f"by the means; the difference of the two margins is {100 * gap.mean_diff:+.1f} points "
+            f"[{100 * gap.lo:+.1f}, {100 * gap.hi:+.1f}], p {gap.p_value:.2f} (bootstrap over each set's "
+            f"episodes on their own, {gap.n_first} and {gap.n_second})."
+        )
+        lines.append("")
+    return "\n".join(lines[:-1])
 
 
 def margin_gap(small_row: tuple, large_row: tuple):

@@ -257,3 +257,46 @@ def test_pairs_are_taken_at_one_relocation_level(tmp_path):
         sorted(at_1) == [("h-0-0", "igv-rrt"), ("h-0-1", "igv-rrt")] and at_1[("h-0-0", "igv-rrt")]["success"]
     )
     assert list(render.load(path, 0.0).values())[0]["success"] is False
+
+
+def test_margin_gap_pairs_each_set_at_its_level_and_subtracts_the_margins(tmp_path, monkeypatch):
+    """The large-minus-small margin: igv-rrt - vlfm per episode in each set (only episodes both ran, only
+    the named level), then large mean - small mean; by hand 0.5 - 0.25 = +0.25."""
+    import gzip
+
+    def write(folder: str, outcomes: dict, level: float = 1.0, extra_level: bool = False) -> tuple:
+        rows = []
+        for episode, (ours, theirs) in outcomes.items():
+            rows.append({"episode_id": episode, "method": "igv-rrt", "relocation": level, "success": ours})
+            if theirs is not None:
+                rows.append({"episode_id": episode, "method": "vlfm", "relocation": level, "success": theirs})
+            if extra_level:  # the same ids at another level, all failures for igv-rrt: must not count
+                rows.append({"episode_id": episode, "method": "igv-rrt", "relocation": 0.0, "success": False})
+                rows.append({"episode_id": episode, "method": "vlfm", "relocation": 0.0, "success": True})
+        (tmp_path / folder).mkdir()
+        with gzip.open(tmp_path / folder / "results.jsonl.gz", "wt", encoding="utf-8") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+        return (folder, f"{folder}/summary.json", "1")
+
+    # small: +1, 0, 0, 0 -> 0.25 (e4 has no vlfm record and is left out)
+    small = write(
+        "small",
+        {
+            "e1": (True, False),
+            "e2": (True, True),
+            "e3": (False, False),
+            "e5": (False, False),
+            "e4": (True, None),
+        },
+        extra_level=True,
+    )
+    # large: +1, +1, -1, +1 -> 0.5
+    large = write(
+        "large", {"e1": (True, False), "e2": (True, False), "e3": (False, True), "e6": (True, False)}
+    )
+    render = _render_module()
+    monkeypatch.setattr(render, "HERE", tmp_path)
+    gap = render.margin_gap(small, large)
+    assert (gap.n_first, gap.n_second) == (4, 4)
+    assert abs(gap.mean_diff - 0.25) < 1e-12
+    assert gap.lo <= 0.25 <= gap.hi
