@@ -203,6 +203,7 @@ SUMMARY_BLOCKS = {
     "protocol-final": ("protocol_sight/summary.json", "1"),
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
+    "large-heldout-final": ("large_heldout_final/summary.json", "1"),
 }
 
 
@@ -617,6 +618,11 @@ GLANCE_ROWS = (
         "the current defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
+        "search, large homes, held-out episodes (seed 2 of the same houses, run once): 200 at relocation 1.0",
+        "large_heldout_final/summary.json",
+        "the current defaults, all 8 methods (episodes no development used)",
+    ),
+    (
         "search, 96 episodes on the 25 Gibson train floors (real scans) at relocation 1.0",
         "gibson_96/summary.json",
         "the current defaults, all 8 methods",
@@ -679,6 +685,7 @@ MARGIN_BLOCKS = {
     "scale-margins": (
         ("small houses (dev protocol)", "protocol_sight/summary.json", "1"),
         ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
+        ("large houses, held-out episodes (seed 2)", "large_heldout_final/summary.json", "1"),
         ("Gibson floors", "gibson_96/summary.json", "1"),
     ),
 }
