@@ -200,6 +200,7 @@ SUMMARY_BLOCKS = {
     "gibson-final": ("gibson_final/summary.json", "1"),
     "gibson-32": ("gibson_32/summary.json", "1"),
     "gibson-96": ("gibson_96/summary.json", "1"),
+    "gibson-96-seed1": ("gibson_96_seed1/summary.json", "1"),
     "protocol-final": ("protocol_sight/summary.json", "1"),
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
@@ -627,6 +628,11 @@ GLANCE_ROWS = (
         "gibson_96/summary.json",
         "the current defaults, all 8 methods",
     ),
+    (
+        "search, 96 more Gibson episodes on the same floors (a second draw, seed 1) at relocation 1.0",
+        "gibson_96_seed1/summary.json",
+        "the current defaults, all 8 methods",
+    ),
 )
 
 
@@ -687,6 +693,7 @@ MARGIN_BLOCKS = {
         ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
         ("large houses, held-out episodes (seed 2)", "large_heldout_final/summary.json", "1"),
         ("Gibson floors", "gibson_96/summary.json", "1"),
+        ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1/summary.json", "1"),
     ),
 }
 
