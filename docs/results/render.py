@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from igv.bench.methods import parse_methods
 from igv.bench.stats import MIN_PAIRS, margin_difference, mcnemar_exact, paired_bootstrap
 
 HERE = Path(__file__).resolve().parent
@@ -771,6 +772,52 @@ def margin_gap(small_row: tuple, large_row: tuple):
     return margin_difference(per_episode(small_row), per_episode(large_row))
 
 
+POOLED_BLOCKS = {
+    # name -> (record files of independent draws, level): their episodes pooled, igv-rrt paired with each
+    # method on every episode of every draw (an episode id is only unique within its draw)
+    "gibson-pooled": (("gibson_96/results.jsonl.gz", "gibson_96_seed1/results.jsonl.gz"), 1.0),
+}
+
+
+def render_pooled_block(name: str) -> str:
+    files, level = POOLED_BLOCKS[name]
+    draws = [load(HERE / f, level) for f in files]
+    episodes = sorted({(d, e) for d, records in enumerate(draws) for e, m in records if m == "igv-rrt"})
+    present = {m for records in draws for _, m in records}
+    methods = [m for m in parse_methods("all") if m in present]  # the benchmark's order, as in the reports
+
+    def values(method: str, field: str) -> np.ndarray:
+        return np.array([float(draws[d][(e, method)][field]) for d, e in episodes])
+
+    sources = ", ".join(f"`docs/results/{f}`" for f in files)
+    lines = [
+        f"Records: {sources}, pooled ({len(episodes)} episodes, relocation {level:g}); paired with igv-rrt "
+        "on every episode (difference = igv-rrt - method; paired bootstrap p, McNemar's exact p).",
+        "",
+        "| Method | N | SR / SPL | dSR (p) | McNemar b / c, p | dSPL (p) |",
+        "|---|---:|---|---|---|---|",
+    ]
+    ours_sr, ours_spl = values("igv-rrt", "success"), values("igv-rrt", "spl")
+    for method in methods:
+        sr, spl = values(method, "success"), values(method, "spl")
+        cells = [method, str(len(sr)), f"{100 * sr.mean():.1f} / {100 * spl.mean():.1f}"]
+        if method == "igv-rrt":
+            cells += ["", "", ""]
+        else:
+            d_sr, d_spl, mc = (
+                paired_bootstrap(ours_sr, sr),
+                paired_bootstrap(ours_spl, spl),
+                mcnemar_exact(ours_sr, sr),
+            )
+            cells += [
+                f"{100 * d_sr.mean_diff:+.1f} ({_p(d_sr.p_value)})",
+                f"{mc.b} / {mc.c}, {_p(mc.p_value)}",
+                f"{100 * d_spl.mean_diff:+.1f} ({_p(d_spl.p_value)})",
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 # Each kind of block: its names and the function that renders one of them.
 RENDERERS = (
     (BLOCKS, render_block),
@@ -783,6 +830,7 @@ RENDERERS = (
     (PRIOR_KNOWLEDGE_BLOCKS, render_prior_knowledge_block),
     (BUDGET_BLOCKS, render_budget_block),
     (MARGIN_BLOCKS, render_margin_block),
+    (POOLED_BLOCKS, render_pooled_block),
 )
 ALL_BLOCKS = tuple(name for blocks, _ in RENDERERS for name in blocks)
 

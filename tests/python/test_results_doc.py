@@ -300,3 +300,30 @@ def test_margin_gap_pairs_each_set_at_its_level_and_subtracts_the_margins(tmp_pa
     assert (gap.n_first, gap.n_second) == (4, 4)
     assert abs(gap.mean_diff - 0.25) < 1e-12
     assert gap.lo <= 0.25 <= gap.hi
+
+
+def test_pooled_draws_keep_episodes_with_the_same_id_apart(tmp_path, monkeypatch):
+    """Two draws reuse episode ids: pooling pairs within each draw, so N counts both and the means are
+    over all of them (by hand: igv-rrt 3 of 4, vlfm 1 of 4; McNemar b = 2, c = 0)."""
+    import gzip
+
+    draws = {
+        "a": [("e0", True, False), ("e1", True, True)],
+        "b": [("e0", False, False), ("e1", True, False)],  # the same ids, other episodes
+    }
+    for folder, rows in draws.items():
+        (tmp_path / folder).mkdir()
+        with gzip.open(tmp_path / folder / "results.jsonl.gz", "wt", encoding="utf-8") as f:
+            for episode, ours, theirs in rows:
+                for method, ok in (("igv-rrt", ours), ("vlfm", theirs)):
+                    record = {"episode_id": episode, "method": method, "relocation": 1.0}
+                    f.write(json.dumps(record | {"success": ok, "spl": 0.5 if ok else 0.0}) + "\n")
+    render = _render_module()
+    monkeypatch.setattr(render, "HERE", tmp_path)
+    monkeypatch.setitem(render.POOLED_BLOCKS, "test", (("a/results.jsonl.gz", "b/results.jsonl.gz"), 1.0))
+    table = render.render_pooled_block("test")
+    rows = {line.split(" | ")[0].strip("| "): line for line in table.splitlines() if line.startswith("| ")}
+    assert "pooled (4 episodes" in table
+    assert rows["vlfm"].startswith("| vlfm | 4 | 25.0 / 12.5 | +50.0 (")
+    assert "| 2 / 0, " in rows["vlfm"]
+    assert rows["igv-rrt"].startswith("| igv-rrt | 4 | 75.0 / 37.5 |")
