@@ -24,11 +24,15 @@ LEVEL = 1.0
 METHODS = ("igv-rrt", "igm+vlm", "igm+explored", "igm-only", "vlfm", "frontier")
 # Room-count bins (the large houses have few houses per count, so neighbouring counts are pooled).
 BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
-# (records file, houses file, methods taken from it); a method comes from the first source that has it for
-# a scale. The small houses: the dev protocol rerun at the final defaults (all 8 methods, one commit).
+# (records files, houses file): every record of the files at LEVEL, pooled per room count. The small houses:
+# the dev protocol rerun at the final defaults (all 8 methods, one commit); the large ones: the seed-0
+# protocol and the seed-2 held-out run, both at the final defaults (independent draws of episodes).
 SOURCES = (
-    ("protocol_sight/results.jsonl.gz", "houses_dev.jsonl.gz"),
-    ("large_protocol_sight/results.jsonl.gz", "houses_large_dev.jsonl.gz"),
+    (("protocol_sight/results.jsonl.gz",), "houses_dev.jsonl.gz"),
+    (
+        ("large_protocol_sight/results.jsonl.gz", "large_heldout_final/results.jsonl.gz"),
+        "houses_large_dev.jsonl.gz",
+    ),
 )
 
 
@@ -38,24 +42,17 @@ def room_counts(houses_file: str) -> list[int]:
 
 
 def records_by_rooms() -> tuple[dict[str, dict[int, list[dict]]], list[str]]:
-    """method -> room count -> records at LEVEL; and the sources used."""
+    """method -> room count -> records at LEVEL; and the record files used."""
     out: dict[str, dict[int, list[dict]]] = {m: {} for m in METHODS}
-    taken: set[tuple[str, str]] = set()  # (method, houses file) already filled by an earlier source
-    for records, houses in SOURCES:
+    for files, houses in SOURCES:
         rooms = room_counts(houses)
-        rows = [json.loads(line) for line in gzip.open(HERE / records, "rt", encoding="utf-8")]
-        fresh = {r["method"] for r in rows} - {m for m, h in taken if h == houses}
-        for r in rows:
-            if (
-                r["method"] in METHODS
-                and r["method"] in fresh
-                and r["relocation"] == LEVEL
-                and r["status"] == "ok"
-            ):
-                index = int(r["house"].rsplit("-", 1)[1])
-                out[r["method"]].setdefault(rooms[index], []).append(r)
-        taken |= {(m, houses) for m in fresh}
-    return out, [s[0] for s in SOURCES]
+        for records in files:
+            for line in gzip.open(HERE / records, "rt", encoding="utf-8"):
+                r = json.loads(line)
+                if r["method"] in METHODS and r["relocation"] == LEVEL and r["status"] == "ok":
+                    index = int(r["house"].rsplit("-", 1)[1])
+                    out[r["method"]].setdefault(rooms[index], []).append(r)
+    return out, [f for files, _ in SOURCES for f in files]
 
 
 def summarise() -> dict:
@@ -102,7 +99,7 @@ def plot(summary: dict, path: Path) -> None:
             )
         ax.axvline(1.5, color="grey", linestyle=":", linewidth=1)
         ax.set_xticks(x, bins)
-        ax.set_xlabel("rooms (2-3: houses_dev protocol | 4-10: houses_large_dev held-out)")
+        ax.set_xlabel("rooms (2-3: houses_dev | 4-10: houses_large_dev, episode seeds 0 and 2)")
         ax.set_ylabel(f"{metric.upper()} (%)")
         ax.set_ylim(-2, 102)
         ax.set_title(
