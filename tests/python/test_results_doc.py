@@ -327,3 +327,41 @@ def test_pooled_draws_keep_episodes_with_the_same_id_apart(tmp_path, monkeypatch
     assert rows["vlfm"].startswith("| vlfm | 4 | 25.0 / 12.5 | +50.0 (")
     assert "| 2 / 0, " in rows["vlfm"]
     assert rows["igv-rrt"].startswith("| igv-rrt | 4 | 75.0 / 37.5 |")
+
+
+def test_rooms_pools_every_record_file_of_a_houses_file(tmp_path, monkeypatch):
+    """rooms.py: the records of two files on the same houses land in the bins of their houses' room
+    counts; other levels, failed pairs and methods not plotted are left out."""
+    import gzip
+
+    rooms = _docs_script("rooms")
+    houses = tmp_path / "houses.jsonl.gz"
+    with gzip.open(houses, "wt", encoding="utf-8") as f:
+        for n in (2, 5):  # house 0 has 2 rooms, house 1 has 5
+            f.write(json.dumps({"rooms": [{}] * n}) + "\n")
+    rows = {
+        "a.jsonl.gz": [
+            ("h-0", "igv-rrt", 1.0, "ok"),
+            ("h-1", "igv-rrt", 1.0, "ok"),
+            ("h-1", "igv-rrt", 0.0, "ok"),
+        ],
+        "b.jsonl.gz": [
+            ("h-1", "igv-rrt", 1.0, "ok"),
+            ("h-1", "igv-rrt", 1.0, "error"),
+            ("h-1", "random", 1.0, "ok"),
+        ],
+    }
+    for name, records in rows.items():
+        with gzip.open(tmp_path / name, "wt", encoding="utf-8") as f:
+            for house, method, level, status in records:
+                f.write(
+                    json.dumps({"house": house, "method": method, "relocation": level, "status": status})
+                    + "\n"
+                )
+    monkeypatch.setattr(rooms, "HERE", tmp_path)
+    monkeypatch.setattr(rooms, "SHARED", tmp_path)
+    monkeypatch.setattr(rooms, "SOURCES", ((("a.jsonl.gz", "b.jsonl.gz"), "houses.jsonl.gz"),))
+    by_rooms, sources = rooms.records_by_rooms()
+    assert sources == ["a.jsonl.gz", "b.jsonl.gz"]
+    assert {n: len(v) for n, v in by_rooms["igv-rrt"].items()} == {2: 1, 5: 2}
+    assert "random" not in by_rooms
