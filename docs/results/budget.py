@@ -77,6 +77,8 @@ DEFINITIONS = {
     "planning_cycles": "steps decided by the planner in its local mode (trace mode 'local'); the "
     "chosen sub-goal and its eq. 10 terms are the policy's last_plan of that step",
     "gated": "the chosen sub-goal lies in M_exp with gating on: its utility is the distance term alone",
+    "explored": "the chosen sub-goal lies in M_exp, gating on or off: with gating off (igm+vlm) these are "
+    "the cycles where eq. 10's indicator would have zeroed the winner's gain terms",
     "distance_only": "the chosen sub-goal's gain terms add nothing to U (gated, or every term the "
     "planner uses among lambda_e E^ and lambda_s S^ is zero): D(v) alone decided among the candidates "
     "(with lambda_c = 0)",
@@ -148,6 +150,7 @@ def plan_cycle(step: int, plan, agent, mode) -> dict:
         "sub_goal": (float(plan.sub_goal[0]), float(plan.sub_goal[1])),
         "mode": mode,
         "gated": bool(terms.gated),
+        "explored": bool(terms.explored),
         "entropy": float(terms.entropy),
         "semantic": float(terms.semantic),
         "valid_subgoals": int(plan.valid_subgoals),
@@ -361,6 +364,7 @@ def planner_cycles(cycles: list[dict], settings: dict | None) -> dict | None:
     return {
         "planning_cycles": n,
         "gated_share": _share(sum(c["gated"] for c in cycles), n),
+        "explored_share": _share(sum(c["explored"] for c in cycles), n),
         "distance_only_share": _share(sum(distance_only(c, settings) for c in cycles), n),
         "stuck_mode_share": same_mode_share([c["mode"] for c in cycles]),
         "subgoal_near_mode_share": _share(sum(d <= NEAR_MODE for d in to_mode), n),
@@ -512,7 +516,13 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
-PLANNER_SHARES = ("gated_share", "distance_only_share", "stuck_mode_share", "subgoal_near_mode_share")
+PLANNER_SHARES = (
+    "gated_share",
+    "explored_share",
+    "distance_only_share",
+    "stuck_mode_share",
+    "subgoal_near_mode_share",
+)
 
 
 def planner_summary(rows: list[dict]) -> dict | None:

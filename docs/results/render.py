@@ -491,18 +491,21 @@ def _planner_table(data: dict, groups: list[tuple]) -> list[str]:
     lag, near = data["thresholds"]["mode_lag_cycles"], data["thresholds"]["near_mode_m"]
     lines = [
         "",
-        "| Method | outcome | gating | planning cycles | chosen sub-goal gated | decided by D alone | "
+        "| Method | outcome | gating | planning cycles | chosen sub-goal gated | chosen sub-goal in M_exp | "
+        "decided by D alone | "
         f"best mode as {lag} cycles earlier | sub-goal within {near:g} m of the mode | sub-goal to mode m | "
         "tree nodes explored |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for method, outcome, a in groups:
         p, settings = a.get("planner"), data["planner"].get(method)
         if p is None or settings is None:
             continue
+        # measured since the share was added to budget.py; older JSON files do not have it
+        explored = _percent(p["explored_share"]) if "explored_share" in p else "not measured"
         lines.append(
             f"| {method} | {outcome} | {'on' if settings['use_gating'] else 'off'} | "
-            f"{p['planning_cycles']:.0f} | {_percent(p['gated_share'])} | "
+            f"{p['planning_cycles']:.0f} | {_percent(p['gated_share'])} | {explored} | "
             f"{_percent(p['distance_only_share'])} | {_percent(p['stuck_mode_share'])} | "
             f"{_percent(p['subgoal_near_mode_share'])} | {_number(p['median_subgoal_to_mode_m'], 2)} | "
             f"{_percent(p['median_tree_explored'])} |"

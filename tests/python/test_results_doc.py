@@ -162,8 +162,16 @@ def test_stuck_mode_share_compares_each_cycle_with_the_one_lag_cycles_earlier():
     assert budget.same_mode_share([a, (1.05, 2.0)], lag=1) == 0.0
 
 
-def _cycle(sub_goal, mode, gated=False, entropy=0.0, semantic=0.0):
-    return {"sub_goal": sub_goal, "mode": mode, "gated": gated, "entropy": entropy, "semantic": semantic}
+def _cycle(sub_goal, mode, gated=False, entropy=0.0, semantic=0.0, explored=None):
+    explored = gated if explored is None else explored  # a gated sub-goal lies in M_exp
+    return {
+        "sub_goal": sub_goal,
+        "mode": mode,
+        "gated": gated,
+        "explored": explored,
+        "entropy": entropy,
+        "semantic": semantic,
+    }
 
 
 def test_distance_only_counts_only_the_gain_terms_the_planner_uses():
@@ -186,13 +194,14 @@ def test_planner_cycles_by_hand():
         _cycle((3.0, 4.0), mode, entropy=0.5),  # 5 m from the mode
         _cycle((1.0, 0.0), mode, gated=True),  # 1 m: near, gated
         _cycle((0.0, 1.5), mode),  # 1.5 m: near (<=), no gain: D alone
-        _cycle((2.0, 0.0), None, semantic=0.1),  # no mode: no distance, not near
+        _cycle((2.0, 0.0), None, semantic=0.1, explored=True),  # no mode: not near; in M_exp, gating off
     ]
     for c in cycles:
         c |= {"valid_subgoals": 10, "tree_explored": 0.5}
     out = budget.planner_cycles(cycles, settings)
     assert out["planning_cycles"] == 4
     assert out["gated_share"] == 0.25
+    assert out["explored_share"] == 0.5  # the gated cycle and the ungated one in M_exp
     assert out["distance_only_share"] == 0.5
     assert out["subgoal_near_mode_share"] == 0.5  # 2 of the 4 cycles, the one without a mode counted
     assert out["median_subgoal_to_mode_m"] == 1.5  # median of 5, 1, 1.5
