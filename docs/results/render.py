@@ -408,6 +408,7 @@ BUDGET_BLOCKS = {
     "large-dev-budget": "large_dev_budget.json",
     "large-protocol-budget": "large_protocol_budget.json",
     "gibson-budget": "gibson_budget.json",
+    "gibson-96-budget": "gibson_96_budget.json",
 }
 BUDGET_MODES = ("local", "global_fallback", "escape", "goal", "spin")
 
