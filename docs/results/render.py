@@ -66,6 +66,9 @@ BLOCKS = {
     # the per-target probe re-checked at the defaults of the deferral and the sight-point success test
     "train-probe-by-target-now": _pair("train_s11_defaults", "train_s11_ptarget", IGV3[:2]),
     "large-dev-probe-by-target-now": _pair("large_dev40_s11_defaults", "large_dev40_s11_ptarget", IGV3[:2]),
+    "gibson-dev-probe-by-target-now": _pair(
+        "gibson_seed2_s11_defaults", "gibson_seed2_s11_ptarget", IGV3[:2]
+    ),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
     "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
