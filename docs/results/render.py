@@ -695,14 +695,14 @@ def render_glance_block(name: str) -> str:
 
 
 MARGIN_BLOCKS = {
-    # name -> rows (label, summary.json of `igv report`, level): the full method against vlfm per scale,
-    # and issue 15's margin target (the large-home SR margin at least the small-home one).
+    # name -> rows (label, summary.json of `igv report`, level, role): the full method against vlfm per
+    # scale, and issue 15's margin target: each "large" row's SR margin against the "small" row's.
     "scale-margins": (
-        ("small houses (dev protocol)", "protocol_sight/summary.json", "1"),
-        ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1"),
-        ("large houses, held-out episodes (seed 2)", "large_heldout_final/summary.json", "1"),
-        ("Gibson floors", "gibson_96/summary.json", "1"),
-        ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1/summary.json", "1"),
+        ("small houses (dev protocol)", "protocol_sight/summary.json", "1", "small"),
+        ("large houses (houses_large_dev)", "large_protocol_sight/summary.json", "1", "large"),
+        ("large houses, held-out episodes (seed 2)", "large_heldout_final/summary.json", "1", "large"),
+        ("Gibson floors", "gibson_96/summary.json", "1", None),
+        ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1/summary.json", "1", None),
     ),
 }
 
@@ -730,7 +730,7 @@ def render_margin_block(name: str) -> str:
         "|---|---:|---|---|---|---|---|---|",
     ]
     margins = {}
-    for label, path, level in MARGIN_BLOCKS[name]:
+    for label, path, level, _ in MARGIN_BLOCKS[name]:
         entry = json.loads((HERE / path).read_text(encoding="utf-8"))["levels"][level]
         methods, vs = entry["methods"], entry["paired"]["vlfm"]
         mc = vs["mcnemar"]
@@ -745,21 +745,21 @@ def render_margin_block(name: str) -> str:
             f"{_interval(vs['success'])} | {mc['b']} / {mc['c']}, {_p(mc['p_value'])} | "
             f"{_interval(vs['spl'])} | {best} {_sr_spl(methods, best)} |"
         )
-    small_row, *others = MARGIN_BLOCKS[name]
-    lines.append("")
-    for large_row in (row for row in others if row[0].startswith("large")):
+    rows = MARGIN_BLOCKS[name]
+    small_row = next(row for row in rows if row[3] == "small")
+    for large_row in (row for row in rows if row[3] == "large"):
         small, large = margins[small_row[0]], margins[large_row[0]]
         gap = margin_gap(small_row, large_row)
         verdict = "met" if large >= small else "not met"
-        lines.append(
+        lines += [
+            "",
             f"{large_row[0].capitalize()}: SR margin {100 * large:+.1f} against the small-home "
             f"{100 * small:+.1f}, the target (large at least small) **{verdict}** "
             f"by the means; the difference of the two margins is {100 * gap.mean_diff:+.1f} points "
             f"[{100 * gap.lo:+.1f}, {100 * gap.hi:+.1f}], p {gap.p_value:.2f} (bootstrap over each set's "
-            f"episodes on their own, {gap.n_first} and {gap.n_second})."
-        )
-        lines.append("")
-    return "\n".join(lines[:-1])
+            f"episodes on their own, {gap.n_first} and {gap.n_second}).",
+        ]
+    return "\n".join(lines)
 
 
 def margin_gap(small_row: tuple, large_row: tuple):
@@ -767,7 +767,7 @@ def margin_gap(small_row: tuple, large_row: tuple):
     next to each summary (the two sets of episodes are independent: margin_difference)."""
 
     def per_episode(row: tuple) -> np.ndarray:
-        _, summary, level = row
+        _, summary, level, _ = row
         records = load(HERE / Path(summary).parent / "results.jsonl.gz", float(level))
         episodes = sorted(e for e, m in records if m == "igv-rrt" and (e, "vlfm") in records)
         return np.array(

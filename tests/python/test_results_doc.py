@@ -285,7 +285,7 @@ def test_margin_gap_pairs_each_set_at_its_level_and_subtracts_the_margins(tmp_pa
         (tmp_path / folder).mkdir()
         with gzip.open(tmp_path / folder / "results.jsonl.gz", "wt", encoding="utf-8") as f:
             f.writelines(json.dumps(r) + "\n" for r in rows)
-        return (folder, f"{folder}/summary.json", "1")
+        return (folder, f"{folder}/summary.json", "1", None)
 
     # small: +1, 0, 0, 0 -> 0.25 (e4 has no vlfm record and is left out)
     small = write(
