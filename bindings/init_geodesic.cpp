@@ -42,18 +42,37 @@ FreeMask nav_grid(const ArrayArg<std::uint8_t>& free_arg, double resolution) {
   return f;
 }
 
-py::array_t<float> geodesic_distance(const ArrayArg<std::uint8_t>& free, const ArrayArg<int>& sources_arg,
-                                     double resolution) {
-  const FreeMask f = nav_grid(free, resolution);
+std::vector<Cell> to_cells(const ArrayArg<int>& sources_arg) {
   const CArray<int> sources = to_array(sources_arg, "sources");
   require_shape(sources, "sources", {-1, 2}, "(N, 2) int (row, col)");
   std::vector<Cell> cells(static_cast<std::size_t>(sources.shape(0)));
   for (std::size_t i = 0; i < cells.size(); ++i)
     cells[i] = {sources.data()[2 * i], sources.data()[2 * i + 1]};
+  return cells;
+}
+
+py::array_t<float> geodesic_distance(const ArrayArg<std::uint8_t>& free, const ArrayArg<int>& sources_arg,
+                                     double resolution) {
+  const FreeMask f = nav_grid(free, resolution);
+  const std::vector<Cell> cells = to_cells(sources_arg);
   std::vector<float> dist;
   {
     py::gil_scoped_release release;
     dist = igv::mapping::geodesic_distance(f.grid, cells);
+  }
+  return owned_array(std::move(dist), {f.mask.shape(0), f.mask.shape(1)});
+}
+
+py::array_t<float> geodesic_distance_until(const ArrayArg<std::uint8_t>& free,
+                                           const ArrayArg<int>& sources_arg, double resolution,
+                                           const ArrayArg<int>& until, double margin) {
+  const FreeMask f = nav_grid(free, resolution);
+  const std::vector<Cell> cells = to_cells(sources_arg);
+  const Cell u = to_cell(until, "until");
+  std::vector<float> dist;
+  {
+    py::gil_scoped_release release;
+    dist = igv::mapping::geodesic_distance_until(f.grid, cells, u, margin);
   }
   return owned_array(std::move(dist), {f.mask.shape(0), f.mask.shape(1)});
 }
@@ -83,6 +102,11 @@ void init_geodesic(py::module_& m) {
         "free (H, W) navigability, sources (N, 2) (row, col) -> float32 (H, W) metres to the nearest source, "
         "inf = unreachable (32-connected Dijkstra, <= 1.31 % above Euclidean in open space). At most "
         "igv::mapping::kMaxGeodesicCells = 2**24 cells (e.g. 4096 x 4096), else ValueError.");
+  m.def(
+      "geodesic_distance_until", &geodesic_distance_until, py::arg("free"), py::arg("sources"),
+      py::arg("resolution"), py::arg("until"), py::arg("margin"),
+      "geodesic_distance settled only to d(until) + margin (metres): cells within that distance exactly as "
+      "geodesic_distance gives them, all others inf (the whole reachable region when until is unreachable).");
   m.def("geodesic_path", &geodesic_path, py::arg("free"), py::arg("start"), py::arg("goal"),
         py::arg("resolution"),
         "Shortest path start -> goal as (M, 2) int32 waypoint cells (consecutive ones <= 3 cells apart); "

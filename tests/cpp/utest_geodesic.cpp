@@ -85,3 +85,65 @@ TEST(Geodesic, GridsAboveTheDocumentedCellLimitAreRejectedBeforeAnyWork) {
   EXPECT_NO_THROW(igv::mapping::check_geodesic_grid_size(4096, 4096));  // exactly the limit
   EXPECT_THROW(igv::mapping::check_geodesic_grid_size(4096, 4097), std::invalid_argument);
 }
+
+namespace {
+
+// A 90 x 120 grid with a fixed pattern of wall segments and posts (no randomness: the same on every run).
+std::vector<std::uint8_t> cluttered_grid(int h, int w) {
+  std::vector<std::uint8_t> free(static_cast<std::size_t>(h) * w, 1);
+  for (int r = 10; r < 70; ++r) free[r * w + 40] = 0;   // a long wall with a gap at the bottom
+  for (int c = 60; c < 110; ++c) free[50 * w + c] = 0;  // a cross wall
+  for (int r = 0; r < h; r += 7)
+    for (int c = 0; c < w; c += 11)
+      if ((r * 13 + c * 7) % 5 == 0) free[r * w + c] = 0;  // posts
+  return free;
+}
+
+}  // namespace
+
+TEST(Geodesic, UntilSettlesExactlyTheCellsWithinTheMarginAndNoOthers) {
+  const int h = 90, w = 120;
+  const auto free = cluttered_grid(h, w);
+  const NavGrid grid{free.data(), h, w, 0.05};
+  const std::vector<Cell> sources{{80, 100}, {81, 100}};
+  const auto full = igv::mapping::geodesic_distance(grid, sources);
+  const Cell until{20, 10};
+  ASSERT_TRUE(std::isfinite(full[until.row * w + until.col]));
+  const double margin = 0.6;
+  const auto bounded = igv::mapping::geodesic_distance_until(grid, sources, until, margin);
+  const double limit = full[until.row * w + until.col] + margin;
+  int kept = 0, dropped = 0;
+  for (int k = 0; k < h * w; ++k) {
+    if (std::isfinite(full[k]) && full[k] <= limit - 1e-4) {
+      EXPECT_EQ(bounded[k], full[k]) << "cell " << k;  // bit for bit
+      ++kept;
+    } else if (full[k] > limit + 1e-4) {
+      EXPECT_TRUE(std::isinf(bounded[k])) << "cell " << k;
+      ++dropped;
+    }
+  }
+  EXPECT_GT(kept, 100);
+  EXPECT_GT(dropped, 100);  // the search did stop early
+}
+
+TEST(Geodesic, UntilAnUnreachableCellSettlesTheWholeReachableRegion) {
+  const int h = 90, w = 120;
+  auto free = cluttered_grid(h, w);
+  for (int r = 0; r < 5; ++r)
+    for (int c = 0; c < 5; ++c) free[r * w + c] = (r == 2 && c == 2) ? 1 : 0;  // a walled-in cell
+  const NavGrid grid{free.data(), h, w, 0.05};
+  const auto full = igv::mapping::geodesic_distance(grid, {{80, 100}});
+  const auto bounded = igv::mapping::geodesic_distance_until(grid, {{80, 100}}, {2, 2}, 0.0);
+  EXPECT_EQ(bounded, full);
+  // A blocked `until` cell is never settled either.
+  EXPECT_EQ(igv::mapping::geodesic_distance_until(grid, {{80, 100}}, {0, 0}, 0.0), full);
+}
+
+TEST(Geodesic, UntilRejectsACellOffTheGridOrABadMargin) {
+  std::vector<std::uint8_t> free(100, 1);
+  const NavGrid grid{free.data(), 10, 10, 0.1};
+  EXPECT_THROW(igv::mapping::geodesic_distance_until(grid, {{0, 0}}, {10, 0}, 0.0), std::invalid_argument);
+  EXPECT_THROW(igv::mapping::geodesic_distance_until(grid, {{0, 0}}, {0, 0}, -0.1), std::invalid_argument);
+  EXPECT_THROW(igv::mapping::geodesic_distance_until(grid, {{0, 0}}, {0, 0}, std::nan("")),
+               std::invalid_argument);
+}

@@ -201,6 +201,7 @@ def test_every_layer_is_discovered() -> None:
         ("InfoGainMap", "refresh"),
         ("BoxWorld", "render"),
         ("igv._core.mapping", "geodesic_distance"),
+        ("igv._core.mapping", "geodesic_distance_until"),
         ("igv._core.mapping", "geodesic_path"),
         ("IgvPlanner", "plan"),
         ("InstanceMerger", "add_frame"),

@@ -72,10 +72,13 @@ void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
   }
 }
 
-// Multi-source Dijkstra in cell units; stops early once `stop` (if >= 0) is settled.
+// Multi-source Dijkstra in cell units. Once `stop` (if >= 0) is settled at d: with a negative
+// stop_margin it ends there; otherwise it goes on until the next cell to settle lies beyond d + stop_margin
+// (cells), and every cell not settled by then (tentative values included) is set to +inf. The cells it
+// settles, and the order it settles them in, are those of the search without a stop.
 // parent (optional) receives the predecessor cell index of each reached cell.
 std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sources, long stop,
-                             std::vector<long>* parent) {
+                             std::vector<long>* parent, double stop_margin = -1.0) {
   const long n = static_cast<long>(grid.height) * grid.width;
   std::vector<double> dist(static_cast<std::size_t>(n), std::numeric_limits<double>::infinity());
   if (parent) parent->assign(static_cast<std::size_t>(n), -1);
@@ -86,11 +89,16 @@ std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sourc
     dist[k] = 0.0;
     open.emplace(0.0, k);
   }
+  double limit = std::numeric_limits<double>::infinity();
   while (!open.empty()) {
     const auto [d, k] = open.top();
+    if (d > limit) break;  // the first cell beyond the margin: no later one can lie within it
     open.pop();
     if (d > dist[k]) continue;  // stale entry
-    if (k == stop) break;
+    if (k == stop) {
+      if (stop_margin < 0.0) break;
+      limit = d + stop_margin;
+    }
     const int row = static_cast<int>(k / grid.width), col = static_cast<int>(k % grid.width);
     for (const Move& m : moves()) {
       const int r2 = row + m.dr, c2 = col + m.dc;
@@ -107,7 +115,19 @@ std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sourc
       open.emplace(nd, k2);
     }
   }
+  if (std::isfinite(limit)) {
+    for (double& d : dist) {
+      if (d > limit) d = std::numeric_limits<double>::infinity();  // tentative only, or never reached
+    }
+  }
   return dist;
+}
+
+std::vector<float> to_metres(const std::vector<double>& cells, double resolution) {
+  std::vector<float> metres(cells.size());
+  std::transform(cells.begin(), cells.end(), metres.begin(),
+                 [&](double d) { return static_cast<float>(d * resolution); });
+  return metres;
 }
 
 }  // namespace
@@ -136,11 +156,24 @@ std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<Cell
   grid.validate();
   for (std::size_t i = 0; i < sources.size(); ++i)
     check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
-  const std::vector<double> cells = dijkstra(grid, sources, -1, nullptr);
-  std::vector<float> metres(cells.size());
-  std::transform(cells.begin(), cells.end(), metres.begin(),
-                 [&](double d) { return static_cast<float>(d * grid.resolution); });
-  return metres;
+  return to_metres(dijkstra(grid, sources, -1, nullptr), grid.resolution);
+}
+
+std::vector<float> geodesic_distance_until(const NavGrid& grid, const std::vector<Cell>& sources, Cell until,
+                                           double margin) {
+  grid.validate();
+  for (std::size_t i = 0; i < sources.size(); ++i)
+    check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
+  if (until.row < 0 || until.col < 0 || until.row >= grid.height || until.col >= grid.width) {
+    throw std::invalid_argument("until (row=" + std::to_string(until.row) +
+                                ", col=" + std::to_string(until.col) + ") lies outside the " +
+                                std::to_string(grid.height) + "x" + std::to_string(grid.width) + " grid");
+  }
+  if (!std::isfinite(margin) || margin < 0.0) {
+    throw std::invalid_argument("margin must be finite and >= 0 (metres), got " + std::to_string(margin));
+  }
+  const long stop = static_cast<long>(until.row) * grid.width + until.col;
+  return to_metres(dijkstra(grid, sources, stop, nullptr, margin / grid.resolution), grid.resolution);
 }
 
 std::vector<Cell> geodesic_path(const NavGrid& grid, Cell start, Cell goal) {

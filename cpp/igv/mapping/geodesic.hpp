@@ -48,6 +48,16 @@ struct NavGrid {
 // std::invalid_argument naming the source index when a source lies outside the grid or on a blocked cell.
 std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<Cell>& sources);
 
+// The same distances, settled only as far as one cell needs them: once `until` is settled at distance d,
+// the search stops at the first cell farther than d + margin (metres). Every cell within d + margin of the
+// sources gets exactly (bit for bit) the value geodesic_distance() gives it, every other cell +inf; when
+// `until` is unreachable or blocked the whole reachable region is settled, as in geodesic_distance().
+// So a caller that reads the field only around `until` (the robot's cell) gets the full field's
+// answer there at a fraction of the cost. Throws like geodesic_distance, and std::invalid_argument for
+// `until` off the grid or a margin that is not finite and >= 0.
+std::vector<float> geodesic_distance_until(const NavGrid& grid, const std::vector<Cell>& sources, Cell until,
+                                           double margin);
+
 // A shortest path from start to goal as waypoint cells (start first, goal last); consecutive
 // waypoints are one move apart (at most 3 cells), the straight segment between them free.
 // Empty when the goal is unreachable. Throws like geodesic_distance for bad start/goal.

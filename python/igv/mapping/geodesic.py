@@ -19,16 +19,29 @@ OPEN_SPACE_ERROR_BOUND = 1.0 / math.cos(0.5 * math.atan(1.0 / 3.0)) - 1.0
 
 
 def geodesic_distance(
-    free: np.ndarray, sources: np.ndarray | Sequence[Sequence[int]], resolution: float
+    free: np.ndarray,
+    sources: np.ndarray | Sequence[Sequence[int]],
+    resolution: float,
+    *,
+    until: Sequence[int] | None = None,
+    margin: float = 0.0,
 ) -> np.ndarray:
     """(H, W) float32 metres from the nearest of ``sources`` ((N, 2) int (row, col)) over the cells where
     ``free`` (H, W) is true; +inf where unreachable or blocked. ValueError names a source that is off the
-    grid or on a blocked cell."""
+    grid or on a blocked cell.
+
+    ``until`` (row, col): settle only the cells within d(until) + ``margin`` metres of the sources, each
+    exactly as without ``until``, and leave +inf elsewhere (the whole reachable region when ``until`` is
+    unreachable): enough for a caller that reads the field around that cell, for a fraction of the cost."""
     free_u8 = _as_mask(free)
     src = np.asarray(sources, dtype=np.int32)
     if src.size == 0:
         src = np.zeros((0, 2), dtype=np.int32)
-    return native_core().mapping.geodesic_distance(free_u8, src, float(resolution))
+    mapping = native_core().mapping
+    if until is None:
+        return mapping.geodesic_distance(free_u8, src, float(resolution))
+    cell = np.asarray(until, dtype=np.int32)
+    return mapping.geodesic_distance_until(free_u8, src, float(resolution), cell, float(margin))
 
 
 def geodesic_path(

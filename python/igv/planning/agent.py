@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from igv.core.motion import MAX_TURN, STOP, Action
+from igv.core.motion import MAX_FORWARD, MAX_TURN, STOP, Action
 from igv.core.observation import CameraConfig, Observation
 from igv.mapping.geodesic import geodesic_distance
 from igv.mapping.state import MapConfig, MapState
@@ -127,6 +127,7 @@ class GoalTracker:
         self.deferred = 0  # goals dropped for want of a path (defer_unreachable_goals)
         self._field: np.ndarray | None = None
         self._field_age = 0
+        self._field_inputs: tuple[np.ndarray, np.ndarray] | None = None  # (free, sources) of a settled field
 
     def _blacklisted(self, xy: np.ndarray, det=None) -> bool:
         """Whether ``xy`` lies in a rejected spot. A trustworthy detection as confident as close-range
@@ -221,38 +222,79 @@ class GoalTracker:
         """Descend a geodesic field from the approach cells (refreshed every few steps)."""
         maps, cfg = self.maps, self.config
         if self._field is None or self._field_age >= cfg.approach_replan_steps:
-            self._field = self._approach_field()
+            self._field = self._approach_field(pose)
             self._field_age = 0
         self._field_age += 1
         if self._field is None:
             return None
-        row, col = maps.cell_of(pose[:2])
-        r = max(1, int(round(cfg.lookahead / maps.grid.resolution)))
-        r0, r1 = max(0, row - r), min(maps.grid.height, row + r + 1)
-        c0, c1 = max(0, col - r), min(maps.grid.width, col + r + 1)
-        window = self._field[r0:r1, c0:c1]
+        window, r0, c0 = self._window_around(pose)
+        if not np.isfinite(window).any() and self._field_inputs is not None:
+            # The field was settled around an earlier pose only: settle it everywhere, on the same map.
+            self._field = geodesic_distance(*self._field_inputs, maps.grid.resolution)
+            self._field_inputs = None
+            window, r0, c0 = self._window_around(pose)
         if not np.isfinite(window).any():
             return None
         best = np.unravel_index(int(np.argmin(window)), window.shape)
         cell = np.array([[best[0] + r0, best[1] + c0]], dtype=np.int32)
         return maps.grid.cell_to_world(cell)[0]
 
-    def _approach_field(self) -> np.ndarray | None:
-        maps, goal = self.maps, self.goal
-        centres = _cell_centres(maps.grid)
-        near = np.linalg.norm(centres - goal.position[None, None, :], axis=2) <= self.config.approach_radius
-        sources = np.argwhere(near & (maps.navigable > 0)).astype(np.int32)
+    def _window_around(self, pose: np.ndarray) -> tuple[np.ndarray, int, int]:
+        """The field within the lookahead of the robot's cell, and the window's first row and column."""
+        maps = self.maps
+        row, col = maps.cell_of(pose[:2])
+        r = max(1, int(round(self.config.lookahead / maps.grid.resolution)))
+        r0, r1 = max(0, row - r), min(maps.grid.height, row + r + 1)
+        c0, c1 = max(0, col - r), min(maps.grid.width, col + r + 1)
+        return self._field[r0:r1, c0:c1], r0, c0
+
+    def _approach_field(self, pose: np.ndarray) -> np.ndarray | None:
+        """Geodesic distance to the approach cells, settled as far as the robot's next few steps need.
+
+        Only the window around the robot is read (``_next_waypoint``), and until the next refresh the robot
+        moves at most approach_replan_steps * MAX_FORWARD, so the field is settled to the robot cell's
+        distance plus that and the window's span: every value read is the whole-map field's, at a cost
+        that grows with the distance to the goal rather than the map. ``_field_inputs`` keeps the map the
+        field was made on, to settle it everywhere should the robot leave that range (a bump, a slide)."""
+        maps, goal, cfg = self.maps, self.goal, self.config
+        self._field_inputs = None
+        sources = self._approach_cells()
+        free = maps.navigable
         if len(sources) == 0:
             # The approach region is still unknown: head for the goal itself through known free space.
             row, col = maps.cell_of(goal.position)
             if not (0 <= row < maps.grid.height and 0 <= col < maps.grid.width):
                 return None
-            passable = maps.navigable.copy()
-            passable[maps.projection < 0] = 1  # optimistic about unknown cells near the goal
-            passable[row, col] = 1
-            field = geodesic_distance(passable, np.array([[row, col]], dtype=np.int32), maps.grid.resolution)
-            return field if np.isfinite(field).any() else None
-        return geodesic_distance(maps.navigable, sources, maps.grid.resolution)
+            free = maps.navigable.copy()
+            free[maps.projection < 0] = 1  # optimistic about unknown cells near the goal
+            free[row, col] = 1
+            sources = np.array([[row, col]], dtype=np.int32)
+        else:
+            free = free.copy()  # the map the field is made on (the layer is updated in place)
+        robot = maps.cell_of(pose[:2])
+        margin = cfg.approach_replan_steps * MAX_FORWARD + 2.0 * math.sqrt(2.0) * cfg.lookahead
+        if not (0 <= robot[0] < maps.grid.height and 0 <= robot[1] < maps.grid.width):
+            field, self._field_inputs = geodesic_distance(free, sources, maps.grid.resolution), None
+        else:
+            field = geodesic_distance(free, sources, maps.grid.resolution, until=robot, margin=margin)
+            self._field_inputs = (free, sources)
+        return field if np.isfinite(field).any() else None
+
+    def _approach_cells(self) -> np.ndarray:
+        """(K, 2) int32 navigable cells whose centre lies within approach_radius of the goal, row-major.
+        Only the disc's bounding box (plus a cell) is tested, not the whole map."""
+        maps, radius = self.maps, self.config.approach_radius
+        goal = self.goal.position
+        lo = maps.cell_of(goal - radius)
+        hi = maps.cell_of(goal + radius)
+        r0, r1 = max(0, int(lo[0]) - 1), min(maps.grid.height, int(hi[0]) + 2)
+        c0, c1 = max(0, int(lo[1]) - 1), min(maps.grid.width, int(hi[1]) + 2)
+        if r0 >= r1 or c0 >= c1:
+            return np.zeros((0, 2), dtype=np.int32)
+        centres = _cell_centres(maps.grid)[r0:r1, c0:c1]
+        near = np.linalg.norm(centres - goal[None, None, :], axis=2) <= radius
+        cells = np.argwhere(near & (maps.navigable[r0:r1, c0:c1] > 0))
+        return (cells + np.array([r0, c0])).astype(np.int32)
 
 
 _CENTRES_CACHE: dict[tuple, np.ndarray] = {}
