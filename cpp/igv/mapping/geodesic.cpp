@@ -72,6 +72,44 @@ void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
   }
 }
 
+// The grid with kPad blocked cells around it, so that a move (at most 3 cells) never needs a bounds
+// check: a cell off the grid reads as blocked, as NavGrid::is_free says. Indices are row-major in the padded
+// grid, which orders cells as the unpadded row-major index does (the heap's tie-break stays the same).
+constexpr int kPad = 3;
+
+struct PaddedGrid {
+  int width;  // padded
+  std::vector<std::uint8_t> free;
+
+  explicit PaddedGrid(const NavGrid& grid)
+      : width(grid.width + 2 * kPad),
+        free(static_cast<std::size_t>(grid.height + 2 * kPad) * (grid.width + 2 * kPad), 0) {
+    for (int r = 0; r < grid.height; ++r) {
+      const std::uint8_t* row = grid.free + static_cast<std::size_t>(r) * grid.width;
+      std::uint8_t* out = &free[index(r, 0)];
+      for (int c = 0; c < grid.width; ++c) out[c] = row[c] != 0;
+    }
+  }
+  long index(int row, int col) const { return static_cast<long>(row + kPad) * width + col + kPad; }
+};
+
+// A move as index offsets in the padded grid.
+struct MoveOffsets {
+  long target;
+  double length;
+  std::vector<long> swept;
+};
+
+std::vector<MoveOffsets> move_offsets(int padded_width) {
+  std::vector<MoveOffsets> out;
+  for (const Move& m : moves()) {
+    MoveOffsets o{static_cast<long>(m.dr) * padded_width + m.dc, m.length, {}};
+    for (const auto& [r, c] : m.swept) o.swept.push_back(static_cast<long>(r) * padded_width + c);
+    out.push_back(std::move(o));
+  }
+  return out;
+}
+
 // Multi-source Dijkstra in cell units. Once `stop` (if >= 0) is settled at d: with a negative
 // stop_margin it ends there; otherwise it goes on until the next cell to settle lies beyond d + stop_margin
 // (cells), and every cell not settled by then (tentative values included) is set to +inf. The cells it
@@ -79,48 +117,60 @@ void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
 // parent (optional) receives the predecessor cell index of each reached cell.
 std::vector<double> dijkstra(const NavGrid& grid, const std::vector<Cell>& sources, long stop,
                              std::vector<long>* parent, double stop_margin = -1.0) {
-  const long n = static_cast<long>(grid.height) * grid.width;
-  std::vector<double> dist(static_cast<std::size_t>(n), std::numeric_limits<double>::infinity());
-  if (parent) parent->assign(static_cast<std::size_t>(n), -1);
+  const PaddedGrid padded(grid);
+  const std::vector<MoveOffsets> offsets = move_offsets(padded.width);
+  const std::uint8_t* free = padded.free.data();
+  std::vector<double> dist(padded.free.size(), std::numeric_limits<double>::infinity());
+  std::vector<long> from;
+  if (parent) from.assign(padded.free.size(), -1);
   using Entry = std::pair<double, long>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
   for (const auto& s : sources) {
-    const long k = static_cast<long>(s.row) * grid.width + s.col;
+    const long k = padded.index(s.row, s.col);
     dist[k] = 0.0;
     open.emplace(0.0, k);
   }
+  const long stop_k =
+      stop >= 0 ? padded.index(static_cast<int>(stop / grid.width), static_cast<int>(stop % grid.width)) : -1;
   double limit = std::numeric_limits<double>::infinity();
   while (!open.empty()) {
     const auto [d, k] = open.top();
     if (d > limit) break;  // the first cell beyond the margin: no later one can lie within it
     open.pop();
     if (d > dist[k]) continue;  // stale entry
-    if (k == stop) {
+    if (k == stop_k) {
       if (stop_margin < 0.0) break;
       limit = d + stop_margin;
     }
-    const int row = static_cast<int>(k / grid.width), col = static_cast<int>(k % grid.width);
-    for (const Move& m : moves()) {
-      const int r2 = row + m.dr, c2 = col + m.dc;
-      if (!grid.is_free(r2, c2)) continue;
-      const long k2 = static_cast<long>(r2) * grid.width + c2;
+    for (const MoveOffsets& m : offsets) {
+      const long k2 = k + m.target;
+      if (!free[k2]) continue;
       const double nd = d + m.length;
       if (nd >= dist[k2]) continue;
-      const bool clear = std::all_of(m.swept.begin(), m.swept.end(), [&](const auto& o) {
-        return grid.is_free(row + o.first, col + o.second);
-      });
+      const bool clear =
+          std::all_of(m.swept.begin(), m.swept.end(), [&](long o) { return free[k + o] != 0; });
       if (!clear) continue;
       dist[k2] = nd;
-      if (parent) (*parent)[k2] = k;
+      if (parent) from[k2] = k;
       open.emplace(nd, k2);
     }
   }
-  if (std::isfinite(limit)) {
-    for (double& d : dist) {
-      if (d > limit) d = std::numeric_limits<double>::infinity();  // tentative only, or never reached
+  // Back to the unpadded layout (and parents to unpadded indices).
+  std::vector<double> out(static_cast<std::size_t>(grid.height) * grid.width);
+  if (parent) parent->assign(out.size(), -1);
+  for (int r = 0; r < grid.height; ++r) {
+    for (int c = 0; c < grid.width; ++c) {
+      const long k = padded.index(r, c);
+      double v = dist[k];
+      if (v > limit) v = std::numeric_limits<double>::infinity();  // tentative only, or never reached
+      out[static_cast<std::size_t>(r) * grid.width + c] = v;
+      if (parent && from[k] >= 0) {
+        const long pr = from[k] / padded.width - kPad, pc = from[k] % padded.width - kPad;
+        (*parent)[static_cast<std::size_t>(r) * grid.width + c] = pr * grid.width + pc;
+      }
     }
   }
-  return dist;
+  return out;
 }
 
 std::vector<float> to_metres(const std::vector<double>& cells, double resolution) {
