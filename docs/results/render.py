@@ -70,6 +70,10 @@ BLOCKS = {
         "gibson_seed2_s11_defaults", "gibson_seed2_s11_ptarget", IGV3[:2]
     ),
     "large-seed3-probe-by-target-now": _pair("large_seed3_s11_defaults", "large_seed3_s11_ptarget", IGV3),
+    # the stop radius (agent.stop_radius 0.95) on the same three development sets
+    "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
+    "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
+    "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
     "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
