@@ -259,25 +259,22 @@ class GoalTracker:
         maps, goal, cfg = self.maps, self.goal, self.config
         self._field_inputs = None
         sources = self._approach_cells()
-        free = maps.navigable
+        free = maps.navigable.copy()  # the map the field is made on (the layer is updated in place)
         if len(sources) == 0:
             # The approach region is still unknown: head for the goal itself through known free space.
             row, col = maps.cell_of(goal.position)
             if not (0 <= row < maps.grid.height and 0 <= col < maps.grid.width):
                 return None
-            free = maps.navigable.copy()
             free[maps.projection < 0] = 1  # optimistic about unknown cells near the goal
             free[row, col] = 1
             sources = np.array([[row, col]], dtype=np.int32)
-        else:
-            free = free.copy()  # the map the field is made on (the layer is updated in place)
         robot = maps.cell_of(pose[:2])
-        margin = cfg.approach_replan_steps * MAX_FORWARD + 2.0 * math.sqrt(2.0) * cfg.lookahead
-        if not (0 <= robot[0] < maps.grid.height and 0 <= robot[1] < maps.grid.width):
-            field, self._field_inputs = geodesic_distance(free, sources, maps.grid.resolution), None
-        else:
+        if 0 <= robot[0] < maps.grid.height and 0 <= robot[1] < maps.grid.width:
+            margin = cfg.approach_replan_steps * MAX_FORWARD + 2.0 * math.sqrt(2.0) * cfg.lookahead
             field = geodesic_distance(free, sources, maps.grid.resolution, until=robot, margin=margin)
             self._field_inputs = (free, sources)
+        else:  # off the grid: nothing to settle around
+            field = geodesic_distance(free, sources, maps.grid.resolution)
         return field if np.isfinite(field).any() else None
 
     def _approach_cells(self) -> np.ndarray:
