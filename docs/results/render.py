@@ -71,6 +71,7 @@ BLOCKS = {
     ),
     "large-seed3-probe-by-target-now": _pair("large_seed3_s11_defaults", "large_seed3_s11_ptarget", IGV3),
     # the stop radius (agent.stop_radius 0.95) on the same three development sets
+    "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
     "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
     "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
     "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
@@ -214,6 +215,8 @@ SUMMARY_BLOCKS = {
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
     "large-heldout-final": ("large_heldout_final/summary.json", "1"),
+    # the reported runs again with agent.stop_radius 0.95 (the next default), on their own episodes
+    "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
 }
 
 
