@@ -72,6 +72,7 @@ BLOCKS = {
     "large-seed3-probe-by-target-now": _pair("large_seed3_s11_defaults", "large_seed3_s11_ptarget", IGV3),
     # the stop radius (agent.stop_radius 0.95) on the same three development sets
     "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
+    "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
     "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
     "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
     "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
@@ -217,6 +218,7 @@ SUMMARY_BLOCKS = {
     "large-heldout-final": ("large_heldout_final/summary.json", "1"),
     # the reported runs again with agent.stop_radius 0.95 (the next default), on their own episodes
     "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
+    "gibson-96-seed1-stop": ("gibson_96_seed1_stop/summary.json", "1"),
 }
 
 
@@ -791,6 +793,7 @@ POOLED_BLOCKS = {
     # name -> (record files of independent draws, level): their episodes pooled, igv-rrt paired with each
     # method on every episode of every draw (an episode id is only unique within its draw)
     "gibson-pooled": (("gibson_96/results.jsonl.gz", "gibson_96_seed1/results.jsonl.gz"), 1.0),
+    "gibson-pooled-stop": (("gibson_96_stop/results.jsonl.gz", "gibson_96_seed1_stop/results.jsonl.gz"), 1.0),
 }
 
 
