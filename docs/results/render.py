@@ -73,6 +73,7 @@ BLOCKS = {
     # the stop radius (agent.stop_radius 0.95) on the same three development sets
     "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
     "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
+    "large-heldout-stop-effect": _pair("large_heldout_final", "large_heldout_stop", EVERY_ROW),
     "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
     "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
     "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
@@ -219,6 +220,7 @@ SUMMARY_BLOCKS = {
     # the reported runs again with agent.stop_radius 0.95 (the next default), on their own episodes
     "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
     "gibson-96-seed1-stop": ("gibson_96_seed1_stop/summary.json", "1"),
+    "large-heldout-stop": ("large_heldout_stop/summary.json", "1"),
 }
 
 
