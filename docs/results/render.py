@@ -74,6 +74,7 @@ BLOCKS = {
     "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
     "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
     "large-heldout-stop-effect": _pair("large_heldout_final", "large_heldout_stop", EVERY_ROW),
+    "protocol-stop-effect": _pair("protocol_sight", "protocol_stop", EVERY_ROW),
     "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
     "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
     "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
@@ -99,6 +100,7 @@ BLOCKS = {
     ),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
     "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_sight/{RECORDS}", IGV4, None),
+    "dev-protocol-stop-regression": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_stop/{RECORDS}", IGV4, None),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
@@ -221,6 +223,7 @@ SUMMARY_BLOCKS = {
     "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
     "gibson-96-seed1-stop": ("gibson_96_seed1_stop/summary.json", "1"),
     "large-heldout-stop": ("large_heldout_stop/summary.json", "1"),
+    "protocol-stop": ("protocol_stop/summary.json", "1"),
 }
 
 
@@ -714,6 +717,13 @@ MARGIN_BLOCKS = {
         ("large houses, held-out episodes (seed 2)", "large_heldout_final/summary.json", "1", "large"),
         ("Gibson floors", "gibson_96/summary.json", "1", None),
         ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1/summary.json", "1", None),
+    ),
+    # the same with agent.stop_radius 0.95 (the reruns of the section on the stop radius)
+    "scale-margins-stop": (
+        ("small houses (dev protocol)", "protocol_stop/summary.json", "1", "small"),
+        ("large houses, held-out episodes (seed 2)", "large_heldout_stop/summary.json", "1", "large"),
+        ("Gibson floors", "gibson_96_stop/summary.json", "1", None),
+        ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1_stop/summary.json", "1", None),
     ),
 }
 
