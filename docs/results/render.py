@@ -71,13 +71,14 @@ BLOCKS = {
     ),
     "large-seed3-probe-by-target-now": _pair("large_seed3_s11_defaults", "large_seed3_s11_ptarget", IGV3),
     # the stop radius (agent.stop_radius 0.95) on the same three development sets
+    "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
+    "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
+    "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
+    # ... and on the reported runs' own episodes, against the same runs at the code's default
     "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
     "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
     "large-heldout-stop-effect": _pair("large_heldout_final", "large_heldout_stop", EVERY_ROW),
     "protocol-stop-effect": _pair("protocol_sight", "protocol_stop", EVERY_ROW),
-    "train-stop-now": _pair("train_s11_defaults", "train_s12_stop", IGV3[:2]),
-    "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
-    "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
     "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),

@@ -60,16 +60,25 @@ const std::vector<Move>& moves() {
   return table;
 }
 
-void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
+void check_in_grid(const NavGrid& grid, const Cell& s, const std::string& name) {
   if (s.row < 0 || s.col < 0 || s.row >= grid.height || s.col >= grid.width) {
     throw std::invalid_argument(name + " (row=" + std::to_string(s.row) + ", col=" + std::to_string(s.col) +
                                 ") lies outside the " + std::to_string(grid.height) + "x" +
                                 std::to_string(grid.width) + " grid");
   }
+}
+
+void check_source(const NavGrid& grid, const Cell& s, const std::string& name) {
+  check_in_grid(grid, s, name);
   if (!grid.is_free(s.row, s.col)) {
     throw std::invalid_argument(name + " (row=" + std::to_string(s.row) + ", col=" + std::to_string(s.col) +
                                 ") lies on a blocked cell");
   }
+}
+
+void check_sources(const NavGrid& grid, const std::vector<Cell>& sources) {
+  for (std::size_t i = 0; i < sources.size(); ++i)
+    check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
 }
 
 // The grid with kPad blocked cells around it, so that a move (at most 3 cells) never needs a bounds
@@ -204,21 +213,15 @@ void NavGrid::validate() const {
 
 std::vector<float> geodesic_distance(const NavGrid& grid, const std::vector<Cell>& sources) {
   grid.validate();
-  for (std::size_t i = 0; i < sources.size(); ++i)
-    check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
+  check_sources(grid, sources);
   return to_metres(dijkstra(grid, sources, -1, nullptr), grid.resolution);
 }
 
 std::vector<float> geodesic_distance_until(const NavGrid& grid, const std::vector<Cell>& sources, Cell until,
                                            double margin) {
   grid.validate();
-  for (std::size_t i = 0; i < sources.size(); ++i)
-    check_source(grid, sources[i], "sources[" + std::to_string(i) + "]");
-  if (until.row < 0 || until.col < 0 || until.row >= grid.height || until.col >= grid.width) {
-    throw std::invalid_argument("until (row=" + std::to_string(until.row) +
-                                ", col=" + std::to_string(until.col) + ") lies outside the " +
-                                std::to_string(grid.height) + "x" + std::to_string(grid.width) + " grid");
-  }
+  check_sources(grid, sources);
+  check_in_grid(grid, until, "until");
   if (!std::isfinite(margin) || margin < 0.0) {
     throw std::invalid_argument("margin must be finite and >= 0 (metres), got " + std::to_string(margin));
   }
