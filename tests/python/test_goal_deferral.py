@@ -85,10 +85,13 @@ def test_default_defers_pathless_goals_and_keeps_rejected_spots_closed():
         (0.95, 2.9, 0.0, False),  # 1.1 m: beyond stop_radius
         (None, 3.3, 0.0, True),  # 0.7 m: inside approach_radius, the default STOP
         (0.5, 3.3, 0.0, True),  # a radius below approach_radius does not undo the default STOP
+        ("default", 3.1, 0.0, True),  # the default radius (0.95 m) STOPs at 0.9 m
+        ("default", 2.9, 0.0, False),  # ... and not at 1.1 m
     ],
 )
 def test_a_confirmed_goal_within_stop_radius_ends_the_search(stop_radius, x, facing, stops):
-    goals = GoalTracker(_maps(free=True), AgentConfig(stop_radius=stop_radius))
+    config = AgentConfig() if stop_radius == "default" else AgentConfig(stop_radius=stop_radius)
+    goals = GoalTracker(_maps(free=True), config)
     goals.observe([detection_at((4.0, 2.0))])
     action = goals.act(np.array([x, 2.0, facing]), seen_now=True)
     assert action.stop == stops

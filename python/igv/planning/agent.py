@@ -44,12 +44,13 @@ class AgentConfig(BaseModel):
     initial_spin_steps: int = Field(12, ge=0, description="30-degree turns before planning (a 360 look)")
     approach_radius: float = Field(0.8, gt=0, description="stop this close to the detected object centre")
     stop_radius: float | None = Field(
-        None,
+        0.95,
         gt=0,
         description="STOP as soon as the goal is seen and confirmed (verify_score) this close to its centre, "
         "facing it, instead of closing in to approach_radius first (None, or less: approach_radius). "
         "Closing in can lose an object on furniture behind the furniture's edge; keep it within the task's "
-        "success distance",
+        "success distance (1.0 m). 0.95 lost no success on the train, Gibson and large-house dev sets "
+        "(docs/results.md, 'The stop radius at today's defaults')",
     )
     verify_frames: int = Field(3, ge=1, description="frames facing a goal without seeing it -> blacklist")
     goal_match_radius: float = Field(0.6, gt=0, description="a detection within this of the goal confirms it")
