@@ -18,7 +18,7 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
 * ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
   same frames on its own grid (map size alone).
 
-Targets: agent step <= 5 ms median CPU (issue 17); the scaling ratios <= 1.3.
+Targets: agent step <= 5 ms median CPU over every step of the episodes (issue 17); the scaling ratios <= 1.3.
 
     .venv/bin/python benchmarks/bench_agent.py --json outputs/bench/bench_agent.json
 """
@@ -112,6 +112,9 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
         "mapping_replay_cpu_ms": spread(mapping_cpu),
         "caption_forwards": caption_split(agent_wall, agent_cpu, new_texts),
         "_mapping_cpu": mapping_cpu,
+        "_agent_cpu": agent_cpu,
+        "_agent_wall": agent_wall,
+        "_new_texts": new_texts,
         "_frames": frames,
         "_v_obs": list(agent.trace.v_obs),
         "_setup": setup,
@@ -153,6 +156,24 @@ def caption_summary(rows: list[dict]) -> dict:
     return out
 
 
+def pooled_steps(rows: list[dict]) -> dict:
+    """Medians over every step of every episode, each step counted once (the headline figures): an
+    episode that succeeds at its 11th step, all of it the initial 360 look with a new caption view per
+    turn, weighs 11 steps and not as much as a 200-step search, as it would in a median of medians."""
+    cpu, wall = (np.concatenate([r[f"_agent_{clock}"] for r in rows]) for clock in ("cpu", "wall"))
+    cached = np.concatenate([np.asarray(r["_new_texts"]) == 0 for r in rows])
+
+    def median(values: np.ndarray) -> float | None:
+        return round(float(np.median(values)), 3) if len(values) else None
+
+    return {
+        "agent_step_cpu_median_ms": median(cpu),
+        "agent_step_wall_median_ms": median(wall),
+        "agent_step_cpu_without_forward_median_ms": median(cpu[cached]),
+        "agent_step_wall_without_forward_median_ms": median(wall[cached]),
+    }
+
+
 def grid_scaling(small: dict, large_grid_shape: list[int]) -> dict:
     """The small house's frames on its own grid and on a grid of the large house's size (same frames)."""
     config = RunConfig()
@@ -181,13 +202,14 @@ def public(row: dict) -> dict:
 
 
 def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list[dict]:
-    """The README rows: the whole agent step (CPU median over the episodes' medians, one core) and the
-    per-step mapping cost of the 168 m2 house against the 26 m2 one (each on its own frames)."""
-    walls = [r["agent_step_wall_ms"]["median"] for r in rows]
+    """The README rows: the whole agent step (CPU median over every step of the episodes, one core) and
+    the per-step mapping cost of the 168 m2 house against the 26 m2 one (each on its own frames)."""
+    walls = [r["agent_step_wall_ms"]["median"] for r in rows]  # the episodes' medians: the spread
+    split = pooled_steps(rows)
     out = [
         readme_row(
             f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes",
-            float(np.median(walls)),
+            split["agent_step_wall_median_ms"],
             "ms",
             low=min(walls),
             high=max(walls),
@@ -196,8 +218,7 @@ def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list
             met=step_cpu <= TARGET_STEP_CPU_MS,
         )
     ]
-    split = caption_summary(rows)
-    share = split["share_steps_with_text_forward"]
+    share = caption_summary(rows)["share_steps_with_text_forward"]
     if split["agent_step_cpu_without_forward_median_ms"] is not None:
         out.append(
             readme_row(
@@ -261,21 +282,24 @@ def main() -> None:
             f"{r['episode']:34s} {r['steps']:5d} {r['agent_step_cpu_ms']['median']:8.2f} "
             f"{r['agent_step_wall_ms']['median']:8.2f} {r['mapping_replay_cpu_ms']['median']:8.2f}  {stages}"
         )
-    step_cpu = float(np.median([r["agent_step_cpu_ms"]["median"] for r in rows]))
+    pooled = pooled_steps(rows)
+    step_cpu = pooled["agent_step_cpu_median_ms"]
+    by_episode = caption_summary(rows)
     summary = {
-        "agent_step_cpu_median_ms": round(step_cpu, 3),
-        "agent_step_wall_median_ms": round(
-            float(np.median([r["agent_step_wall_ms"]["median"] for r in rows])), 3
-        ),
+        **pooled,
         "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
-        **caption_summary(rows),
+        "share_steps_with_text_forward": by_episode.pop("share_steps_with_text_forward"),
+        "agent_step_cpu_median_of_episode_medians_ms": round(
+            float(np.median([r["agent_step_cpu_ms"]["median"] for r in rows])), 3
+        ),
+        **{k.replace("_median_ms", "_median_of_episode_medians_ms"): v for k, v in by_episode.items()},
     }
     print(
-        f"agent step median {step_cpu:.2f} ms CPU "
-        f"({'meets' if summary['meets_step_target'] else 'misses'} <= {TARGET_STEP_CPU_MS} ms); "
+        f"agent step median {step_cpu:.2f} ms CPU over all {sum(r['steps'] for r in rows)} steps "
+        f"({'meets' if summary['meets_step_target'] else 'misses'} <= {TARGET_STEP_CPU_MS} ms; median of the "
+        f"episodes' medians {summary['agent_step_cpu_median_of_episode_medians_ms']:.2f}); "
         f"{100 * summary['share_steps_with_text_forward']:.0f} % of the steps embed a new caption view, the "
-        f"others take {summary['agent_step_cpu_without_forward_median_ms']:.2f} ms CPU (median of the "
-        "episodes' medians)"
+        f"others take {summary['agent_step_cpu_without_forward_median_ms']:.2f} ms CPU"
     )
     if scaling:
         summary["mapping_scaling_houses"] = scaling["houses_ratio"]

@@ -79,6 +79,8 @@ BLOCKS = {
     "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
     "large-heldout-stop-effect": _pair("large_heldout_final", "large_heldout_stop", EVERY_ROW),
     "protocol-stop-effect": _pair("protocol_sight", "protocol_stop", EVERY_ROW),
+    "large-protocol-stop-effect": _pair("large_protocol_sight", "large_protocol_stop", EVERY_ROW, 1.0),
+    "large-protocol-stop-effect-r0": _pair("large_protocol_sight", "large_protocol_stop", EVERY_ROW, 0.0),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
     "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
@@ -101,7 +103,12 @@ BLOCKS = {
     ),
     # the small-house no-regression check: the protocol's straight-edge IGV rows against the final defaults
     "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_sight/{RECORDS}", IGV4, None),
-    "dev-protocol-stop-regression": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_stop/{RECORDS}", IGV4, None),
+    "dev-protocol-stop-regression": (
+        "protocol_tr0/igv_rows_results.jsonl.gz",
+        f"protocol_stop/{RECORDS}",
+        IGV4,
+        None,
+    ),
 }
 # Failure causes before / after (same pairs as the BLOCKS entry of the same name).
 CAUSE_BLOCKS = {
@@ -220,11 +227,13 @@ SUMMARY_BLOCKS = {
     "large-protocol": ("large_protocol_sight/summary.json", "1"),
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
     "large-heldout-final": ("large_heldout_final/summary.json", "1"),
-    # the reported runs again with agent.stop_radius 0.95 (the next default), on their own episodes
+    # the reported runs again with agent.stop_radius 0.95 (today's default), on their own episodes
     "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
     "gibson-96-seed1-stop": ("gibson_96_seed1_stop/summary.json", "1"),
     "large-heldout-stop": ("large_heldout_stop/summary.json", "1"),
     "protocol-stop": ("protocol_stop/summary.json", "1"),
+    "large-protocol-stop": ("large_protocol_stop/summary.json", "1"),
+    "large-protocol-stop-r0": ("large_protocol_stop/summary.json", "0"),
 }
 
 
@@ -634,28 +643,28 @@ README_MD = HERE.parents[1] / "README.md"
 GLANCE_ROWS = (
     (
         "search, the dev protocol (2-3 rooms): 300 episodes at relocation 1.0",
-        "protocol_sight/summary.json",
-        "the current defaults, all 8 methods",
+        "protocol_stop/summary.json",
+        "today's defaults, all 8 methods",
     ),
     (
         "search, large homes (4-10 rooms, houses_large_dev): 200 episodes at relocation 1.0",
-        "large_protocol_sight/summary.json",
-        "the current defaults, all 8 methods (the houses the large-home work was developed on)",
+        "large_protocol_stop/summary.json",
+        "today's defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
         "search, large homes, held-out episodes (seed 2 of the same houses, run once): 200 at relocation 1.0",
-        "large_heldout_final/summary.json",
-        "the current defaults, all 8 methods (episodes no development used)",
+        "large_heldout_stop/summary.json",
+        "today's defaults, all 8 methods (episodes no development used)",
     ),
     (
         "search, 96 episodes on the 25 Gibson train floors (real scans) at relocation 1.0",
-        "gibson_96/summary.json",
-        "the current defaults, all 8 methods",
+        "gibson_96_stop/summary.json",
+        "today's defaults, all 8 methods",
     ),
     (
         "search, 96 more Gibson episodes on the same floors (a second draw, seed 1) at relocation 1.0",
-        "gibson_96_seed1/summary.json",
-        "the current defaults, all 8 methods",
+        "gibson_96_seed1_stop/summary.json",
+        "today's defaults, all 8 methods",
     ),
 )
 
@@ -719,9 +728,10 @@ MARGIN_BLOCKS = {
         ("Gibson floors", "gibson_96/summary.json", "1", None),
         ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1/summary.json", "1", None),
     ),
-    # the same with agent.stop_radius 0.95 (the reruns of the section on the stop radius)
+    # the same with agent.stop_radius 0.95 (today's defaults: the reruns of the section on the stop radius)
     "scale-margins-stop": (
         ("small houses (dev protocol)", "protocol_stop/summary.json", "1", "small"),
+        ("large houses (houses_large_dev)", "large_protocol_stop/summary.json", "1", "large"),
         ("large houses, held-out episodes (seed 2)", "large_heldout_stop/summary.json", "1", "large"),
         ("Gibson floors", "gibson_96_stop/summary.json", "1", None),
         ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1_stop/summary.json", "1", None),
@@ -849,6 +859,51 @@ def render_pooled_block(name: str) -> str:
     return "\n".join(lines)
 
 
+TARGET_BLOCKS = {
+    # name -> columns (label, summary.json of `igv report`): the issue-15 targets that `igv report` checks
+    # at relocation 1.0 (summary "targets"), one column per run; the unmet ones with their figures below.
+    "targets-today": (
+        ("small houses", "protocol_stop/summary.json"),
+        ("large, seed 0", "large_protocol_stop/summary.json"),
+        ("large, held-out", "large_heldout_stop/summary.json"),
+        ("Gibson, seed 0", "gibson_96_stop/summary.json"),
+        ("Gibson, seed 1", "gibson_96_seed1_stop/summary.json"),
+    ),
+}
+
+
+def render_target_block(name: str) -> str:
+    columns = TARGET_BLOCKS[name]
+    checks = {
+        label: {t["target"]: t for t in json.loads((HERE / path).read_text(encoding="utf-8"))["targets"]}
+        for label, path in columns
+    }
+    targets = list(dict.fromkeys(t for label, _ in columns for t in checks[label]))
+    sources = ", ".join(f"`docs/results/{path}`" for _, path in columns)
+    lines = [
+        f"The targets as `igv report` checks them, from {sources}.",
+        "",
+        "| target | " + " | ".join(label for label, _ in columns) + " |",
+        "|---|" + "---|" * len(columns),
+    ]
+    for target in targets:
+        cells = [_verdict(checks[label].get(target)) for label, _ in columns]
+        lines.append(f"| {target} | " + " | ".join(cells) + " |")
+    missed = [
+        f"- {label}: {check['target']}: {check['detail']}"
+        for label, _ in columns
+        for check in checks[label].values()
+        if not check["met"]
+    ]
+    if missed:
+        lines += ["", "Not met, with `igv report`'s figures:", "", *missed]
+    return "\n".join(lines)
+
+
+def _verdict(check: dict | None) -> str:
+    return "–" if check is None else "met" if check["met"] else "**not met**"
+
+
 # Each kind of block: its names and the function that renders one of them.
 RENDERERS = (
     (BLOCKS, render_block),
@@ -862,6 +917,7 @@ RENDERERS = (
     (BUDGET_BLOCKS, render_budget_block),
     (MARGIN_BLOCKS, render_margin_block),
     (POOLED_BLOCKS, render_pooled_block),
+    (TARGET_BLOCKS, render_target_block),
 )
 ALL_BLOCKS = tuple(name for blocks, _ in RENDERERS for name in blocks)
 

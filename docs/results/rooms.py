@@ -25,12 +25,12 @@ METHODS = ("igv-rrt", "igm+vlm", "igm+explored", "igm-only", "vlfm", "frontier")
 # Room-count bins (the large houses have few houses per count, so neighbouring counts are pooled).
 BINS = ((2, 2), (3, 3), (4, 5), (6, 7), (8, 10))
 # (records files, houses file): every record of the files at LEVEL, pooled per room count. The small houses:
-# the dev protocol rerun at the final defaults (all 8 methods, one commit); the large ones: the seed-0
-# protocol and the seed-2 held-out run, both at the final defaults (independent draws of episodes).
+# the dev protocol at today's defaults (the stop radius; all 8 methods); the large ones: the seed-0
+# protocol and the seed-2 held-out run at the same defaults (independent draws of episodes).
 SOURCES = (
-    (("protocol_sight/results.jsonl.gz",), "houses_dev.jsonl.gz"),
+    (("protocol_stop/results.jsonl.gz",), "houses_dev.jsonl.gz"),
     (
-        ("large_protocol_sight/results.jsonl.gz", "large_heldout_final/results.jsonl.gz"),
+        ("large_protocol_stop/results.jsonl.gz", "large_heldout_stop/results.jsonl.gz"),
         "houses_large_dev.jsonl.gz",
     ),
 )
@@ -103,7 +103,8 @@ def plot(summary: dict, path: Path) -> None:
         ax.set_ylabel(f"{metric.upper()} (%)")
         ax.set_ylim(-2, 102)
         ax.set_title(
-            f"{metric.upper()} at relocation {summary['relocation']:g} (95% bootstrap CI; none for n < {MIN_PAIRS})",
+            f"{metric.upper()} at relocation {summary['relocation']:g} "
+            f"(95% bootstrap CI; none for n < {MIN_PAIRS})",
             fontsize=9,
         )
     axes[1].legend(fontsize=7)

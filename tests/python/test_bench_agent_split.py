@@ -51,3 +51,21 @@ def test_an_episode_where_every_step_embeds_has_no_cached_part() -> None:
     assert split["cpu_ms_without_forward"] is None
     rows = [{"steps": 1, "caption_forwards": split}]
     assert bench.caption_summary(rows)["agent_step_cpu_without_forward_median_ms"] is None
+
+
+def test_the_headline_step_median_counts_every_step_once() -> None:
+    """A short episode (3 steps at 15 ms, all embedding) beside a long one (7 steps, one embedding): the
+    pooled median is the mean of the 5th and 6th of the 10 sorted steps (3.5 and 4.0), not the median of
+    the two episodes' medians (15 and 3: 9.0); the no-forward median pools the long episode's six cached
+    steps only (2, 2.5, 3, 3, 3.5, 4: 3.0)."""
+    bench = _bench_agent()
+    long_cpu = [2.0, 3.0, 4.0, 9.0, 3.5, 2.5, 3.0]
+    rows = [
+        {"_agent_cpu": [15.0] * 3, "_agent_wall": [16.0] * 3, "_new_texts": [1, 2, 1]},
+        {"_agent_cpu": long_cpu, "_agent_wall": long_cpu, "_new_texts": [0, 0, 0, 1, 0, 0, 0]},
+    ]
+    pooled = bench.pooled_steps(rows)
+    assert pooled["agent_step_cpu_median_ms"] == 3.75
+    assert pooled["agent_step_wall_median_ms"] == 3.75
+    assert pooled["agent_step_cpu_without_forward_median_ms"] == 3.0
+    assert pooled["agent_step_wall_without_forward_median_ms"] == 3.0

@@ -374,3 +374,28 @@ def test_rooms_pools_every_record_file_of_a_houses_file(tmp_path, monkeypatch):
     assert sources == ["a.jsonl.gz", "b.jsonl.gz"]
     assert {n: len(v) for n, v in by_rooms["igv-rrt"].items()} == {2: 1, 5: 2}
     assert "random" not in by_rooms
+
+
+def test_target_block_puts_each_run_in_its_column_and_lists_what_it_missed(tmp_path, monkeypatch):
+    """Two runs whose reports checked different targets: each verdict lands under its run, a target one
+    run did not check is a dash, and only the unmet checks are listed with their figures."""
+    reports = {
+        "small": [
+            {"target": "best SR", "met": True, "detail": "0.6"},
+            {"target": "order", "met": False, "detail": "tie"},
+        ],
+        "large": [{"target": "order", "met": True, "detail": "0.5 vs 0.6"}],
+    }
+    for folder, targets in reports.items():
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "summary.json").write_text(json.dumps({"targets": targets}), encoding="utf-8")
+    render = _render_module()
+    monkeypatch.setattr(render, "HERE", tmp_path)
+    monkeypatch.setitem(
+        render.TARGET_BLOCKS, "test", (("S", "small/summary.json"), ("L", "large/summary.json"))
+    )
+    lines = render.render_target_block("test").splitlines()
+    assert "| target | S | L |" in lines
+    assert "| best SR | met | – |" in lines
+    assert "| order | **not met** | met |" in lines
+    assert [line for line in lines if line.startswith("- ")] == ["- S: order: tie"]
