@@ -115,6 +115,7 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
         "_agent_cpu": agent_cpu,
         "_agent_wall": agent_wall,
         "_new_texts": new_texts,
+        "_sim_wall": env_ms,
         "_frames": frames,
         "_v_obs": list(agent.trace.v_obs),
         "_setup": setup,
@@ -162,6 +163,7 @@ def pooled_steps(rows: list[dict]) -> dict:
     turn, weighs 11 steps and not as much as a 200-step search, as it would in a median of medians."""
     cpu, wall = (np.concatenate([r[f"_agent_{clock}"] for r in rows]) for clock in ("cpu", "wall"))
     cached = np.concatenate([np.asarray(r["_new_texts"]) == 0 for r in rows])
+    sim = np.concatenate([r.get("_sim_wall", []) for r in rows])
 
     def median(values: np.ndarray) -> float | None:
         return round(float(np.median(values)), 3) if len(values) else None
@@ -171,6 +173,11 @@ def pooled_steps(rows: list[dict]) -> dict:
         "agent_step_wall_median_ms": median(wall),
         "agent_step_cpu_without_forward_median_ms": median(cpu[cached]),
         "agent_step_wall_without_forward_median_ms": median(wall[cached]),
+        # the simulator's step in the same run: how fast this machine was (compare runs by this ratio)
+        "sim_step_wall_median_ms": median(sim),
+        "agent_step_cpu_over_sim_step": round(float(np.median(cpu) / np.median(sim)), 2)
+        if len(sim)
+        else None,
     }
 
 
@@ -214,6 +221,9 @@ def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list
             low=min(walls),
             high=max(walls),
             cpu=step_cpu,
+            reference=f"the simulator's step in the same run ({split['sim_step_wall_median_ms']:.2f} ms: "
+            "how fast the machine was)",
+            ratio=split["agent_step_cpu_over_sim_step"],
             target=f"<= {TARGET_STEP_CPU_MS:g} ms (CPU)",
             met=step_cpu <= TARGET_STEP_CPU_MS,
         )

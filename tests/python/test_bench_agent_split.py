@@ -69,3 +69,7 @@ def test_the_headline_step_median_counts_every_step_once() -> None:
     assert pooled["agent_step_wall_median_ms"] == 3.75
     assert pooled["agent_step_cpu_without_forward_median_ms"] == 3.0
     assert pooled["agent_step_wall_without_forward_median_ms"] == 3.0
+    assert pooled["sim_step_wall_median_ms"] is None  # no simulator steps given: no reference ratio
+    assert pooled["agent_step_cpu_over_sim_step"] is None
+    rows[0]["_sim_wall"], rows[1]["_sim_wall"] = [0.5] * 3, [1.5] * 7
+    assert bench.pooled_steps(rows)["agent_step_cpu_over_sim_step"] == 2.5  # 3.75 over the median 1.5
