@@ -399,3 +399,15 @@ def test_target_block_puts_each_run_in_its_column_and_lists_what_it_missed(tmp_p
     assert "| best SR | met | – |" in lines
     assert "| order | **not met** | met |" in lines
     assert [line for line in lines if line.startswith("- ")] == ["- S: order: tie"]
+
+
+def test_the_runs_called_todays_defaults_ran_with_todays_default_config():
+    """docs/results.md's first section quotes these runs as the code's defaults: each one's recorded run
+    config must equal RunConfig() field for field (a changed default means rerunning them first)."""
+    from igv.config import RunConfig
+
+    defaults = json.loads(RunConfig().model_dump_json())
+    render = _render_module()
+    for _, summary in render.TARGET_BLOCKS["targets-today"]:
+        config = json.loads((DOCS / Path(summary).parent / "config.json").read_text(encoding="utf-8"))
+        assert config["config"]["run"] == defaults, summary
