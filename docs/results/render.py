@@ -652,7 +652,7 @@ GLANCE_ROWS = (
         "today's defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
-        "search, large homes, held-out episodes (seed 2 of the same houses, run once): 200 at relocation 1.0",
+        "search, large homes, held-out episodes (seed 2 of the same houses, never tuned on): 200 at relocation 1.0",
         "large_heldout_stop/summary.json",
         "today's defaults, all 8 methods (episodes no development used)",
     ),
