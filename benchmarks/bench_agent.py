@@ -208,11 +208,12 @@ def public(row: dict) -> dict:
     return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
-def readme_rows(rows: list[dict], scaling: dict | None, step_cpu: float) -> list[dict]:
-    """The README rows: the whole agent step (CPU median over every step of the episodes, one core) and
-    the per-step mapping cost of the 168 m2 house against the 26 m2 one (each on its own frames)."""
+def readme_rows(rows: list[dict], scaling: dict | None, pooled: dict) -> list[dict]:
+    """The README rows: the whole agent step (``pooled``: :func:`pooled_steps`, CPU median over every step
+    of the episodes, one core) and the per-step mapping cost of the 168 m2 house against the 26 m2 one
+    (each on its own frames)."""
     walls = [r["agent_step_wall_ms"]["median"] for r in rows]  # the episodes' medians: the spread
-    split = pooled_steps(rows)
+    split, step_cpu = pooled, pooled["agent_step_cpu_median_ms"]
     out = [
         readme_row(
             f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes",
@@ -298,11 +299,16 @@ def main() -> None:
     summary = {
         **pooled,
         "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
-        "share_steps_with_text_forward": by_episode.pop("share_steps_with_text_forward"),
+        "share_steps_with_text_forward": by_episode["share_steps_with_text_forward"],
         "agent_step_cpu_median_of_episode_medians_ms": round(
             float(np.median([r["agent_step_cpu_ms"]["median"] for r in rows])), 3
         ),
-        **{k.replace("_median_ms", "_median_of_episode_medians_ms"): v for k, v in by_episode.items()},
+        "agent_step_cpu_without_forward_median_of_episode_medians_ms": by_episode[
+            "agent_step_cpu_without_forward_median_ms"
+        ],
+        "agent_step_wall_without_forward_median_of_episode_medians_ms": by_episode[
+            "agent_step_wall_without_forward_median_ms"
+        ],
     }
     print(
         f"agent step median {step_cpu:.2f} ms CPU over all {sum(r['steps'] for r in rows)} steps "
@@ -329,7 +335,7 @@ def main() -> None:
         "machine": machine(),
         "command": command_line(sys.argv),
         "quick": False,
-        "readme": readme_rows(rows, scaling, step_cpu),
+        "readme": readme_rows(rows, scaling, pooled),
     }
     emit(result, args.json)
 
