@@ -43,6 +43,22 @@ def _pair(
     return (f"{before}/{RECORDS}", f"{after}/{RECORDS}", methods, level)
 
 
+# The run folders docs/results.md's first section quotes as today's defaults, one per scale and draw (their
+# config.json must hold RunConfig()'s defaults: test_results_doc checks it).
+TODAY = {
+    "small": "protocol_stop",
+    "large": "large_protocol_stop",
+    "large-heldout": "large_heldout_stop",
+    "gibson": "gibson_96_stop",
+    "gibson-seed1": "gibson_96_seed1_stop",
+}
+
+
+def _today(run: str, file: str = "summary.json") -> str:
+    """A file of one of today's runs, relative to docs/results/."""
+    return f"{TODAY[run]}/{file}"
+
+
 # name -> (before records, after records, methods to show): paths relative to docs/results/.
 BLOCKS = {
     "large-dev": _pair("large_dev_before", "large_dev_after", ("igv-rrt", "igm+vlm", "igm+explored", "vlfm")),
@@ -75,12 +91,12 @@ BLOCKS = {
     "gibson-dev-stop-now": _pair("gibson_seed2_s11_defaults", "gibson_seed2_s12_stop", IGV3[:2]),
     "large-seed3-stop-now": _pair("large_seed3_s11_defaults", "large_seed3_s12_stop", IGV3),
     # ... and on the reported runs' own episodes, against the same runs at the code's default
-    "gibson-96-stop-effect": _pair("gibson_96", "gibson_96_stop", EVERY_ROW),
-    "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", "gibson_96_seed1_stop", EVERY_ROW),
-    "large-heldout-stop-effect": _pair("large_heldout_final", "large_heldout_stop", EVERY_ROW),
-    "protocol-stop-effect": _pair("protocol_sight", "protocol_stop", EVERY_ROW),
-    "large-protocol-stop-effect": _pair("large_protocol_sight", "large_protocol_stop", EVERY_ROW, 1.0),
-    "large-protocol-stop-effect-r0": _pair("large_protocol_sight", "large_protocol_stop", EVERY_ROW, 0.0),
+    "gibson-96-stop-effect": _pair("gibson_96", TODAY["gibson"], EVERY_ROW),
+    "gibson-96-seed1-stop-effect": _pair("gibson_96_seed1", TODAY["gibson-seed1"], EVERY_ROW),
+    "large-heldout-stop-effect": _pair("large_heldout_final", TODAY["large-heldout"], EVERY_ROW),
+    "protocol-stop-effect": _pair("protocol_sight", TODAY["small"], EVERY_ROW),
+    "large-protocol-stop-effect": _pair("large_protocol_sight", TODAY["large"], EVERY_ROW, 1.0),
+    "large-protocol-stop-effect-r0": _pair("large_protocol_sight", TODAY["large"], EVERY_ROW, 0.0),
     # the large protocol before / after deferral and the success test, on its own episodes, per level
     "dev-protocol-rerun": _pair("protocol_final", "protocol_sight", EVERY_ROW),
     "large-protocol-rerun": _pair("large_protocol", "large_protocol_sight", EVERY_ROW, 1.0),
@@ -105,7 +121,7 @@ BLOCKS = {
     "dev-protocol-final": ("protocol_tr0/igv_rows_results.jsonl.gz", f"protocol_sight/{RECORDS}", IGV4, None),
     "dev-protocol-stop-regression": (
         "protocol_tr0/igv_rows_results.jsonl.gz",
-        f"protocol_stop/{RECORDS}",
+        _today("small", RECORDS),
         IGV4,
         None,
     ),
@@ -228,12 +244,12 @@ SUMMARY_BLOCKS = {
     "large-protocol-r0": ("large_protocol_sight/summary.json", "0"),
     "large-heldout-final": ("large_heldout_final/summary.json", "1"),
     # the reported runs again with agent.stop_radius 0.95 (today's default), on their own episodes
-    "gibson-96-stop": ("gibson_96_stop/summary.json", "1"),
-    "gibson-96-seed1-stop": ("gibson_96_seed1_stop/summary.json", "1"),
-    "large-heldout-stop": ("large_heldout_stop/summary.json", "1"),
-    "protocol-stop": ("protocol_stop/summary.json", "1"),
-    "large-protocol-stop": ("large_protocol_stop/summary.json", "1"),
-    "large-protocol-stop-r0": ("large_protocol_stop/summary.json", "0"),
+    "gibson-96-stop": (_today("gibson"), "1"),
+    "gibson-96-seed1-stop": (_today("gibson-seed1"), "1"),
+    "large-heldout-stop": (_today("large-heldout"), "1"),
+    "protocol-stop": (_today("small"), "1"),
+    "large-protocol-stop": (_today("large"), "1"),
+    "large-protocol-stop-r0": (_today("large"), "0"),
 }
 
 
@@ -643,27 +659,28 @@ README_MD = HERE.parents[1] / "README.md"
 GLANCE_ROWS = (
     (
         "search, the dev protocol (2-3 rooms): 300 episodes at relocation 1.0",
-        "protocol_stop/summary.json",
+        _today("small"),
         "today's defaults, all 8 methods",
     ),
     (
         "search, large homes (4-10 rooms, houses_large_dev): 200 episodes at relocation 1.0",
-        "large_protocol_stop/summary.json",
+        _today("large"),
         "today's defaults, all 8 methods (the houses the large-home work was developed on)",
     ),
     (
-        "search, large homes, held-out episodes (seed 2 of the same houses, never tuned on): 200 at relocation 1.0",
-        "large_heldout_stop/summary.json",
+        "search, large homes, held-out episodes (seed 2 of the same houses, never tuned on): "
+        "200 at relocation 1.0",
+        _today("large-heldout"),
         "today's defaults, all 8 methods (episodes no development used)",
     ),
     (
         "search, 96 episodes on the 25 Gibson train floors (real scans) at relocation 1.0",
-        "gibson_96_stop/summary.json",
+        _today("gibson"),
         "today's defaults, all 8 methods",
     ),
     (
         "search, 96 more Gibson episodes on the same floors (a second draw, seed 1) at relocation 1.0",
-        "gibson_96_seed1_stop/summary.json",
+        _today("gibson-seed1"),
         "today's defaults, all 8 methods",
     ),
 )
@@ -730,11 +747,11 @@ MARGIN_BLOCKS = {
     ),
     # the same with agent.stop_radius 0.95 (today's defaults: the reruns of the section on the stop radius)
     "scale-margins-stop": (
-        ("small houses (dev protocol)", "protocol_stop/summary.json", "1", "small"),
-        ("large houses (houses_large_dev)", "large_protocol_stop/summary.json", "1", "large"),
-        ("large houses, held-out episodes (seed 2)", "large_heldout_stop/summary.json", "1", "large"),
-        ("Gibson floors", "gibson_96_stop/summary.json", "1", None),
-        ("Gibson floors, a second draw (seed 1)", "gibson_96_seed1_stop/summary.json", "1", None),
+        ("small houses (dev protocol)", _today("small"), "1", "small"),
+        ("large houses (houses_large_dev)", _today("large"), "1", "large"),
+        ("large houses, held-out episodes (seed 2)", _today("large-heldout"), "1", "large"),
+        ("Gibson floors", _today("gibson"), "1", None),
+        ("Gibson floors, a second draw (seed 1)", _today("gibson-seed1"), "1", None),
     ),
 }
 
@@ -816,7 +833,7 @@ POOLED_BLOCKS = {
     # name -> (record files of independent draws, level): their episodes pooled, igv-rrt paired with each
     # method on every episode of every draw (an episode id is only unique within its draw)
     "gibson-pooled": (("gibson_96/results.jsonl.gz", "gibson_96_seed1/results.jsonl.gz"), 1.0),
-    "gibson-pooled-stop": (("gibson_96_stop/results.jsonl.gz", "gibson_96_seed1_stop/results.jsonl.gz"), 1.0),
+    "gibson-pooled-stop": ((_today("gibson", RECORDS), _today("gibson-seed1", RECORDS)), 1.0),
 }
 
 
@@ -863,11 +880,11 @@ TARGET_BLOCKS = {
     # name -> columns (label, summary.json of `igv report`): the issue-15 targets that `igv report` checks
     # at relocation 1.0 (summary "targets"), one column per run; the unmet ones with their figures below.
     "targets-today": (
-        ("small houses", "protocol_stop/summary.json"),
-        ("large, seed 0", "large_protocol_stop/summary.json"),
-        ("large, held-out", "large_heldout_stop/summary.json"),
-        ("Gibson, seed 0", "gibson_96_stop/summary.json"),
-        ("Gibson, seed 1", "gibson_96_seed1_stop/summary.json"),
+        ("small houses", _today("small")),
+        ("large, seed 0", _today("large")),
+        ("large, held-out", _today("large-heldout")),
+        ("Gibson, seed 0", _today("gibson")),
+        ("Gibson, seed 1", _today("gibson-seed1")),
     ),
 }
 

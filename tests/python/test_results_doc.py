@@ -408,6 +408,6 @@ def test_the_runs_called_todays_defaults_ran_with_todays_default_config():
 
     defaults = json.loads(RunConfig().model_dump_json())
     render = _render_module()
-    for _, summary in render.TARGET_BLOCKS["targets-today"]:
-        config = json.loads((DOCS / Path(summary).parent / "config.json").read_text(encoding="utf-8"))
-        assert config["config"]["run"] == defaults, summary
+    for run in render.TODAY.values():
+        config = json.loads((DOCS / run / "config.json").read_text(encoding="utf-8"))
+        assert config["config"]["run"] == defaults, run
