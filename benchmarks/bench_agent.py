@@ -16,7 +16,11 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
   bigger rooms also mean longer rays, so more voxels per frame), over all steps and over the first k steps
   of both (k the shorter episode's length: the same phases, look-around then planning);
 * ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
-  same frames on its own grid (map size alone).
+  same frames on its own grid (map size alone);
+* ``ray_work``: what the frames ask of the occupancy insert, which casts one ray per distinct endpoint voxel
+  and pays per voxel step (``OccupancyInsertStats.ray_voxels``): the 168 m2 frames' median voxel steps over
+  the 26 m2 frames', and the mapping CPU per voxel step, large over small (near 1 when the cost follows
+  the frames' rays and not the map's size).
 
 Targets: agent step <= 5 ms median CPU over every step of the episodes (issue 17); the scaling ratios <= 1.3.
 
@@ -54,9 +58,13 @@ TARGET_STEP_CPU_MS = 5.0
 TARGET_SCALING = 1.3
 
 
-def replay_mapping(setup, frames, v_obs, config: RunConfig, grid=None) -> list[float]:
+def replay_mapping(
+    setup, frames, v_obs, config: RunConfig, grid=None, ray_voxels: list | None = None
+) -> list[float]:
     """Thread-CPU milliseconds of MapState.update for each recorded frame (a fresh map state on an IGM with
-    20 seeded anchors, so that the refresh keeps the best unexplored mode as the agent's does)."""
+    20 seeded anchors, so that the refresh keeps the best unexplored mode as the agent's does); appends each
+    frame's ray-casting work (voxel steps of its rays, ``OccupancyInsertStats.ray_voxels``) to
+    ``ray_voxels`` when given."""
     grid = grid if grid is not None else frames[0][2]
     igm = native_core().mapping.InfoGainMap(grid)
     rng = np.random.default_rng(0)
@@ -70,6 +78,8 @@ def replay_mapping(setup, frames, v_obs, config: RunConfig, grid=None) -> list[f
         c = time.thread_time()
         maps.update(obs, v)
         cpu.append(1e3 * (time.thread_time() - c))
+        if ray_voxels is not None:
+            ray_voxels.append(maps.last_insert.ray_voxels)
     return cpu
 
 
@@ -98,7 +108,8 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
         agent_wall.append(1e3 * (w1 - w0))
         agent_cpu.append(1e3 * (c1 - c0))
     timings = agent.trace.timings
-    mapping_cpu = replay_mapping(setup, frames, agent.trace.v_obs, config)
+    ray_voxels: list[int] = []
+    mapping_cpu = replay_mapping(setup, frames, agent.trace.v_obs, config, ray_voxels=ray_voxels)
     return {
         "episode": f"{setup.world_T.name}/{target}/seed{seed}",
         "grid": list(grid.shape),
@@ -110,8 +121,10 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
             s: round(float(np.median([getattr(t, s) for t in timings])), 3) for s in STAGES
         },
         "mapping_replay_cpu_ms": spread(mapping_cpu),
+        "ray_voxels_per_frame": spread(ray_voxels),
         "caption_forwards": caption_split(agent_wall, agent_cpu, new_texts),
         "_mapping_cpu": mapping_cpu,
+        "_ray_voxels": ray_voxels,
         "_agent_cpu": agent_cpu,
         "_agent_wall": agent_wall,
         "_new_texts": new_texts,
@@ -178,6 +191,26 @@ def pooled_steps(rows: list[dict]) -> dict:
         "agent_step_cpu_over_sim_step": round(float(np.median(cpu) / np.median(sim)), 2)
         if len(sim)
         else None,
+    }
+
+
+def ray_work_scaling(small: dict, large: dict) -> dict:
+    """What the frames ask of the occupancy insert, 168 over 26 m2: the median voxel steps of a frame's rays
+    (exact ray casting pays one per step; bigger rooms have more distinct endpoint voxels and longer rays),
+    and the mapping CPU per voxel step (each episode's total CPU over its total steps)."""
+
+    def per_step_ns(row: dict) -> float:
+        return 1e6 * float(np.sum(row["_mapping_cpu"])) / max(int(np.sum(row["_ray_voxels"])), 1)
+
+    return {
+        "ray_voxels_ratio": round(
+            float(np.median(large["_ray_voxels"]) / max(np.median(small["_ray_voxels"]), 1.0)), 3
+        ),
+        "mapping_ns_per_ray_voxel": {
+            "small": round(per_step_ns(small), 2),
+            "large": round(per_step_ns(large), 2),
+        },
+        "mapping_cpu_per_ray_voxel_ratio": round(per_step_ns(large) / per_step_ns(small), 3),
     }
 
 
@@ -281,6 +314,7 @@ def main() -> None:
                 "large": public(large),
                 "houses_ratio": round(houses_ratio, 3),
                 "houses_ratio_first_steps": {"steps": k, "ratio": round(prefix_ratio, 3)},
+                "ray_work": ray_work_scaling(small, large),
                 "grid": grid_scaling(small, large["grid"]),
             }
     print(
@@ -321,12 +355,15 @@ def main() -> None:
         summary["mapping_scaling_houses"] = scaling["houses_ratio"]
         summary["mapping_scaling_houses_first_steps"] = scaling["houses_ratio_first_steps"]["ratio"]
         summary["mapping_scaling_grid"] = scaling["grid"]["ratio"]
+        summary["mapping_ray_voxels_ratio"] = scaling["ray_work"]["ray_voxels_ratio"]
+        summary["mapping_cpu_per_ray_voxel_ratio"] = scaling["ray_work"]["mapping_cpu_per_ray_voxel_ratio"]
         print(
             f"mapping CPU per step, 168 / 26 m2: houses {scaling['houses_ratio']}x (own frames; "
             f"{scaling['houses_ratio_first_steps']['ratio']}x over the first "
             f"{scaling['houses_ratio_first_steps']['steps']} steps of each), grid "
             f"{scaling['grid']['ratio']}x (same frames on a {scaling['grid']['large_grid']} grid); target <= "
-            f"{TARGET_SCALING}x"
+            f"{TARGET_SCALING}x. Its frames' rays: {scaling['ray_work']['ray_voxels_ratio']}x the voxel "
+            f"steps, {scaling['ray_work']['mapping_cpu_per_ray_voxel_ratio']}x the mapping CPU per voxel step"
         )
     result = {
         "episodes": [public(r) for r in rows],

@@ -460,15 +460,20 @@ void as_os_error(F&& io) {
 void bind_occupancy(py::module_& m) {
   using igv::mapping::InsertStats;
   using igv::mapping::OccupancyMap;
-  py::class_<InsertStats>(m, "OccupancyInsertStats", "Pixel counts of one OccupancyMap.insert_depth call.")
+  py::class_<InsertStats>(m, "OccupancyInsertStats",
+                          "Pixel counts and ray-casting work of one OccupancyMap.insert_depth call.")
       .def_readonly("hits", &InsertStats::hits)
       .def_readonly("truncated", &InsertStats::truncated)
       .def_readonly("no_return", &InsertStats::no_return)
       .def_readonly("invalid", &InsertStats::invalid)
+      .def_readonly("rays", &InsertStats::rays, "rays cast, one per distinct endpoint voxel (batched method)")
+      .def_readonly("ray_voxels", &InsertStats::ray_voxels,
+                    "voxel steps of those rays, a voxel crossed twice counted twice (batched method)")
       .def("__repr__", [](const InsertStats& s) {
         return "OccupancyInsertStats(hits=" + std::to_string(s.hits) +
                ", truncated=" + std::to_string(s.truncated) + ", no_return=" + std::to_string(s.no_return) +
-               ", invalid=" + std::to_string(s.invalid) + ")";
+               ", invalid=" + std::to_string(s.invalid) + ", rays=" + std::to_string(s.rays) +
+               ", ray_voxels=" + std::to_string(s.ray_voxels) + ")";
       });
 
   const double z_lo = igv::mapping::kDefaultBandMin, z_hi = igv::mapping::kDefaultBandMax;

@@ -574,3 +574,51 @@ TEST(OccupancyMap, PinnedBandsStayInPlaceAndTakeChangesListsEveryChangedCell) {
   map.pin_band(1.0, 1.5);
   EXPECT_THROW(map.pin_band(1.5, 2.0), std::invalid_argument);  // kMaxPinnedBands
 }
+
+// The ray-casting counts of InsertStats against the library's own discretisation and traversal: one ray
+// per distinct endpoint voxel (truncated rays end at max_range), and the keys computeRayKeys gives each.
+TEST(OccupancyMap, InsertStatsCountTheLibrarysRaysAndRayVoxels) {
+  const Grid2D grid(-4.0, -4.0, 0.05, 160, 160);
+  RandomFrames frames(5);
+  for (int frame = 0; frame < 4; ++frame) {
+    OccupancyMap map(grid, 0.1);
+    const CameraPose pose = frames.next();
+    const DepthInsertOptions options{1.4, 4.0};
+    const auto stats = map.insert_depth(frames.view(), pose, options);
+
+    const octomap::OcTree tree(0.1);
+    const igv::mapping::PinholeCamera camera(48, 36, options.hfov);  // frames.view(): 36 rows of 48
+    const Eigen::Vector3d origin = pose.origin();
+    const octomap::point3d sensor(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
+                                  static_cast<float>(origin.z()));
+    octomap::KeySet endpoints;
+    for (int v = 0; v < 36; ++v) {
+      for (int u = 0; u < 48; ++u) {
+        const float d = frames.depth[v * 48 + u];
+        if (std::isnan(d)) continue;
+        const Eigen::Vector3d p = origin + static_cast<double>(d) * camera.world_ray(pose, v, u);
+        endpoints.insert(tree.coordToKey(octomap::point3d(
+            static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()))));
+      }
+    }
+    std::size_t voxels = 0;
+    octomap::KeyRay ray;
+    for (const octomap::OcTreeKey& key : endpoints) {
+      octomap::point3d end = tree.keyToCoord(key);
+      if ((end - sensor).norm() > options.max_range) {
+        end = sensor + (end - sensor).normalized() * static_cast<float>(options.max_range);
+      }
+      ASSERT_TRUE(tree.computeRayKeys(sensor, end, ray));
+      voxels += ray.size();
+    }
+    EXPECT_EQ(stats.rays, endpoints.size()) << "frame " << frame;
+    EXPECT_EQ(stats.ray_voxels, voxels) << "frame " << frame;
+    EXPECT_GT(voxels, 10 * endpoints.size());  // rays of a few metres: tens of voxels each
+  }
+  OccupancyMap library(grid, 0.1);
+  DepthInsertOptions by_library{1.4, 4.0};
+  by_library.method = igv::mapping::InsertMethod::OctomapReference;
+  const auto stats = library.insert_depth(frames.view(), frames.next(), by_library);
+  EXPECT_EQ(stats.rays, 0U);  // documented: counted by the batched insert only
+  EXPECT_EQ(stats.ray_voxels, 0U);
+}

@@ -164,3 +164,30 @@ def test_a_weak_close_range_detection_does_not_confirm_the_goal(open_maps):
     goals.observe([detection_at((4.0, 2.0), score=0.9)])
     assert not goals.observe([detection_at((4.0, 2.0), score=AgentConfig().verify_score - 0.1)])
     assert goals.observe([detection_at((4.0, 2.0), score=AgentConfig().verify_score)])
+
+
+def test_the_agent_prepares_its_scorer_with_its_prompts_and_a_guarded_scorer_names_its_failure():
+    from igv.knowledge.prompts import PromptSet
+    from igv.perception.base import VlmScorer
+    from igv.ros.node import BackendError, GuardedScorer
+
+    class Recording(VlmScorer):
+        def __init__(self, fail: bool = False) -> None:
+            self.prepared, self.fail = [], fail
+
+        def scores(self, obs, prompts):
+            return np.zeros(len(prompts), dtype=np.float32)
+
+        def prepare(self, prompts):
+            if self.fail:
+                raise RuntimeError("CUDA out of memory")
+            self.prepared.append(list(prompts))
+
+    core = native_core().mapping
+    igm = core.InfoGainMap(core.Grid2D(0.0, 0.0, 0.05, 40, 40))
+    prompts = PromptSet("Vase", ("a photo of a vase", "a vase on a table"), (2.0, 1.0), "single")
+    scorer = Recording()
+    IGVAgent("Vase", igm, GuardedScorer(scorer, "blip2"), prompts, None)
+    assert scorer.prepared == [["a photo of a vase", "a vase on a table"]]
+    with pytest.raises(BackendError, match="'blip2' failed: RuntimeError: CUDA out of memory"):
+        IGVAgent("Vase", igm, GuardedScorer(Recording(fail=True), "blip2"), prompts, None)

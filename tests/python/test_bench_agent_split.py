@@ -73,3 +73,13 @@ def test_the_headline_step_median_counts_every_step_once() -> None:
     assert pooled["agent_step_cpu_over_sim_step"] is None
     rows[0]["_sim_wall"], rows[1]["_sim_wall"] = [0.5] * 3, [1.5] * 7
     assert bench.pooled_steps(rows)["agent_step_cpu_over_sim_step"] == 2.5  # 3.75 over the median 1.5
+
+
+def test_ray_work_scaling_compares_the_frames_voxel_steps_and_the_cpu_per_step() -> None:
+    bench = _bench_agent()
+    small = {"_mapping_cpu": [1.0, 2.0, 3.0], "_ray_voxels": [1000, 2000, 3000]}  # 6 ms / 6000: 1000 ns
+    large = {"_mapping_cpu": [2.0, 2.0], "_ray_voxels": [4000, 4000]}  # 4 ms / 8000: 500 ns
+    work = bench.ray_work_scaling(small, large)
+    assert work["ray_voxels_ratio"] == 2.0  # medians 4000 over 2000
+    assert work["mapping_ns_per_ray_voxel"] == {"small": 1000.0, "large": 500.0}
+    assert work["mapping_cpu_per_ray_voxel_ratio"] == 0.5

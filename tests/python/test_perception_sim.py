@@ -198,6 +198,34 @@ def test_caption_embeddings_are_cached(world, shoot, embedder):
     assert embedder.stats.computed == computed
 
 
+def test_prepare_embeds_every_view_naming_one_thing_so_frames_embed_only_whole_captions(
+    world, shoot, embedder
+):
+    from igv.knowledge.embeddings import MiniLMEmbedder
+
+    names = {"vase", "sofa", "side table", "bottle"}  # the fixture's objects (the mug is not in the house)
+    names |= {other for name in list(names) for other in confusable_with(name)}
+    expected = {describe(None, [n]) for n in names} | {"a photo of a living room", "a photo of a blank wall"}
+    noise = CaptionNoise(seed=3, confusion_prob=0.5, room_prob=0.5)
+    prepared = CaptionEmbeddingScorer(world, MiniLMEmbedder(), noise)
+    assert set(prepared.vocabulary_views()) == expected
+    prompts = ["a photo of a vase", "a photo of a vase on a side table"]
+    prepared.prepare(prompts)
+    lazy = CaptionEmbeddingScorer(world, embedder, noise)
+    stats, seen = prepared.embedder.stats, set()
+    for k, (x, y, yaw) in enumerate([(1.0, 1.0, 0.0), (2.0, 1.0, 0.3), (1.5, 3.0, -0.8), (3.0, 2.0, 0.0)]):
+        obs = shoot(x, y, yaw, step=k)
+        room, named = prepared.describe_parts(obs)
+        caption = prepared.caption(obs)
+        computed = stats.computed
+        np.testing.assert_array_equal(prepared.scores(obs, prompts), lazy.scores(obs, prompts))
+        # what a frame embeds: at most its whole caption, when it combines names and is new
+        assert stats.computed - computed == (caption not in expected | seen)
+        assert (caption in expected) == (len(named) + (room is not None) <= 1)
+        seen.add(caption)
+    assert len(seen - expected) >= 2  # the poses gave whole captions to embed
+
+
 def test_caption_scorer_rejects_bad_input(world, shoot, embedder):
     scorer = CaptionEmbeddingScorer(world, embedder)
     obs = shoot(1.0, 2.0, 0.0)

@@ -200,7 +200,7 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
   if (options.method == InsertMethod::OctomapReference) {
     insert_reference(cloud, sensor, options.max_range);
   } else {
-    insert_batched(cloud, sensor, options.max_range);
+    insert_batched(cloud, sensor, options.max_range, stats);
   }
   inner_nodes_stale_ = true;
   return stats;

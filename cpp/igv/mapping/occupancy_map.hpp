@@ -89,6 +89,10 @@ struct InsertStats {
   std::size_t truncated = 0;  // returns beyond max_range: free ray, no hit
   std::size_t no_return = 0;  // NaN pixels (cleared to max_range only with clear_no_return)
   std::size_t invalid = 0;    // +-inf, <= 0 or < min_range: ignored
+  // The ray casting's work, counted by the batched insert (0 from the library's, InsertMethod::
+  // OctomapReference, and from a frame too large for the scratch box, which falls back to it):
+  std::size_t rays = 0;        // rays cast: one per distinct endpoint voxel
+  std::size_t ray_voxels = 0;  // voxels the rays stepped through (a voxel crossed by two rays counts twice)
 };
 
 // Default height band over the floor (z = 0): from 0.1 m, so that floor returns at z ~ 0
@@ -205,7 +209,8 @@ class OccupancyMap {
   void set_frontier(BandCache& cache, int row, int col) const;
   // A voxel's state went from `before` to `after` (CellState values): feeds every band's counts.
   void note_voxel_change(const octomap::OcTreeKey& key, std::int8_t before, std::int8_t after);
-  void insert_batched(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
+  void insert_batched(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range,
+                      InsertStats& stats);
   void insert_reference(const octomap::Pointcloud& cloud, const octomap::point3d& sensor, double max_range);
   void reset_clamp_flags();  // sizes clamp_flags_ for the column geometry and fills it from the octree
   void forget_clamp_flags(const octomap::Pointcloud& cloud, const octomap::point3d& sensor);

@@ -252,7 +252,7 @@ class OccupancyMap::TreeWriter {
 };
 
 void OccupancyMap::insert_batched(const octomap::Pointcloud& cloud, const octomap::point3d& sensor,
-                                  double max_range) {
+                                  double max_range, InsertStats& stats) {
   const std::size_t n = cloud.size();
   if (n == 0) return;
   // computeDiscreteUpdate: every point becomes the centre of its voxel (unchecked key: insert_depth has
@@ -328,7 +328,11 @@ void OccupancyMap::insert_batched(const octomap::Pointcloud& cloud, const octoma
           bit == kOccupiedMark);
     }
   };
-  auto mark_free = [mark](int kx, int ky, int kz) { mark(kx, ky, kz, kFreeMark); };
+  std::size_t ray_voxels = 0;
+  auto mark_free = [mark, &ray_voxels](int kx, int ky, int kz) {
+    ++ray_voxels;
+    mark(kx, ky, kz, kFreeMark);
+  };
   for (const octomap::OcTreeKey& k : endpoints_) {
     const octomap::point3d end = tree_->keyToCoord(k);
     if ((end - sensor).norm() <= max_range) {
@@ -341,6 +345,8 @@ void OccupancyMap::insert_batched(const octomap::Pointcloud& cloud, const octoma
       for_each_ray_key(*tree_, sensor, new_end, mark_free);
     }
   }
+  stats.rays = endpoints_.size();
+  stats.ray_voxels = ray_voxels;
   // Apply in raster order (z fastest), clearing the scratch box as we go. Word-wise skip of empty space.
   TreeWriter writer(*this);
   auto apply = [&](std::size_t at) {

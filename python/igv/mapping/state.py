@@ -118,12 +118,14 @@ class MapState:
         self.vlm = core.VlmScoreMap(self.grid, **self._layer)
         self._wedge_range = max(config.explore_range, config.vlm_range)
         self._igm_in_sync = False  # the IGM may hold other layers until one whole-map refresh
+        self.last_insert = None  # the last frame's OccupancyInsertStats (update)
 
     def update(self, obs: Observation, v_obs: float) -> None:
         """Fuses one frame; ``v_obs`` is its multi-prompt VLM score (eq. 6)."""
         cam = self.camera
         hfov = cam.hfov if obs.hfov is None else obs.hfov
-        self.occupancy.insert_depth(obs.depth, obs.camera, hfov, cam.max_depth)
+        # its pixel counts and ray-casting work (OccupancyInsertStats), for diagnostics and benchmarks
+        self.last_insert = self.occupancy.insert_depth(obs.depth, obs.camera, hfov, cam.max_depth)
         # Projection, navigable mask, and the robot's own footprint forced traversable.
         self._navigable.update(self.occupancy, float(obs.pose[0]), float(obs.pose[1]))
         wedge = self.fuse_semantic((self.explored, self.vlm), obs, v_obs)

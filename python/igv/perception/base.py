@@ -91,6 +91,12 @@ class VlmScorer(ABC):
     def scores(self, obs_or_image: ImageLike, prompts: list[str]) -> np.ndarray:
         """Return float32 (K,) similarities of the frame to each of the K prompts."""
 
+    def prepare(self, prompts: list[str]) -> None:
+        """Work that depends on the prompts and the scorer's vocabulary but on no frame, done once before
+        the first step so that no step pays for it (the agent calls it when it is built). Optional: the
+        default does nothing, and :meth:`scores` must give the same answer whether it ran or not."""
+        del prompts  # nothing to prepare by default
+
 
 def observation_value(scorer: VlmScorer, obs: ImageLike, prompt_set: PromptSet) -> float:
     """Per-frame semantic observation v_obs = sum_k w_k sim(I_t, Q_k) (eq. 6) for one prompt set."""

@@ -348,6 +348,9 @@ class IGVAgent:
         self.survey = survey
         if survey is not None:
             survey.attach(self.maps)
+        prepare = getattr(scorer, "prepare", None)  # optional (VlmScorer.prepare): work no step should pay
+        if prepare is not None:
+            prepare(list(prompts.prompts))
 
     def reset(self) -> None:
         self.policy.reset()

@@ -35,6 +35,7 @@ import numpy as np
 
 from igv.core.motion import Action
 from igv.core.observation import CameraConfig
+from igv.perception.base import VlmScorer
 from igv.planning.agent import IGVAgent
 from igv.ros.config import NodeConfig
 from igv.ros.control import subgoal_pose, twist_from_action
@@ -49,7 +50,7 @@ class BackendError(RuntimeError):
     """A perception backend (scorer or detector) failed; the message names it."""
 
 
-class GuardedScorer:
+class GuardedScorer(VlmScorer):
     """A VLM scorer whose failures become :class:`BackendError` naming the backend."""
 
     def __init__(self, scorer, name: str) -> None:
@@ -57,8 +58,16 @@ class GuardedScorer:
         self.name = name
 
     def scores(self, obs, prompts):
+        return self._guarded(self.scorer.scores, obs, prompts)
+
+    def prepare(self, prompts):
+        prepare = getattr(self.scorer, "prepare", None)
+        if prepare is not None:
+            self._guarded(prepare, prompts)
+
+    def _guarded(self, call, *args):
         try:
-            return self.scorer.scores(obs, prompts)
+            return call(*args)
         except Exception as exc:
             raise BackendError(f"scorer backend {self.name!r} failed: {type(exc).__name__}: {exc}") from exc
 

@@ -11,7 +11,9 @@ default the prompt is matched against the best of several views of the caption (
 object, the room alone), mirroring ITC's best-of-32-query-tokens match (see :meth:`views`).
 
 Captions repeat often along a trajectory, so caption embeddings come from the embedder's string cache and
-the prompt matrix is computed once per prompt list.
+the prompt matrix is computed once per prompt list. The views that name one thing (an object, a room, the
+blank wall) form a closed set per world; :meth:`CaptionEmbeddingScorer.prepare` embeds them, with the
+prompts, before the first step, so that a step embeds only whole captions, the views that combine names.
 """
 
 from __future__ import annotations
@@ -115,6 +117,22 @@ class CaptionEmbeddingScorer(VlmScorer):
         if room is not None and named:
             texts.append(describe(room, []))
         return list(dict.fromkeys(texts))
+
+    def vocabulary_views(self) -> list[str]:
+        """Every view :meth:`views` can give that names one thing: each object category present in the
+        world and each name it can be confused with, alone; each room type alone; the blank wall. Only the
+        whole captions, which combine names, fall outside this set."""
+        names = {normalise_category(c) for c in self.world.present_categories()}
+        names |= {other for name in list(names) for other in confusable_with(name)}
+        rooms = {normalise_category(room.room_type) for room in self.world.rooms}
+        texts = [describe(None, [n]) for n in sorted(names)] + [describe(r, []) for r in sorted(rooms)]
+        return texts + [describe(None, [])]
+
+    def prepare(self, prompts: list[str]) -> None:
+        """Embeds the prompts and :meth:`vocabulary_views` before the first step (one string per model run,
+        as in a step, so every vector is the one a step would have computed)."""
+        self.prompt_embeddings(prompts)
+        self.embedder.embed(self.vocabulary_views())
 
     def describe_parts(self, obs: SimObservation) -> tuple[str | None, list[str]]:
         """(room type or None, named object categories) of the frame's caption, noise applied.
