@@ -22,6 +22,10 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
   the 26 m2 frames', and the mapping CPU per voxel step, large over small (near 1 when the cost follows
   the frames' rays and not the map's size).
 
+Each bundled episode runs ``--repeats`` times (3 by default; seeded, so the same steps each time) and each
+step counts with its median time over the runs: a step slowed by another process in one run does not move
+the headline, and each run's own pooled median is kept beside it (``..._of_each_run``) as its spread.
+
 Targets: agent step <= 5 ms median CPU over every step of the episodes (issue 17); the scaling ratios <= 1.3.
 
     .venv/bin/python benchmarks/bench_agent.py --json outputs/bench/bench_agent.json
@@ -133,6 +137,32 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
         "_v_obs": list(agent.trace.v_obs),
         "_setup": setup,
     }
+
+
+def combine_runs(runs: list[dict]) -> dict:
+    """One row from repeated runs of the same seeded episode: each step's median time over the runs (a
+    step slowed in one run by another process on the machine does not count), the rest from the first run.
+    The runs must have taken the same steps and embedded the same strings (the episode is deterministic)."""
+    first = runs[0]
+    for r in runs[1:]:
+        if r["steps"] != first["steps"] or r["_new_texts"] != first["_new_texts"]:
+            raise RuntimeError(
+                f"{first['episode']}: the repeated runs differ ({r['steps']} steps against {first['steps']}, "
+                "or other strings embedded): the episode is not deterministic"
+            )
+    if len(runs) == 1:
+        return first
+    row = dict(first)
+    for key in ("_agent_cpu", "_agent_wall", "_sim_wall"):
+        row[key] = np.median(np.asarray([r[key] for r in runs]), axis=0).tolist()
+    row["agent_step_wall_ms"], row["agent_step_cpu_ms"] = (
+        spread(row["_agent_wall"]),
+        spread(row["_agent_cpu"]),
+    )
+    row["sim_step_wall_ms"] = spread(row["_sim_wall"])
+    row["caption_forwards"] = caption_split(row["_agent_wall"], row["_agent_cpu"], row["_new_texts"])
+    row["repeats"] = len(runs)
+    return row
 
 
 def caption_split(step_wall: list[float], step_cpu: list[float], new_texts: list[int]) -> dict:
@@ -249,7 +279,8 @@ def readme_rows(rows: list[dict], scaling: dict | None, pooled: dict) -> list[di
     split, step_cpu = pooled, pooled["agent_step_cpu_median_ms"]
     out = [
         readme_row(
-            f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes",
+            f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes"
+            + (f", each step's median of {rows[0]['repeats']} runs" if rows[0].get("repeats", 1) > 1 else ""),
             split["agent_step_wall_median_ms"],
             "ms",
             low=min(walls),
@@ -289,6 +320,20 @@ def readme_rows(rows: list[dict], scaling: dict | None, pooled: dict) -> list[di
                 met=scaling["houses_ratio"] <= TARGET_SCALING,
             )
         )
+        rays, work = scaling["large"]["ray_voxels_per_frame"], scaling["ray_work"]
+        out.append(
+            readme_row(
+                "what those frames ask of exact ray casting: voxel steps of a frame's rays, 168 m2 house "
+                f"(the mapping CPU per voxel step is {work['mapping_cpu_per_ray_voxel_ratio']:.2f}x the "
+                "26 m2 house's)",
+                rays["median"],
+                "voxel steps",
+                low=rays["p10"],
+                high=rays["p90"],
+                reference="the 26 m2 house's frames",
+                ratio=work["ray_voxels_ratio"],
+            )
+        )
     return out
 
 
@@ -297,10 +342,18 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--no-scaling", action="store_true", help="skip the 26 / 168 m2 episodes")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="runs of each bundled episode; each step's median counts"
+    )
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error(f"--repeats must be >= 1, got {args.repeats}")
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {episode: run(*episode, args.steps, Path(tmp)) for episode in EPISODES}
+        repeated = {e: [run(*e, args.steps, Path(tmp)) for _ in range(args.repeats)] for e in EPISODES}
+        runs = {episode: combine_runs(each) for episode, each in repeated.items()}
         rows = list(runs.values())
+        # each run's own pooled median: the spread of the headline figure over the repeats
+        by_run = [pooled_steps([each[k] for each in repeated.values()]) for k in range(args.repeats)]
         scaling = None
         if not args.no_scaling and LARGE_HOUSES.exists():
             small = runs[SMALL] if SMALL in runs else run(*SMALL, args.steps, Path(tmp))
@@ -332,6 +385,9 @@ def main() -> None:
     by_episode = caption_summary(rows)
     summary = {
         **pooled,
+        "repeats": args.repeats,
+        "agent_step_cpu_median_ms_of_each_run": [r["agent_step_cpu_median_ms"] for r in by_run],
+        "sim_step_wall_median_ms_of_each_run": [r["sim_step_wall_median_ms"] for r in by_run],
         "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
         "share_steps_with_text_forward": by_episode["share_steps_with_text_forward"],
         "agent_step_cpu_median_of_episode_medians_ms": round(

@@ -575,50 +575,60 @@ TEST(OccupancyMap, PinnedBandsStayInPlaceAndTakeChangesListsEveryChangedCell) {
   EXPECT_THROW(map.pin_band(1.5, 2.0), std::invalid_argument);  // kMaxPinnedBands
 }
 
-// The ray-casting counts of InsertStats against the library's own discretisation and traversal: one ray
-// per distinct endpoint voxel (truncated rays end at max_range), and the keys computeRayKeys gives each.
-TEST(OccupancyMap, InsertStatsCountTheLibrarysRaysAndRayVoxels) {
+// insert_depth() against the library fed the points of world_ray() (pinhole.hpp): the same octree, one
+// ray per distinct endpoint voxel (truncated rays end at max_range), and the keys computeRayKeys gives
+// each ray as InsertStats' ray work. Half the frames clear no-return pixels to max_range.
+TEST(OccupancyMap, InsertDepthIsTheLibraryOnWorldRayPointsAndCountsItsRayWork) {
   const Grid2D grid(-4.0, -4.0, 0.05, 160, 160);
   RandomFrames frames(5);
-  for (int frame = 0; frame < 4; ++frame) {
+  for (int frame = 0; frame < 6; ++frame) {
     OccupancyMap map(grid, 0.1);
     const CameraPose pose = frames.next();
-    const DepthInsertOptions options{1.4, 4.0};
+    DepthInsertOptions options{1.4, 4.0};
+    options.clear_no_return = frame % 2 == 1;
     const auto stats = map.insert_depth(frames.view(), pose, options);
 
-    const octomap::OcTree tree(0.1);
+    octomap::OcTree library(0.1);
     const igv::mapping::PinholeCamera camera(48, 36, options.hfov);  // frames.view(): 36 rows of 48
     const Eigen::Vector3d origin = pose.origin();
     const octomap::point3d sensor(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
                                   static_cast<float>(origin.z()));
+    octomap::Pointcloud cloud;
     octomap::KeySet endpoints;
     for (int v = 0; v < 36; ++v) {
       for (int u = 0; u < 48; ++u) {
         const float d = frames.depth[v * 48 + u];
-        if (std::isnan(d)) continue;
-        const Eigen::Vector3d p = origin + static_cast<double>(d) * camera.world_ray(pose, v, u);
-        endpoints.insert(tree.coordToKey(octomap::point3d(
-            static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()))));
+        const Eigen::Vector3d ray = camera.world_ray(pose, v, u);
+        if (std::isnan(d) && !options.clear_no_return) continue;
+        const Eigen::Vector3d p = std::isnan(d) ? origin + (options.max_range + 0.1) * ray.normalized()
+                                                : origin + static_cast<double>(d) * ray;
+        const octomap::point3d point(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                                     static_cast<float>(p.z()));
+        cloud.push_back(point);
+        endpoints.insert(library.coordToKey(point));
       }
     }
+    library.insertPointCloud(cloud, sensor, options.max_range, /*lazy_eval=*/true, /*discretize=*/true);
+    EXPECT_EQ(leaves(map.octree()), leaves(library)) << "frame " << frame;
+
     std::size_t voxels = 0;
     octomap::KeyRay ray;
     for (const octomap::OcTreeKey& key : endpoints) {
-      octomap::point3d end = tree.keyToCoord(key);
+      octomap::point3d end = library.keyToCoord(key);
       if ((end - sensor).norm() > options.max_range) {
         end = sensor + (end - sensor).normalized() * static_cast<float>(options.max_range);
       }
-      ASSERT_TRUE(tree.computeRayKeys(sensor, end, ray));
+      ASSERT_TRUE(library.computeRayKeys(sensor, end, ray));
       voxels += ray.size();
     }
     EXPECT_EQ(stats.rays, endpoints.size()) << "frame " << frame;
     EXPECT_EQ(stats.ray_voxels, voxels) << "frame " << frame;
     EXPECT_GT(voxels, 10 * endpoints.size());  // rays of a few metres: tens of voxels each
   }
-  OccupancyMap library(grid, 0.1);
-  DepthInsertOptions by_library{1.4, 4.0};
-  by_library.method = igv::mapping::InsertMethod::OctomapReference;
-  const auto stats = library.insert_depth(frames.view(), frames.next(), by_library);
+  OccupancyMap by_library(grid, 0.1);
+  DepthInsertOptions reference{1.4, 4.0};
+  reference.method = igv::mapping::InsertMethod::OctomapReference;
+  const auto stats = by_library.insert_depth(frames.view(), frames.next(), reference);
   EXPECT_EQ(stats.rays, 0U);  // documented: counted by the batched insert only
   EXPECT_EQ(stats.ray_voxels, 0U);
 }

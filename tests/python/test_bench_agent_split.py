@@ -83,3 +83,28 @@ def test_ray_work_scaling_compares_the_frames_voxel_steps_and_the_cpu_per_step()
     assert work["ray_voxels_ratio"] == 2.0  # medians 4000 over 2000
     assert work["mapping_ns_per_ray_voxel"] == {"small": 1000.0, "large": 500.0}
     assert work["mapping_cpu_per_ray_voxel_ratio"] == 0.5
+
+
+def test_repeated_runs_count_each_steps_median_and_must_have_taken_the_same_steps() -> None:
+    import pytest
+
+    bench = _bench_agent()
+
+    def row(cpu, new=(1, 0, 0)):
+        return {
+            "episode": "e",
+            "steps": len(cpu),
+            "_agent_cpu": list(cpu),
+            "_agent_wall": list(cpu),
+            "_sim_wall": [1.0] * len(cpu),
+            "_new_texts": list(new),
+        }
+
+    # the third step was slowed in one run (40 ms): its median over the three runs is 3.0
+    combined = bench.combine_runs([row([9.0, 2.0, 3.0]), row([7.0, 2.5, 40.0]), row([8.0, 2.2, 3.0])])
+    assert combined["_agent_cpu"] == [8.0, 2.2, 3.0]
+    assert combined["agent_step_cpu_ms"]["max"] == 8.0
+    assert combined["caption_forwards"]["cpu_ms_without_forward"]["median"] == 2.6
+    assert combined["repeats"] == 3
+    with pytest.raises(RuntimeError, match="not deterministic"):
+        bench.combine_runs([row([1.0, 2.0, 3.0]), row([1.0, 2.0, 3.0], new=(0, 1, 0))])

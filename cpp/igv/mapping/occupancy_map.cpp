@@ -165,20 +165,27 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
   octomap::Pointcloud& cloud = cloud_;  // kept between frames: a fresh 230 kB buffer costs page faults
   cloud.clear();
   cloud.reserve(static_cast<std::size_t>(depth.height) * depth.width);
+  // A pixel's world ray is rx(u) right + ry(v) down + forward (pinhole.hpp), evaluated per coordinate in
+  // that order with the products hoisted out of the loops: the values of world_ray(), without its two
+  // divisions per pixel.
+  column_terms_.resize(static_cast<std::size_t>(depth.width));
+  for (int u = 0; u < depth.width; ++u) column_terms_[u] = camera.camera_ray(0, u).x() * axes.right;
   for (int v = 0; v < depth.height; ++v) {
     const float* row = depth.data + static_cast<std::size_t>(v) * depth.width;
+    const Eigen::Vector3d row_term = camera.camera_ray(v, 0).y() * axes.down;
     for (int u = 0; u < depth.width; ++u) {
       const double d = row[u];
       Eigen::Vector3d point;
       if (std::isnan(d)) {
         ++stats.no_return;
         if (!options.clear_no_return) continue;
-        point = origin + past_range * camera.world_ray(axes, v, u).normalized();
+        const Eigen::Vector3d ray = (column_terms_[u] + row_term) + axes.forward;
+        point = origin + past_range * ray.normalized();
       } else if (!std::isfinite(d) || d <= 0.0 || d < options.min_range) {
         ++stats.invalid;
         continue;
       } else {
-        const Eigen::Vector3d ray = camera.world_ray(axes, v, u);
+        const Eigen::Vector3d ray = (column_terms_[u] + row_term) + axes.forward;
         point = origin + d * ray;  // z-buffer depth: unit forward component
         if ((point - origin).norm() > options.max_range) {
           ++stats.truncated;

@@ -237,6 +237,7 @@ class OccupancyMap {
 
   // Batched-insert work buffers, kept between frames (the scratch box is all zero between calls).
   octomap::Pointcloud cloud_;
+  std::vector<Eigen::Vector3d> column_terms_;  // insert_depth(): rx(u) * right of each image column
   std::vector<std::uint8_t> scratch_, free_scratch_;
   std::vector<octomap::OcTreeKey> keys_, endpoints_;
 };
