@@ -26,7 +26,11 @@ Each bundled episode runs ``--repeats`` times (3 by default; seeded, so the same
 step counts with its median time over the runs: a step slowed by another process in one run does not move
 the headline, and each run's own pooled median is kept beside it (``..._of_each_run``) as its spread.
 
-Targets: agent step <= 5 ms median CPU over every step of the episodes (issue 17); the scaling ratios <= 1.3.
+Start-up: ``igv search`` run three times in one output folder (the first builds and caches the prior), its
+own ``startup_cpu_s`` each time: process CPU from its start to the first step.
+
+Targets (issue 17): agent step <= 5 ms median CPU over every step of the episodes; the scaling ratios
+<= 1.3; start-up <= 3 s CPU after the first run.
 
     .venv/bin/python benchmarks/bench_agent.py --json outputs/bench/bench_agent.json
 """
@@ -34,6 +38,8 @@ Targets: agent step <= 5 ms median CPU over every step of the episodes (issue 17
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
 import tempfile
 import time
@@ -60,6 +66,7 @@ LARGE = (str(LARGE_HOUSES), 0, "Book", 0)  # 168 m2
 STAGES = ("perception_ms", "mapping_ms", "planning_ms", "control_ms")
 TARGET_STEP_CPU_MS = 5.0
 TARGET_SCALING = 1.3
+TARGET_STARTUP_S = 3.0
 
 
 def replay_mapping(
@@ -267,14 +274,28 @@ def grid_scaling(small: dict, large_grid_shape: list[int]) -> dict:
     }
 
 
+def search_startup(out: Path, runs: int = 2) -> list[float]:
+    """``igv search``'s own start-up figure (``startup_cpu_s``: process CPU from its start to the first
+    step, imports, prior and agent), for ``runs`` processes in one output folder: the first builds and
+    caches the prior, the later ones load it (issue 17: <= 3 s after the first run)."""
+    seconds = []
+    for _ in range(runs):
+        command = [sys.executable, "-m", "igv", "search", "--out", str(out), "--max-steps", "1"]
+        subprocess.run(command, check=True, capture_output=True)
+        seconds.append(json.loads((out / "metrics.json").read_text())["startup_cpu_s"])
+    return seconds
+
+
 def public(row: dict) -> dict:
     return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
-def readme_rows(rows: list[dict], scaling: dict | None, pooled: dict) -> list[dict]:
+def readme_rows(
+    rows: list[dict], scaling: dict | None, pooled: dict, startup: list[float] | None = None
+) -> list[dict]:
     """The README rows: the whole agent step (``pooled``: :func:`pooled_steps`, CPU median over every step
-    of the episodes, one core) and the per-step mapping cost of the 168 m2 house against the 26 m2 one
-    (each on its own frames)."""
+    of the episodes, one core), the per-step mapping cost of the 168 m2 house against the 26 m2 one
+    (each on its own frames) and ``igv search``'s start-up (``startup``: :func:`search_startup`)."""
     walls = [r["agent_step_wall_ms"]["median"] for r in rows]  # the episodes' medians: the spread
     split, step_cpu = pooled, pooled["agent_step_cpu_median_ms"]
     out = [
@@ -334,6 +355,21 @@ def readme_rows(rows: list[dict], scaling: dict | None, pooled: dict) -> list[di
                 ratio=work["ray_voxels_ratio"],
             )
         )
+    if startup and len(startup) > 1:
+        later = float(np.median(startup[1:]))
+        out.append(
+            readme_row(
+                f"igv search, start-up to its first step (imports, prior, agent), {len(startup) - 1} later "
+                f"runs (the first, which builds and caches the prior: {startup[0]:.1f} s)",
+                later,
+                "s",
+                low=min(startup[1:]),
+                high=max(startup[1:]),
+                cpu=later,
+                target=f"<= {TARGET_STARTUP_S:g} s (CPU) after the first run",
+                met=later <= TARGET_STARTUP_S,
+            )
+        )
     return out
 
 
@@ -354,6 +390,7 @@ def main() -> None:
         rows = list(runs.values())
         # each run's own pooled median: the spread of the headline figure over the repeats
         by_run = [pooled_steps([each[k] for each in repeated.values()]) for k in range(args.repeats)]
+        startup = search_startup(Path(tmp) / "search", runs=3)
         scaling = None
         if not args.no_scaling and LARGE_HOUSES.exists():
             small = runs[SMALL] if SMALL in runs else run(*SMALL, args.steps, Path(tmp))
@@ -389,6 +426,7 @@ def main() -> None:
         "agent_step_cpu_median_ms_of_each_run": [r["agent_step_cpu_median_ms"] for r in by_run],
         "sim_step_wall_median_ms_of_each_run": [r["sim_step_wall_median_ms"] for r in by_run],
         "meets_step_target": step_cpu <= TARGET_STEP_CPU_MS,
+        "search_startup_cpu_s": {"first_run": startup[0], "later_runs": startup[1:]},
         "share_steps_with_text_forward": by_episode["share_steps_with_text_forward"],
         "agent_step_cpu_median_of_episode_medians_ms": round(
             float(np.median([r["agent_step_cpu_ms"]["median"] for r in rows])), 3
@@ -406,6 +444,10 @@ def main() -> None:
         f"episodes' medians {summary['agent_step_cpu_median_of_episode_medians_ms']:.2f}); "
         f"{100 * summary['share_steps_with_text_forward']:.0f} % of the steps embed a new caption view, the "
         f"others take {summary['agent_step_cpu_without_forward_median_ms']:.2f} ms CPU"
+    )
+    print(
+        f"igv search start-up to its first step: {startup[0]:.2f} s CPU on the first run (builds the prior), "
+        f"{', '.join(f'{x:.2f}' for x in startup[1:])} s on the later ones (target <= {TARGET_STARTUP_S:g} s)"
     )
     if scaling:
         summary["mapping_scaling_houses"] = scaling["houses_ratio"]
@@ -428,7 +470,7 @@ def main() -> None:
         "machine": machine(),
         "command": command_line(sys.argv),
         "quick": False,
-        "readme": readme_rows(rows, scaling, pooled),
+        "readme": readme_rows(rows, scaling, pooled, startup),
     }
     emit(result, args.json)
 

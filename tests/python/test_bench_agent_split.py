@@ -108,3 +108,23 @@ def test_repeated_runs_count_each_steps_median_and_must_have_taken_the_same_step
     assert combined["repeats"] == 3
     with pytest.raises(RuntimeError, match="not deterministic"):
         bench.combine_runs([row([1.0, 2.0, 3.0]), row([1.0, 2.0, 3.0], new=(0, 1, 0))])
+
+
+def test_the_startup_row_is_the_median_of_the_later_runs_and_names_the_first() -> None:
+    bench = _bench_agent()
+    pooled = {
+        "agent_step_cpu_median_ms": 4.0,
+        "agent_step_wall_median_ms": 4.1,
+        "agent_step_cpu_without_forward_median_ms": None,
+        "sim_step_wall_median_ms": 1.0,
+        "agent_step_cpu_over_sim_step": 4.0,
+    }
+    split = bench.caption_split([4.1], [4.0], [0])
+    rows = [{"agent_step_wall_ms": {"median": 4.1}, "caption_forwards": split, "steps": 1}]
+    (startup,) = [
+        r for r in bench.readme_rows(rows, None, pooled, [5.0, 2.5, 3.5]) if "start-up" in r["what"]
+    ]
+    assert startup["value"] == 3.0 and (startup["low"], startup["high"]) == (2.5, 3.5)
+    assert "5.0 s" in startup["what"] and startup["met"] is True
+    (slow,) = [r for r in bench.readme_rows(rows, None, pooled, [5.0, 3.2]) if "start-up" in r["what"]]
+    assert slow["met"] is False
