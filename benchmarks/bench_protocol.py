@@ -101,9 +101,15 @@ def bench_command(folder: Path) -> str:
     c = json.loads((folder / "config.json").read_text(encoding="utf-8"))["config"]
     houses = Path(c["houses"])
     shown = f"../shared/data/procthor/{houses.name}" if houses == DEV_HOUSES else str(houses)
+    # A run of a committed episode file draws nothing: its --count and --relocation are not used.
+    relocations = ",".join(f"{r:g}" for r in c["relocation"])
+    episodes = (
+        f"--episodes {c['episodes_file']}"
+        if c.get("episodes_file")
+        else f"--count {','.join(map(str, c['count']))} --relocation {relocations}"
+    )
     return (
-        f"igv bench --houses {shown} --count {','.join(map(str, c['count']))} "
-        f"--relocation {','.join(f'{r:g}' for r in c['relocation'])} --seed {c['episode_seed']} "
+        f"igv bench --houses {shown} {episodes} --seed {c['episode_seed']} "
         f"--methods {','.join(c['methods'])} --workers {c['workers']} --out {folder}"
     )
 

@@ -106,3 +106,25 @@ def test_protocol_slice_runs_the_eight_pair_methods() -> None:
     assert eight <= set(config.methods)  # (other tests may register more methods in this process)
     assert not any(get_method(m).updates_prior for m in config.methods)
     assert config.relocation == [1.0] and config.count == [3] and config.workers == 2
+
+
+def test_protocol_command_names_the_episode_file_a_run_used(tmp_path) -> None:
+    """A run of a committed episode file is reproduced with --episodes (its --count and --relocation are
+    defaults the runner does not use); a drawn slice with its --count and --relocation."""
+    bench = _load("bench_protocol")
+    config = {
+        "houses": "../shared/data/procthor/houses_dev.jsonl.gz",
+        "episodes_file": "docs/results/protocol_final/episodes.json.gz",
+        "count": [10],
+        "relocation": [1.0],
+        "episode_seed": 0,
+        "methods": ["vlfm", "igv-rrt"],
+        "workers": 2,
+    }
+    (tmp_path / "config.json").write_text(json.dumps({"config": config}))
+    command = bench.bench_command(tmp_path)
+    assert "--episodes docs/results/protocol_final/episodes.json.gz --seed 0" in command
+    assert "--count" not in command and "--relocation" not in command
+    config["episodes_file"] = None
+    (tmp_path / "config.json").write_text(json.dumps({"config": config}))
+    assert "--count 10 --relocation 1 --seed 0 --methods vlfm,igv-rrt" in bench.bench_command(tmp_path)
