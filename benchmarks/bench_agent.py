@@ -16,7 +16,8 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
   bigger rooms also mean longer rays, so more voxels per frame), over all steps and over the first k steps
   of both (k the shorter episode's length: the same phases, look-around then planning);
 * ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
-  same frames on its own grid (map size alone);
+  same frames on its own grid (map size alone; the two replays take the frames in turn, so a drift of the
+  machine's speed during them moves both alike);
 * ``ray_work``: what the frames ask of the occupancy insert, which casts one ray per distinct endpoint voxel
   and pays per voxel step (``OccupancyInsertStats.ray_voxels``): the 168 m2 frames' median voxel steps over
   the 26 m2 frames', and the mapping CPU per voxel step, large over small (near 1 when the cost follows
@@ -69,28 +70,36 @@ TARGET_SCALING = 1.3
 TARGET_STARTUP_S = 3.0
 
 
-def replay_mapping(
-    setup, frames, v_obs, config: RunConfig, grid=None, ray_voxels: list | None = None
-) -> list[float]:
-    """Thread-CPU milliseconds of MapState.update for each recorded frame (a fresh map state on an IGM with
-    20 seeded anchors, so that the refresh keeps the best unexplored mode as the agent's does); appends each
-    frame's ray-casting work (voxel steps of its rays, ``OccupancyInsertStats.ray_voxels``) to
-    ``ray_voxels`` when given."""
-    grid = grid if grid is not None else frames[0][2]
+def replay_state(setup, grid, config: RunConfig) -> MapState:
+    """A fresh map state on an IGM with 20 seeded anchors over ``grid``, so that the refresh keeps the best
+    unexplored mode as the agent's does."""
     igm = native_core().mapping.InfoGainMap(grid)
     rng = np.random.default_rng(0)
     x0, y0 = grid.origin_x, grid.origin_y
     size_x, size_y = grid.width * grid.resolution, grid.height * grid.resolution
     mu = np.column_stack([x0 + rng.uniform(0.2, 0.8, 20) * size_x, y0 + rng.uniform(0.2, 0.8, 20) * size_y])
     igm.set_anchors(mu, np.stack([np.eye(2) * 0.5] * 20), rng.uniform(0.2, 1.0, 20))
-    maps = MapState(igm, setup.camera, config.maps)
-    cpu = []
+    return MapState(igm, setup.camera, config.maps)
+
+
+def replay_mapping(
+    setup, frames, v_obs, config: RunConfig, grids=None, ray_voxels: list | None = None
+) -> list[list[float]]:
+    """Thread-CPU milliseconds of MapState.update for each recorded frame on each of ``grids`` (default:
+    the episode's own grid), a fresh :func:`replay_state` per grid. With several grids every frame goes to
+    each of them in turn before the next frame, so that a change of the machine's speed during the replay
+    slows every grid alike. Appends each frame's ray-casting work on the first grid (voxel steps of its
+    rays, ``OccupancyInsertStats.ray_voxels``) to ``ray_voxels`` when given."""
+    grids = grids if grids is not None else [frames[0][2]]
+    states = [replay_state(setup, grid, config) for grid in grids]
+    cpu: list[list[float]] = [[] for _ in grids]
     for (obs, _, _), v in zip(frames, v_obs, strict=True):
-        c = time.thread_time()
-        maps.update(obs, v)
-        cpu.append(1e3 * (time.thread_time() - c))
+        for maps, times in zip(states, cpu, strict=True):
+            c = time.thread_time()
+            maps.update(obs, v)
+            times.append(1e3 * (time.thread_time() - c))
         if ray_voxels is not None:
-            ray_voxels.append(maps.last_insert.ray_voxels)
+            ray_voxels.append(states[0].last_insert.ray_voxels)
     return cpu
 
 
@@ -120,7 +129,7 @@ def run(houses: str | None, index: int, target: str, seed: int, steps: int, cach
         agent_cpu.append(1e3 * (c1 - c0))
     timings = agent.trace.timings
     ray_voxels: list[int] = []
-    mapping_cpu = replay_mapping(setup, frames, agent.trace.v_obs, config, ray_voxels=ray_voxels)
+    (mapping_cpu,) = replay_mapping(setup, frames, agent.trace.v_obs, config, ray_voxels=ray_voxels)
     return {
         "episode": f"{setup.world_T.name}/{target}/seed{seed}",
         "grid": list(grid.shape),
@@ -263,8 +272,7 @@ def grid_scaling(small: dict, large_grid_shape: list[int]) -> dict:
         w,
         h,
     )
-    on_own = replay_mapping(small["_setup"], small["_frames"], small["_v_obs"], config, own)
-    on_big = replay_mapping(small["_setup"], small["_frames"], small["_v_obs"], config, big)
+    on_own, on_big = replay_mapping(small["_setup"], small["_frames"], small["_v_obs"], config, [own, big])
     return {
         "own_grid": list(own.shape),
         "large_grid": [h, w],

@@ -128,3 +128,28 @@ def test_the_startup_row_is_the_median_of_the_later_runs_and_names_the_first() -
     assert "5.0 s" in startup["what"] and startup["met"] is True
     (slow,) = [r for r in bench.readme_rows(rows, None, pooled, [5.0, 3.2]) if "start-up" in r["what"]]
     assert slow["met"] is False
+
+
+def test_the_mapping_replay_takes_each_frame_on_every_grid_in_turn() -> None:
+    """Three frames of the bundled house replayed on its grid twice over: one timing per frame and grid,
+    the ray work of the first grid (the same frames on the same grid: the same octree work each time)."""
+    from igv.core.motion import Action
+    from igv.core.observation import Observation
+    from igv.runs.episode import agent_grid, make_setup
+    from igv.sim.env import make_env
+
+    bench = _bench_agent()
+    setup = make_setup(None, 0, "Vase", 1.0, 0)
+    env = make_env(setup.world_T, setup.world_t, setup.episode, camera=setup.camera, max_steps=5)
+    obs, frames = env.reset(), []
+    grid = agent_grid(setup.world_T, 0.05, 1.0)
+    for _ in range(3):
+        frames.append((Observation(obs.rgb, obs.depth, obs.pose, obs.camera, step=obs.step), None, grid))
+        obs, _, _ = env.step(Action(0.0, 0.5))
+    rays_once, rays_twice = [], []
+    (alone,) = bench.replay_mapping(setup, frames, [0.0] * 3, bench.RunConfig(), ray_voxels=rays_once)
+    first, second = bench.replay_mapping(
+        setup, frames, [0.0] * 3, bench.RunConfig(), [grid, grid], ray_voxels=rays_twice
+    )
+    assert len(alone) == len(first) == len(second) == 3
+    assert rays_once == rays_twice and min(rays_once) > 0
