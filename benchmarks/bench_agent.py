@@ -14,7 +14,8 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
 
 * ``houses``: mapping CPU median of the 168 m2 house's episode over the 26 m2 house's (each its own frames:
   bigger rooms also mean longer rays, so more voxels per frame), over all steps and over the first k steps
-  of both (k the shorter episode's length: the same phases, look-around then planning);
+  of both (k the shorter episode's length: the same phases, look-around then planning), from a second
+  replay of both episodes taking their frames in turn (``paired_replay_cpu_ms``: one machine speed);
 * ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
   same frames on its own grid (map size alone; the two replays take the frames in turn, so a drift of the
   machine's speed during them moves both alike);
@@ -82,25 +83,36 @@ def replay_state(setup, grid, config: RunConfig) -> MapState:
     return MapState(igm, setup.camera, config.maps)
 
 
+def replay_tracks(
+    tracks: list[tuple], config: RunConfig, ray_voxels: list | None = None
+) -> list[list[float]]:
+    """Thread-CPU milliseconds of MapState.update for each recorded frame of each track, a track being
+    (setup, frames, v_obs, grid) with a fresh :func:`replay_state` on its grid. The tracks take their
+    frames in turn (frame i of every track that has one, then frame i + 1), so that a change of the
+    machine's speed during the replay slows every track alike. Appends each frame's ray-casting work on the
+    first track (voxel steps of its rays, ``OccupancyInsertStats.ray_voxels``) to ``ray_voxels``."""
+    states = [replay_state(setup, grid, config) for setup, _, _, grid in tracks]
+    cpu: list[list[float]] = [[] for _ in tracks]
+    for i in range(max(len(frames) for _, frames, _, _ in tracks)):
+        for k, ((_, frames, v_obs, _), maps) in enumerate(zip(tracks, states, strict=True)):
+            if i >= len(frames):
+                continue
+            c = time.thread_time()
+            maps.update(frames[i][0], v_obs[i])
+            cpu[k].append(1e3 * (time.thread_time() - c))
+            if k == 0 and ray_voxels is not None:
+                ray_voxels.append(maps.last_insert.ray_voxels)
+    return cpu
+
+
 def replay_mapping(
     setup, frames, v_obs, config: RunConfig, grids=None, ray_voxels: list | None = None
 ) -> list[list[float]]:
-    """Thread-CPU milliseconds of MapState.update for each recorded frame on each of ``grids`` (default:
-    the episode's own grid), a fresh :func:`replay_state` per grid. With several grids every frame goes to
-    each of them in turn before the next frame, so that a change of the machine's speed during the replay
-    slows every grid alike. Appends each frame's ray-casting work on the first grid (voxel steps of its
-    rays, ``OccupancyInsertStats.ray_voxels``) to ``ray_voxels`` when given."""
+    """:func:`replay_tracks` of one episode's frames on each of ``grids`` (default: its own grid)."""
+    if len(frames) != len(v_obs):
+        raise ValueError(f"{len(frames)} frames but {len(v_obs)} v_obs values")
     grids = grids if grids is not None else [frames[0][2]]
-    states = [replay_state(setup, grid, config) for grid in grids]
-    cpu: list[list[float]] = [[] for _ in grids]
-    for (obs, _, _), v in zip(frames, v_obs, strict=True):
-        for maps, times in zip(states, cpu, strict=True):
-            c = time.thread_time()
-            maps.update(obs, v)
-            times.append(1e3 * (time.thread_time() - c))
-        if ray_voxels is not None:
-            ray_voxels.append(states[0].last_insert.ray_voxels)
-    return cpu
+    return replay_tracks([(setup, frames, v_obs, grid) for grid in grids], config, ray_voxels)
 
 
 def run(houses: str | None, index: int, target: str, seed: int, steps: int, cache: Path) -> dict:
@@ -334,7 +346,7 @@ def readme_rows(
             )
         )
     if scaling:
-        large = scaling["large"]["mapping_replay_cpu_ms"]
+        large = scaling["paired_replay_cpu_ms"]["large"]
         out.append(
             readme_row(
                 "mapping per step in a 168 m2 house, its own episode",
@@ -403,16 +415,24 @@ def main() -> None:
         if not args.no_scaling and LARGE_HOUSES.exists():
             small = runs[SMALL] if SMALL in runs else run(*SMALL, args.steps, Path(tmp))
             large = run(*LARGE, args.steps, Path(tmp))
-            houses_ratio = large["mapping_replay_cpu_ms"]["median"] / small["mapping_replay_cpu_ms"]["median"]
+            # Both episodes' frames replayed again, in turn, each on its own grid: one machine speed for both.
+            on_small, on_large = replay_tracks(
+                [(r["_setup"], r["_frames"], r["_v_obs"], r["_frames"][0][2]) for r in (small, large)],
+                RunConfig(),
+            )
+            houses_ratio = float(np.median(on_large) / np.median(on_small))
             # The same phases of both searches (the initial 360 look, then planning): their first k steps.
             k = min(small["steps"], large["steps"])
-            prefix_ratio = float(np.median(large["_mapping_cpu"][:k]) / np.median(small["_mapping_cpu"][:k]))
+            prefix_ratio = float(np.median(on_large[:k]) / np.median(on_small[:k]))
             scaling = {
                 "small": public(small),
                 "large": public(large),
+                "paired_replay_cpu_ms": {"small": spread(on_small), "large": spread(on_large)},
                 "houses_ratio": round(houses_ratio, 3),
                 "houses_ratio_first_steps": {"steps": k, "ratio": round(prefix_ratio, 3)},
-                "ray_work": ray_work_scaling(small, large),
+                "ray_work": ray_work_scaling(
+                    {**small, "_mapping_cpu": on_small}, {**large, "_mapping_cpu": on_large}
+                ),
                 "grid": grid_scaling(small, large["grid"]),
             }
     print(

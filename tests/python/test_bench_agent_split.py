@@ -153,3 +153,8 @@ def test_the_mapping_replay_takes_each_frame_on_every_grid_in_turn() -> None:
     )
     assert len(alone) == len(first) == len(second) == 3
     assert rays_once == rays_twice and min(rays_once) > 0
+    # tracks of different lengths: the shorter one stops, the longer one goes on
+    long, short = bench.replay_tracks(
+        [(setup, frames, [0.0] * 3, grid), (setup, frames[:2], [0.0] * 2, grid)], bench.RunConfig()
+    )
+    assert (len(long), len(short)) == (3, 2)
