@@ -15,10 +15,11 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
 * ``houses``: mapping CPU median of the 168 m2 house's episode over the 26 m2 house's (each its own frames:
   bigger rooms also mean longer rays, so more voxels per frame), over all steps and over the first k steps
   of both (k the shorter episode's length: the same phases, look-around then planning), from a second
-  replay of both episodes taking their frames in turn (``paired_replay_cpu_ms``: one machine speed);
+  replay of both episodes in the order small, large, large, small (``paired_replay_cpu_ms``, each frame the
+  mean of its two replays: a steady drift of the machine's speed weighs on both alike);
 * ``grid``: the 26 m2 episode's frames replayed on a grid the size of the 168 m2 house's agent grid over the
-  same frames on its own grid (map size alone; the two replays take the frames in turn, so a drift of the
-  machine's speed during them moves both alike);
+  same frames on its own grid (map size alone; replayed in the order own, large, large, own like the
+  houses);
 * ``ray_work``: what the frames ask of the occupancy insert, which casts one ray per distinct endpoint voxel
   and pays per voxel step (``OccupancyInsertStats.ray_voxels``): the 168 m2 frames' median voxel steps over
   the 26 m2 frames', and the mapping CPU per voxel step, large over small (near 1 when the cost follows
@@ -87,22 +88,25 @@ def replay_tracks(
     tracks: list[tuple], config: RunConfig, ray_voxels: list | None = None
 ) -> list[list[float]]:
     """Thread-CPU milliseconds of MapState.update for each recorded frame of each track, a track being
-    (setup, frames, v_obs, grid) with a fresh :func:`replay_state` on its grid. The tracks take their
-    frames in turn (frame i of every track that has one, then frame i + 1), so that a change of the
-    machine's speed during the replay slows every track alike. Appends each frame's ray-casting work on the
-    first track (voxel steps of its rays, ``OccupancyInsertStats.ray_voxels``) to ``ray_voxels``."""
-    states = [replay_state(setup, grid, config) for setup, _, _, grid in tracks]
-    cpu: list[list[float]] = [[] for _ in tracks]
-    for i in range(max(len(frames) for _, frames, _, _ in tracks)):
-        for k, ((_, frames, v_obs, _), maps) in enumerate(zip(tracks, states, strict=True)):
-            if i >= len(frames):
-                continue
+    (setup, frames, v_obs, grid) replayed through a fresh :func:`replay_state` on its grid. Each track is
+    replayed twice, in the order A B ... B A, and each frame's time is the mean of its two replays: a
+    steady drift of the machine's speed then weighs on every track alike, while each replay keeps the
+    caches to itself as the agent's one map does (taking the tracks' frames in turn would make the maps
+    evict each other, the larger one more). Appends each frame's ray-casting work on the first track
+    (voxel steps of its rays, ``OccupancyInsertStats.ray_voxels``) to ``ray_voxels`` when given."""
+    passes: list[list[list[float]]] = [[] for _ in tracks]
+    order = list(range(len(tracks)))
+    for k in order + order[::-1]:
+        setup, frames, v_obs, grid = tracks[k]
+        maps, times = replay_state(setup, grid, config), []
+        for (obs, _, _), v in zip(frames, v_obs, strict=True):
             c = time.thread_time()
-            maps.update(frames[i][0], v_obs[i])
-            cpu[k].append(1e3 * (time.thread_time() - c))
-            if k == 0 and ray_voxels is not None:
+            maps.update(obs, v)
+            times.append(1e3 * (time.thread_time() - c))
+            if k == 0 and ray_voxels is not None and not passes[0]:
                 ray_voxels.append(maps.last_insert.ray_voxels)
-    return cpu
+        passes[k].append(times)
+    return [np.mean(np.asarray(both), axis=0).tolist() for both in passes]
 
 
 def replay_mapping(
@@ -415,7 +419,8 @@ def main() -> None:
         if not args.no_scaling and LARGE_HOUSES.exists():
             small = runs[SMALL] if SMALL in runs else run(*SMALL, args.steps, Path(tmp))
             large = run(*LARGE, args.steps, Path(tmp))
-            # Both episodes' frames replayed again, in turn, each on its own grid: one machine speed for both.
+            # Both episodes' frames replayed again, each on its own grid, in the order small large large
+            # small (replay_tracks): a drift of the machine's speed weighs on both alike.
             on_small, on_large = replay_tracks(
                 [(r["_setup"], r["_frames"], r["_v_obs"], r["_frames"][0][2]) for r in (small, large)],
                 RunConfig(),

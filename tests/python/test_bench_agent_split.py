@@ -130,9 +130,10 @@ def test_the_startup_row_is_the_median_of_the_later_runs_and_names_the_first() -
     assert slow["met"] is False
 
 
-def test_the_mapping_replay_takes_each_frame_on_every_grid_in_turn() -> None:
-    """Three frames of the bundled house replayed on its grid twice over: one timing per frame and grid,
-    the ray work of the first grid (the same frames on the same grid: the same octree work each time)."""
+def test_the_mapping_replay_gives_one_time_per_frame_and_track_and_the_first_tracks_ray_work() -> None:
+    """Three frames of the bundled house replayed on its grid as one track and as two: one timing per frame
+    and track, and the ray work of the first track once per frame (the same frames on the same grid: the
+    same octree work each time)."""
     from igv.core.motion import Action
     from igv.core.observation import Observation
     from igv.runs.episode import agent_grid, make_setup
