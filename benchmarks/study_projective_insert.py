@@ -5,10 +5,9 @@ the camera to every distinct endpoint voxel, so a frame costs one step per voxel
 bigger rooms cross many more (``bench_agent.py``: ``ray_work``). A projective insert decides each voxel of
 the view frustum up to the sensor's range by projecting its centre into the depth image instead:
 
-* free when its centre lies in front of the pixel's return (depth along the optical axis below the pixel's
-  depth) and within ``max_range`` of the camera; pixels without a return (NaN) decide nothing; a centre
-  that projects outside the image by less than the voxel's half-width reads the nearest border pixel (the
-  border rays cross that voxel);
+* free when its centre is within ``max_range`` of the camera and its centre or one of its 8 corners lies
+  in front of the return of the pixel it projects to (depth along the optical axis below the pixel's
+  depth): some ray then crosses the voxel before its end; pixels without a return (NaN) decide nothing;
 * occupied when a return's point falls in it (the exact insert's discretised endpoints), occupied winning;
 
 then one log-odds update per voxel and frame with OctoMap's default hit / miss probabilities and clamping.
@@ -42,6 +41,10 @@ from igv.config import RunConfig  # noqa: E402
 HIT, MISS = math.log(0.7 / 0.3), math.log(0.4 / 0.6)
 CLAMP_MIN, CLAMP_MAX = math.log(0.1192 / 0.8808), math.log(0.971 / 0.029)
 Z_RANGE = (-0.5, 3.0)  # voxel heights decided (the exact insert's clamp mirror covers the same)
+# Points of a voxel (in voxels from its centre) projected into the image: the centre and the 8 corners.
+SAMPLES = np.array(
+    [[0.0, 0.0, 0.0]] + [[a, b, c] for a in (-0.5, 0.5) for b in (-0.5, 0.5) for c in (-0.5, 0.5)]
+)
 
 
 class ProjectiveVoxels:
@@ -59,7 +62,8 @@ class ProjectiveVoxels:
         self.log_odds = np.full((nx, ny, nz), np.nan)
 
     def insert(self, depth: np.ndarray, pose: np.ndarray, hfov: float, max_range: float) -> int:
-        """Fuses one frame; returns the number of voxels whose centre was projected (the work)."""
+        """Fuses one frame; returns the work: the voxels within range with a point in the image (the view
+        frustum's voxels, each projected at 9 points)."""
         h, w = depth.shape
         focal = 0.5 * w / math.tan(0.5 * hfov)
         x, y, z, yaw = (float(v) for v in pose[:4])
@@ -72,22 +76,23 @@ class ProjectiveVoxels:
         origin = np.array([x, y, z])
         occupied = self._endpoints(depth, origin, forward, right, down, focal, max_range)
         idx, centres = self._frustum_box(origin, max_range)
-        rel = centres - origin
-        along = rel @ forward
-        ahead = (along > 1e-9) & (np.linalg.norm(rel, axis=1) <= max_range)
-        idx, rel, along = idx[ahead], rel[ahead], along[ahead]
-        u = np.floor(focal * (rel @ right) / along + 0.5 * w).astype(np.int64)
-        v = np.floor(focal * (rel @ down) / along + 0.5 * h).astype(np.int64)
-        # A voxel whose centre projects just outside the image is still crossed by the border rays when
-        # its half-width spans the gap: read the nearest border pixel then.
-        reach = np.ceil(focal * 0.5 * self.res / along).astype(np.int64)
-        inside = (u >= -reach) & (u < w + reach) & (v >= -reach) & (v < h + reach)
-        idx, along = idx[inside], along[inside]
-        u, v = np.clip(u[inside], 0, w - 1), np.clip(v[inside], 0, h - 1)
-        pixel = depth[v, u]
-        free = np.isfinite(pixel) & (pixel > 0) & (along < pixel)
+        within = np.linalg.norm(centres - origin, axis=1) <= max_range
+        idx, centres = idx[within], centres[within]
+        free, seen = np.zeros(len(idx), dtype=bool), np.zeros(len(idx), dtype=bool)
+        for offset in SAMPLES * self.res:  # the centre and the 8 corners
+            rel = centres + offset - origin
+            along = rel @ forward
+            ahead = along > 1e-9
+            safe = np.where(ahead, along, 1.0)
+            u = np.floor(focal * (rel @ right) / safe + 0.5 * w).astype(np.int64)
+            v = np.floor(focal * (rel @ down) / safe + 0.5 * h).astype(np.int64)
+            inside = ahead & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            pixel = np.full(len(rel), np.nan)
+            pixel[inside] = depth[v[inside], u[inside]]
+            free |= inside & np.isfinite(pixel) & (pixel > 0) & (along < pixel)
+            seen |= inside
         self._update(idx[free], occupied)
-        return len(idx)  # the frustum's voxels within range
+        return int(seen.sum())
 
     def _endpoints(self, depth, origin, forward, right, down, focal, max_range) -> np.ndarray:
         h, w = depth.shape
