@@ -113,8 +113,6 @@ def replay_mapping(
     setup, frames, v_obs, config: RunConfig, grids=None, ray_voxels: list | None = None
 ) -> list[list[float]]:
     """:func:`replay_tracks` of one episode's frames on each of ``grids`` (default: its own grid)."""
-    if len(frames) != len(v_obs):
-        raise ValueError(f"{len(frames)} frames but {len(v_obs)} v_obs values")
     grids = grids if grids is not None else [frames[0][2]]
     return replay_tracks([(setup, frames, v_obs, grid) for grid in grids], config, ray_voxels)
 

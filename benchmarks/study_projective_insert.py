@@ -3,7 +3,7 @@
 The exact insert (``OccupancyMap.insert_depth``, OctoMap's ``insertPointCloud`` semantics) steps a ray from
 the camera to every distinct endpoint voxel, so a frame costs one step per voxel crossed, and frames of
 bigger rooms cross many more (``bench_agent.py``: ``ray_work``). A projective insert decides each voxel of
-the view frustum up to the sensor's range by projecting its centre into the depth image instead:
+the view frustum up to the sensor's range by projecting points of it into the depth image instead:
 
 * free when its centre is within ``max_range`` of the camera and its centre or one of its 8 corners lies
   in front of the return of the pixel it projects to (depth along the optical axis below the pixel's
@@ -35,6 +35,7 @@ import bench_agent  # noqa: E402
 from _emit import command_line, emit, machine, spread  # noqa: E402
 from igv import native_core  # noqa: E402
 from igv.config import RunConfig  # noqa: E402
+from igv.perception.geometry import back_project, camera_axes, focal_length  # noqa: E402
 
 # octomap::OcTree's defaults (OccupancyMap keeps them): log-odds of P(hit) 0.7, P(miss) 0.4, clamping at
 # 0.1192 and 0.971, occupied above 0.5.
@@ -65,16 +66,10 @@ class ProjectiveVoxels:
         """Fuses one frame; returns the work: the voxels within range with a point in the image (the view
         frustum's voxels, each projected at 9 points)."""
         h, w = depth.shape
-        focal = 0.5 * w / math.tan(0.5 * hfov)
-        x, y, z, yaw = (float(v) for v in pose[:4])
-        pitch = float(pose[4]) if len(pose) > 4 else 0.0
-        forward = np.array(
-            [math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)]
-        )
-        right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
-        down = np.cross(forward, right)
-        origin = np.array([x, y, z])
-        occupied = self._endpoints(depth, origin, forward, right, down, focal, max_range)
+        focal = focal_length(w, hfov)
+        forward, right, down = camera_axes(float(pose[3]), float(pose[4]))
+        origin = np.asarray(pose[:3], dtype=np.float64)
+        occupied = self._endpoints(depth, pose, hfov, max_range)
         idx, centres = self._frustum_box(origin, max_range)
         within = np.linalg.norm(centres - origin, axis=1) <= max_range
         idx, centres = idx[within], centres[within]
@@ -94,18 +89,14 @@ class ProjectiveVoxels:
         self._update(idx[free], occupied)
         return int(seen.sum())
 
-    def _endpoints(self, depth, origin, forward, right, down, focal, max_range) -> np.ndarray:
-        h, w = depth.shape
-        rx = (np.arange(w) + 0.5 - 0.5 * w) / focal
-        ry = (np.arange(h) + 0.5 - 0.5 * h) / focal
-        rays = rx[None, :, None] * right + ry[:, None, None] * down + forward  # (h, w, 3), unit forward part
-        hit = np.isfinite(depth) & (depth > 0)
-        points = origin + depth[hit][:, None] * rays[hit]
-        points = points[np.linalg.norm(points - origin, axis=1) <= max_range]
+    def _endpoints(self, depth, pose, hfov, max_range) -> np.ndarray:
+        """Distinct voxel indices of the returns within max_range (the exact insert's endpoints)."""
+        points = back_project(depth, depth > 0, pose, hfov)
+        points = points[np.linalg.norm(points - pose[:3], axis=1) <= max_range]
         return np.unique(self._local(points), axis=0)
 
     def _frustum_box(self, origin, max_range):
-        """Indices (N, 3) and centres (N, 3) of the voxels within max_range of the origin, in the box."""
+        """Indices (N, 3) and centres (N, 3) of the box's voxels in the cube origin +- max_range."""
         lo = self._local((origin - max_range)[None])[0]
         hi = self._local((origin + max_range)[None])[0]
         lo = np.maximum(lo, 0)

@@ -218,6 +218,7 @@ def test_prepare_embeds_every_view_naming_one_thing_so_frames_embed_only_whole_c
         room, named = prepared.describe_parts(obs)
         caption = prepared.caption(obs)
         computed = stats.computed
+        # exact: both embedders run the same graph on one thread, one string per run, on this CPU
         np.testing.assert_array_equal(prepared.scores(obs, prompts), lazy.scores(obs, prompts))
         # what a frame embeds: at most its whole caption, when it combines names and is new
         assert stats.computed - computed == (caption not in expected | seen)

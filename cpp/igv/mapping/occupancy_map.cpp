@@ -173,19 +173,19 @@ InsertStats OccupancyMap::insert_depth(const DepthView& depth, const CameraPose&
   for (int v = 0; v < depth.height; ++v) {
     const float* row = depth.data + static_cast<std::size_t>(v) * depth.width;
     const Eigen::Vector3d row_term = camera.camera_ray(v, 0).y() * axes.down;
+    auto ray_of = [&](int u) -> Eigen::Vector3d { return (column_terms_[u] + row_term) + axes.forward; };
     for (int u = 0; u < depth.width; ++u) {
       const double d = row[u];
       Eigen::Vector3d point;
       if (std::isnan(d)) {
         ++stats.no_return;
         if (!options.clear_no_return) continue;
-        const Eigen::Vector3d ray = (column_terms_[u] + row_term) + axes.forward;
-        point = origin + past_range * ray.normalized();
+        point = origin + past_range * ray_of(u).normalized();
       } else if (!std::isfinite(d) || d <= 0.0 || d < options.min_range) {
         ++stats.invalid;
         continue;
       } else {
-        const Eigen::Vector3d ray = (column_terms_[u] + row_term) + axes.forward;
+        const Eigen::Vector3d ray = ray_of(u);
         point = origin + d * ray;  // z-buffer depth: unit forward component
         if ((point - origin).norm() > options.max_range) {
           ++stats.truncated;
