@@ -22,7 +22,15 @@ RESULTS = REPO / "benchmarks" / "results"
 README = REPO / "README.md"
 BEGIN = "<!-- benchmarks:begin (rendered by benchmarks/render_readme.py from benchmarks/results/*.json) -->"
 END = "<!-- benchmarks:end -->"
-ORDER = ("bench_agent", "bench_planner", "bench_mapping", "bench_occupancy", "bench_sim", "bench_env")
+ORDER = (
+    "bench_agent",
+    "bench_map_houses",
+    "bench_planner",
+    "bench_mapping",
+    "bench_occupancy",
+    "bench_sim",
+    "bench_env",
+)
 HEADER = (
     "| what | median [spread] | from CPU time | ratio to the reference measured in the same run | target |",
     "| --- | --- | --- | --- | --- |",
