@@ -25,6 +25,9 @@ frames without perception or planning between them. Scaling (issue 17: the 168 m
   the 26 m2 frames', and the mapping CPU per voxel step, large over small (near 1 when the cost follows
   the frames' rays and not the map's size).
 
+bench_map_houses.py makes the same comparison over groups of houses (every bundled 3-room house against
+houses of 4-10 rooms), raw and at equal ray work.
+
 Each bundled episode runs ``--repeats`` times (3 by default; seeded, so the same steps each time) and each
 step counts with its median time over the runs: a step slowed by another process in one run does not move
 the headline, and each run's own pooled median is kept beside it (``..._of_each_run``) as its spread.
