@@ -33,6 +33,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import scipy.stats
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -41,7 +42,6 @@ from _emit import command_line, emit, machine, readme_row, spread  # noqa: E402
 from igv.config import RunConfig  # noqa: E402
 from igv.sim.geometry import polygon_area  # noqa: E402
 
-BUNDLED = None  # the houses file of bench_agent.run: None is the bundled sample
 BUNDLED_HOUSES = (
     Path(__file__).resolve().parents[1] / "python" / "igv" / "data" / "procthor" / "houses.jsonl.gz"
 )
@@ -58,7 +58,7 @@ def count_houses(path: Path) -> int:
 def house_specs(large: int, seed: int) -> list[tuple[str, str | None, int]]:
     """(group, houses file, index) of every bundled house and of ``large`` houses of houses_large_dev,
     drawn without replacement with ``seed`` (none when the file is absent)."""
-    specs = [("3 rooms", BUNDLED, i) for i in range(count_houses(BUNDLED_HOUSES))]
+    specs = [("3 rooms", None, i) for i in range(count_houses(BUNDLED_HOUSES))]  # None: the bundled file
     if large > 0 and bench_agent.LARGE_HOUSES.exists():
         n = count_houses(bench_agent.LARGE_HOUSES)
         if large > n:
@@ -86,21 +86,9 @@ def house_facts(world) -> dict:
     }
 
 
-def ranks(values: np.ndarray) -> np.ndarray:
-    """Average ranks (ties share the mean of their positions), as Spearman's rho uses."""
-    order = np.argsort(values, kind="stable")
-    r = np.empty(len(values))
-    r[order] = np.arange(len(values), dtype=float)
-    for v in np.unique(values):
-        tied = values == v
-        r[tied] = r[tied].mean()
-    return r
-
-
 def spearman(x, y) -> float:
-    """Spearman's rank correlation: Pearson's r of the ranks."""
-    rx, ry = ranks(np.asarray(x, float)), ranks(np.asarray(y, float))
-    return float(np.corrcoef(rx, ry)[0, 1])
+    """Spearman's rank correlation (ties share their mean rank)."""
+    return float(scipy.stats.spearmanr(x, y).statistic)
 
 
 def matched_ratio(small_cost, small_work, large_cost, large_work, bins: int = BINS) -> dict:

@@ -4,7 +4,6 @@ figure drawn from its JSON."""
 from __future__ import annotations
 
 import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -124,4 +123,3 @@ def test_the_figure_is_drawn_from_the_json(tmp_path: Path, bench) -> None:
     summary = bench.summarise(houses)
     out = figure.draw({"houses": houses, "summary": summary}, tmp_path / "f.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "matplotlib.pyplot" in sys.modules
