@@ -322,32 +322,32 @@ def readme_rows(
     of the episodes, one core), the per-step mapping cost of the 168 m2 house against the 26 m2 one
     (each on its own frames) and ``igv search``'s start-up (``startup``: :func:`search_startup`)."""
     walls = [r["agent_step_wall_ms"]["median"] for r in rows]  # the episodes' medians: the spread
-    split, step_cpu = pooled, pooled["agent_step_cpu_median_ms"]
+    step_cpu = pooled["agent_step_cpu_median_ms"]
     out = [
         readme_row(
             f"whole agent step (perception + mapping + planning), {len(rows)} bundled-house episodes"
             + (f", each step's median of {rows[0]['repeats']} runs" if rows[0].get("repeats", 1) > 1 else ""),
-            split["agent_step_wall_median_ms"],
+            pooled["agent_step_wall_median_ms"],
             "ms",
             low=min(walls),
             high=max(walls),
             cpu=step_cpu,
-            reference=f"the simulator's step in the same run ({split['sim_step_wall_median_ms']:.2f} ms: "
+            reference=f"the simulator's step in the same run ({pooled['sim_step_wall_median_ms']:.2f} ms: "
             "how fast the machine was)",
-            ratio=split["agent_step_cpu_over_sim_step"],
+            ratio=pooled["agent_step_cpu_over_sim_step"],
             target=f"<= {TARGET_STEP_CPU_MS:g} ms (CPU)",
             met=step_cpu <= TARGET_STEP_CPU_MS,
         )
     ]
     share = caption_summary(rows)["share_steps_with_text_forward"]
-    if split["agent_step_cpu_without_forward_median_ms"] is not None:
+    if pooled["agent_step_cpu_without_forward_median_ms"] is not None:
         out.append(
             readme_row(
                 f"the same, the steps that embed no new caption view ({100 * (1 - share):.0f} % of them; the "
                 "others add a MiniLM forward per new view)",
-                split["agent_step_wall_without_forward_median_ms"],
+                pooled["agent_step_wall_without_forward_median_ms"],
                 "ms",
-                cpu=split["agent_step_cpu_without_forward_median_ms"],
+                cpu=pooled["agent_step_cpu_without_forward_median_ms"],
             )
         )
     if scaling:

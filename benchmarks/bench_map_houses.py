@@ -27,7 +27,6 @@ docs/figures/map_cost_houses.py draws the figure from the JSON.
 from __future__ import annotations
 
 import argparse
-import gzip
 import sys
 import tempfile
 from pathlib import Path
@@ -41,24 +40,17 @@ import bench_agent  # noqa: E402
 from _emit import command_line, emit, machine, readme_row, spread  # noqa: E402
 from igv.config import RunConfig  # noqa: E402
 from igv.sim.geometry import polygon_area  # noqa: E402
+from igv.sim.procthor import bundled_houses_path, count_houses, load_procthor  # noqa: E402
 
-BUNDLED_HOUSES = (
-    Path(__file__).resolve().parents[1] / "python" / "igv" / "data" / "procthor" / "houses.jsonl.gz"
-)
 # The episode's target in each house: the first of these it holds.
 TARGETS = ("Book", "HousePlant", "Laptop", "Vase", "Bowl", "Apple")
 BINS = 10
 
 
-def count_houses(path: Path) -> int:
-    with gzip.open(path, "rt") as f:
-        return sum(1 for line in f if line.strip())
-
-
 def house_specs(large: int, seed: int) -> list[tuple[str, str | None, int]]:
     """(group, houses file, index) of every bundled house and of ``large`` houses of houses_large_dev,
     drawn without replacement with ``seed`` (none when the file is absent)."""
-    specs = [("3 rooms", None, i) for i in range(count_houses(BUNDLED_HOUSES))]  # None: the bundled file
+    specs = [("3 rooms", None, i) for i in range(count_houses(bundled_houses_path()))]  # None: bundled
     if large > 0 and bench_agent.LARGE_HOUSES.exists():
         n = count_houses(bench_agent.LARGE_HOUSES)
         if large > n:
@@ -217,8 +209,6 @@ def main() -> None:
     specs = house_specs(args.large, args.seed)
     houses, tracks = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        from igv.sim.procthor import load_procthor
-
         for group, path, index in tqdm(specs, desc="episodes", unit="house"):
             world = load_procthor(path, index=index)
             target = target_in(world)
